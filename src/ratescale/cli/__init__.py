@@ -1,0 +1,1 @@
+"""Thin command-line interface: each module parses, calls one library function, prints."""
