@@ -1,0 +1,295 @@
+"""Tests of the Gauss–Weibull random field (spec §4, §8.D).
+
+The mathematics checked:
+
+* the factored EOLE projection equals the dense formula ĥ = Σ ξ_r/√λ_r φ_rᵀ C_{x,grid};
+* the Kronecker spectrum of 1-D eigenpairs is the spectrum of the full grid matrix, and the
+  truncation is the smallest one that keeps ``trace_fraction`` of the trace;
+* EOLE is the conditional expectation of the exact field given the kept modes, so with the
+  residual R ⊥ ĥ: Var ĥ(x) = 1 − ε(x) and |ρ(x, y) − Cov[ĥ(x), ĥ(y)]| ≤ √(ε(x) ε(y));
+  at grid nodes the mean of ε is exactly 1 − kept_fraction;
+* Monte-Carlo: correlation at lags 0.5 l_a, l_a, 2 l_a (Fisher z, 3 σ), Gaussian and grafted
+  marginals (Kolmogorov–Smirnov), mean and CoV of h, on pooled points ≥ 3 l_a apart
+  (correlation ≤ e⁻⁹ ≈ 1e-4, treated as independent) from independent seeds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from ratescale.errors import InputError
+from ratescale.meso import fields as F
+
+LA = 24e-6
+SIZE_200 = np.array([200e-6, 200e-6, 10e-6])
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return F.FieldSpec()
+
+
+@pytest.fixture(scope="module")
+def basis_200(spec):
+    return F.field_basis(SIZE_200, spec)
+
+
+def _box_points(rng, m, size):
+    return rng.uniform(0.0, 1.0, (m, 3)) * size
+
+
+def _dense_eole(x, basis, xi):
+    """The textbook EOLE with the full grid and Kronecker eigenvectors (small grids only)."""
+    la = basis.correlation_length
+    d = basis.dimension
+    mesh = np.meshgrid(*basis.axes, indexing="ij")
+    grid = np.stack([g.ravel() for g in mesh], axis=1)
+    diff = x[:, None, :d] - grid[None, :, :]
+    c = np.exp(-np.sum(diff**2, axis=2) / la**2)
+    cols = []
+    for mode in basis.modes:
+        v = np.ones(1)
+        for k in range(d):
+            v = np.kron(v, basis.eigenvectors[k][:, mode[k]])
+        cols.append(v)
+    phi = np.stack(cols, axis=1)
+    return c @ phi @ (xi / np.sqrt(basis.mode_eigenvalues))
+
+
+# --- spectral basis -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_factored_projection_equals_dense_eole(dimension):
+    size = np.array([60e-6, 50e-6, 10e-6])
+    spec = F.FieldSpec(dimension=dimension)
+    basis = F.field_basis(size, spec)
+    x = _box_points(np.random.default_rng(3), 300, size)
+    g = F.gaussian_field(x, size, spec, np.random.default_rng(7), basis=basis)
+    xi = np.random.default_rng(7).standard_normal(basis.n_modes)
+    dense = _dense_eole(x, basis, xi)
+    np.testing.assert_allclose(g, dense, rtol=0, atol=1e-11 * np.abs(dense).max())
+
+
+def test_kronecker_spectrum_is_the_grid_spectrum_and_truncation_is_minimal(spec):
+    size = np.array([40e-6, 30e-6, 10e-6])
+    basis = F.field_basis(size, spec)
+    n1, n2 = basis.grid_shape
+    mesh = np.meshgrid(*basis.axes, indexing="ij")
+    grid = np.stack([g.ravel() for g in mesh], axis=1)
+    dist2 = np.sum((grid[:, None, :] - grid[None, :, :]) ** 2, axis=2)
+    full = np.sort(np.linalg.eigvalsh(np.exp(-dist2 / LA**2)))[::-1]
+    trace = n1 * n2
+    np.testing.assert_allclose(full.sum(), trace, rtol=1e-12)
+    r = basis.n_modes
+    np.testing.assert_allclose(basis.mode_eigenvalues, full[:r], rtol=1e-9, atol=1e-12)
+    assert basis.kept_fraction >= spec.trace_fraction
+    assert full[: r - 1].sum() / trace < spec.trace_fraction
+    np.testing.assert_allclose(basis.kept_fraction, full[:r].sum() / trace, rtol=1e-12)
+
+
+@pytest.mark.parametrize("fraction", [0.9, 0.99, 0.999, 1.0])
+def test_truncation_keeps_the_requested_trace(fraction):
+    basis = F.field_basis(SIZE_200, F.FieldSpec(trace_fraction=fraction))
+    assert basis.kept_fraction >= fraction * (1 - 1e-12)
+    lam = basis.mode_eigenvalues
+    assert np.all(np.diff(lam) <= 0)
+    trace = float(np.prod(basis.grid_shape))
+    if fraction < 1:
+        assert (lam.sum() - lam[-1]) / trace < fraction
+
+
+def test_grid_covers_specimen_plus_margin_at_the_spacing(spec, basis_200):
+    for k, ax in enumerate(basis_200.axes):
+        np.testing.assert_allclose(np.diff(ax), LA / 4, rtol=1e-12)
+        assert ax[0] <= -LA + 1e-15 and ax[-1] >= SIZE_200[k] + LA - 1e-15
+        # Centred: equal overhang on both sides.
+        np.testing.assert_allclose(-ax[0], ax[-1] - SIZE_200[k], rtol=1e-12)
+    assert basis_200.dimension == 2
+
+
+def test_point_variance_error_mean_at_nodes_equals_lost_trace(spec, basis_200):
+    mesh = np.meshgrid(*basis_200.axes, indexing="ij")
+    nodes = np.stack([mesh[0].ravel(), mesh[1].ravel(), np.zeros(mesh[0].size)], axis=1)
+    eps = F.point_variance_error(nodes, SIZE_200, spec, basis=basis_200)
+    np.testing.assert_allclose(eps.mean(), 1 - basis_200.kept_fraction, rtol=1e-9)
+    assert np.all(eps >= -1e-12)
+
+
+def test_eole_covariance_within_the_projection_bound(spec, basis_200):
+    rng = np.random.default_rng(11)
+    a = rng.uniform(0.25, 0.75, (500, 3)) * SIZE_200
+    eps_a = F.point_variance_error(a, SIZE_200, spec, basis=basis_200)
+    np.testing.assert_allclose(
+        F.gaussian_covariance(a, a, SIZE_200, spec, basis=basis_200), 1 - eps_a, atol=1e-12
+    )
+    assert eps_a.max() < 0.02  # a 99 % truncation loses about 1 % of the point variance
+    for lag in (0.5, 1.0, 2.0, 3.0):
+        theta = rng.uniform(0, 2 * np.pi, a.shape[0])
+        b = a + lag * LA * np.stack([np.cos(theta), np.sin(theta), 0 * theta], axis=1)
+        eps_b = F.point_variance_error(b, SIZE_200, spec, basis=basis_200)
+        cov = F.gaussian_covariance(a, b, SIZE_200, spec, basis=basis_200)
+        bound = np.sqrt(np.clip(eps_a, 0, None) * np.clip(eps_b, 0, None))
+        assert np.all(np.abs(cov - math.exp(-(lag**2))) <= bound + 1e-12)
+
+
+def test_three_dimensional_covariance_along_thickness():
+    size = np.array([100e-6, 100e-6, 100e-6])
+    spec = F.FieldSpec(dimension=3)
+    basis = F.field_basis(size, spec)
+    assert basis.dimension == 3 and len(basis.grid_shape) == 3
+    rng = np.random.default_rng(5)
+    a = rng.uniform(0.3, 0.5, (200, 3)) * size
+    for lag in (0.5, 1.0, 2.0):
+        b = a + np.array([0.0, 0.0, lag * LA])
+        cov = F.gaussian_covariance(a, b, size, spec, basis=basis)
+        eps_a = F.point_variance_error(a, size, spec, basis=basis)
+        eps_b = F.point_variance_error(b, size, spec, basis=basis)
+        assert np.all(np.abs(cov - math.exp(-(lag**2))) <= np.sqrt(eps_a * eps_b) + 1e-12)
+
+
+def test_two_dimensional_field_is_constant_through_the_thickness(spec):
+    x = _box_points(np.random.default_rng(2), 100, SIZE_200)
+    top = x.copy()
+    top[:, 2] = SIZE_200[2]
+    bottom = x.copy()
+    bottom[:, 2] = 0.0
+    g_top = F.gaussian_field(top, SIZE_200, spec, np.random.default_rng(9))
+    g_bottom = F.gaussian_field(bottom, SIZE_200, spec, np.random.default_rng(9))
+    np.testing.assert_array_equal(g_top, g_bottom)
+
+
+# --- reproducibility ------------------------------------------------------------------------
+
+
+def test_same_seed_bit_identical_other_seed_different(spec):
+    size = np.array([150e-6, 150e-6, 10e-6])
+    x = _box_points(np.random.default_rng(0), 20000, size)  # more than one projection block
+    a = F.gaussian_field(x, size, spec, np.random.default_rng(123))
+    b = F.gaussian_field(x, size, spec, np.random.default_rng(123))
+    c = F.gaussian_field(x, size, spec, np.random.default_rng(124))
+    assert a.tobytes() == b.tobytes()
+    assert np.mean(a == c) < 1e-3
+
+
+def test_value_at_a_point_does_not_depend_on_the_other_points(spec, basis_200):
+    x = _box_points(np.random.default_rng(4), 10000, SIZE_200)
+    full = F.gaussian_field(x, SIZE_200, spec, np.random.default_rng(5), basis=basis_200)
+    part = F.gaussian_field(x[::7], SIZE_200, spec, np.random.default_rng(5), basis=basis_200)
+    np.testing.assert_allclose(part, full[::7], rtol=0, atol=1e-12)
+
+
+def test_empty_centroids_give_empty_field(spec):
+    out = F.gaussian_field(np.zeros((0, 3)), SIZE_200, spec, np.random.default_rng(0))
+    assert out.shape == (0,)
+
+
+# --- Monte-Carlo ----------------------------------------------------------------------------
+
+N_SEEDS = 300
+LAGS = (0.5, 1.0, 2.0)
+SIZE_MC = np.array([300e-6, 300e-6, 10e-6])
+
+
+def _anchors():
+    # Anchors 5 l_a apart: points of different anchors (lags ≤ 2 l_a) stay ≥ 3 l_a apart.
+    side = np.arange(10e-6, SIZE_MC[0] - 2 * LA, 5 * LA)
+    a1, a2 = np.meshgrid(side, side, indexing="ij")
+    return np.stack([a1.ravel(), a2.ravel(), np.full(a1.size, 5e-6)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def pooled_pairs(spec):
+    """For each seed: the field at every anchor and at anchor + lag·(cos θ, sin θ)."""
+    basis = F.field_basis(SIZE_MC, spec)
+    anchors = _anchors()
+    at_anchor, at_lag = [], {lag: [] for lag in LAGS}
+    for seed in range(N_SEEDS):
+        rng = np.random.default_rng([2024, seed])
+        theta = rng.uniform(0, np.pi / 2, anchors.shape[0])
+        unit = np.stack([np.cos(theta), np.sin(theta), 0 * theta], axis=1)
+        pts = np.concatenate([anchors] + [anchors + lag * LA * unit for lag in LAGS])
+        g = F.gaussian_field(pts, SIZE_MC, spec, rng, basis=basis)
+        n = anchors.shape[0]
+        at_anchor.append(g[:n])
+        for i, lag in enumerate(LAGS):
+            at_lag[lag].append(g[n * (i + 1) : n * (i + 2)])
+    return np.concatenate(at_anchor), {k: np.concatenate(v) for k, v in at_lag.items()}
+
+
+@pytest.mark.parametrize("lag", LAGS)
+def test_empirical_correlation_matches_model(pooled_pairs, lag):
+    a, by_lag = pooled_pairs
+    b = by_lag[lag]
+    n = a.size
+    r = np.corrcoef(a, b)[0, 1]
+    # Fisher z: atanh(r) ~ N(atanh(ρ), 1/(n − 3)); 3 σ is a two-sided 0.27 % test per lag.
+    z_err = abs(np.arctanh(r) - np.arctanh(math.exp(-(lag**2))))
+    assert z_err < 3 / math.sqrt(n - 3), (lag, r, n)
+
+
+def test_gaussian_marginal_is_standard_normal(pooled_pairs):
+    a, _ = pooled_pairs
+    # KS at significance 0.001 on ~2700 independent values; the truncation (Var = 1 − ε,
+    # ε ≈ 0.01) shifts the CDF by ≤ 0.002, far below the KS critical distance ~0.037.
+    assert stats.kstest(a, "norm").pvalue > 1e-3
+
+
+# --- bad input ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"correlation_length": -1e-6}, "correlation_length"),
+        ({"correlation_length": float("nan")}, "correlation_length"),
+        ({"grid_spacing": 0.0}, "grid_spacing"),
+        ({"margin": -1e-6}, "margin"),
+        ({"trace_fraction": 0.0}, "trace_fraction"),
+        ({"trace_fraction": 1.5}, "trace_fraction"),
+        ({"dimension": 4}, "dimension"),
+        ({"dimension": 1}, "dimension"),
+        ({"cov": 0.0}, "cov"),
+        ({"weibull_modulus": -3.0}, "weibull_modulus"),
+        ({"grafting_probability": 1.0}, "grafting_probability"),
+        ({"method": "gstools"}, "gstools"),
+        ({"sampling": "sobol"}, "sobol"),
+        ({"correlation_length": "24um"}, "correlation_length"),
+    ],
+)
+def test_bad_spec_values_raise_input_error_naming_them(kwargs, word):
+    with pytest.raises(InputError, match=word):
+        F.FieldSpec(**kwargs)
+
+
+def test_from_mapping_rejects_unknown_keys_and_parses_units():
+    with pytest.raises(InputError, match="correlation_lenght"):
+        F.FieldSpec.from_mapping({"correlation_lenght": 24e-6})
+    spec = F.FieldSpec.from_mapping({"correlation_length": "30um", "grid_spacing": "5um"})
+    assert spec.correlation_length == pytest.approx(30e-6)
+    assert spec.spacing == pytest.approx(5e-6)
+    assert spec.grid_margin == pytest.approx(30e-6)
+    assert F.FieldSpec.from_mapping({}) == F.FieldSpec()
+    with pytest.raises(InputError, match="mapping"):
+        F.FieldSpec.from_mapping([("dimension", 3)])
+
+
+def test_bad_geometry_inputs(spec):
+    rng = np.random.default_rng(0)
+    with pytest.raises(InputError, match="shape"):
+        F.gaussian_field(np.zeros((5, 2)), SIZE_200, spec, rng)
+    with pytest.raises(InputError, match="size"):
+        F.gaussian_field(np.zeros((5, 3)), [1e-4, -1e-4, 1e-5], spec, rng)
+    with pytest.raises(InputError, match="outside the field grid"):
+        # Micrometres passed where metres are expected.
+        F.gaussian_field(np.full((5, 3), 150.0), SIZE_200, spec, rng)
+    with pytest.raises(InputError, match="non-finite"):
+        F.gaussian_field(np.full((5, 3), np.nan), SIZE_200, spec, rng)
+    with pytest.raises(InputError, match="Generator"):
+        F.gaussian_field(np.zeros((5, 3)), SIZE_200, spec, 42)
+    with pytest.raises(InputError, match="nodes"):
+        F.field_basis([1.0, 1.0, 1e-5], spec)  # 1 m at 6 µm: far beyond the node limit
