@@ -239,6 +239,79 @@ def test_gaussian_marginal_is_standard_normal(pooled_pairs):
     assert stats.kstest(a, "norm").pvalue > 1e-3
 
 
+@pytest.fixture(scope="module")
+def marginal(spec):
+    return F.marginal(spec)
+
+
+@pytest.fixture(scope="module")
+def pooled_h(spec, marginal):
+    """h at the anchors (≥ 5 l_a apart) of N_SEEDS independent realizations, via sample()."""
+    basis = F.field_basis(SIZE_MC, spec)
+    anchors = _anchors()
+    out = [
+        F.sample(anchors, SIZE_MC, spec, np.random.default_rng([77, seed]), basis=basis).h
+        for seed in range(N_SEEDS)
+    ]
+    return np.concatenate(out)
+
+
+def test_marginal_has_the_spec_parameters(marginal):
+    # Spec §1 table, power-law tail: μ_G, δ_G, σ_gr, s_0, r_f (printed to 6 digits).
+    assert marginal.mu == pytest.approx(0.998862, abs=1e-6)
+    assert marginal.delta == pytest.approx(0.201666, abs=1e-6)
+    assert marginal.sigma_gr == pytest.approx(0.426261, abs=1e-6)
+    assert marginal.s0 == pytest.approx(0.549174, abs=1e-6)
+    assert marginal.r_f == pytest.approx(1.001764, abs=1e-6)
+
+
+def test_empirical_marginal_matches_grafted_cdf(pooled_h, marginal):
+    # KS at significance 0.001 over N_SEEDS × 9 effectively independent facets.
+    assert pooled_h.size == N_SEEDS * 9
+    assert stats.kstest(pooled_h, marginal.cdf).pvalue > 1e-3
+
+
+def test_mean_and_cov_of_h(pooled_h):
+    n = pooled_h.size
+    mean, std = pooled_h.mean(), pooled_h.std(ddof=1)
+    # 3 σ Monte-Carlo bounds: SE(mean) = σ/√n; SE(s) ≈ σ √((κ − 1)/(4n)) with the sample
+    # kurtosis κ. The truncation bias of the std (factor √(1 − ε) ≈ 0.996) is below 1/3 of it.
+    kurt = stats.kurtosis(pooled_h, fisher=False)
+    assert abs(mean - 1.0) < 3 * 0.2 / math.sqrt(n)
+    assert abs(std - 0.2) < 3 * 0.2 * math.sqrt((kurt - 1) / (4 * n))
+
+
+def test_sample_is_the_transformed_gaussian_field_and_reproducible(spec, marginal):
+    x = _box_points(np.random.default_rng(8), 3000, SIZE_200)
+    s1 = F.sample(x, SIZE_200, spec, np.random.default_rng(42))
+    s2 = F.sample(x, SIZE_200, spec, np.random.default_rng(42))
+    assert s1.h.tobytes() == s2.h.tobytes()
+    g = F.gaussian_field(x, SIZE_200, spec, np.random.default_rng(42))
+    assert s1.gaussian.tobytes() == g.tobytes()
+    np.testing.assert_array_equal(s1.h, F.to_marginal(g, spec))
+    assert s1.h.shape == (3000,) and np.all(s1.h > 0)
+    assert s1.kept_fraction >= 0.99 and s1.n_modes > 0 and len(s1.grid_shape) == 2
+
+
+def test_transform_is_accurate_in_both_tails(spec, marginal):
+    g = np.concatenate([np.linspace(-60, 60, 1201), [0.0]])
+    h = F.to_marginal(g, spec)
+    assert np.all(np.isfinite(h)) and np.all(h > 0)
+    assert np.all(np.diff(h[:-1]) > 0)
+    lo = g < 0
+    # Round trip in log space: ln F(h) = ln Φ(ĥ) below the median, ln(1 − F(h)) = ln Φ(−ĥ)
+    # above, to 1e-9 relative — the accuracy a naive ppf(Φ(ĥ)) loses beyond |ĥ| ≈ 8.
+    from scipy.special import log_ndtr
+
+    np.testing.assert_allclose(marginal.logcdf(h[lo]), log_ndtr(g[lo]), rtol=1e-9)
+    np.testing.assert_allclose(marginal.logsf(h[~lo]), log_ndtr(-g[~lo]), rtol=1e-9)
+    # Weibull tail, Eq. (2a) power law: h = s_0 Φ(ĥ)^{1/m} below the graft.
+    deep = g < -10
+    np.testing.assert_allclose(
+        h[deep], marginal.s0 * np.exp(log_ndtr(g[deep]) / spec.weibull_modulus), rtol=1e-12
+    )
+
+
 # --- bad input ------------------------------------------------------------------------------
 
 
@@ -256,6 +329,7 @@ def test_gaussian_marginal_is_standard_normal(pooled_pairs):
         ({"cov": 0.0}, "cov"),
         ({"weibull_modulus": -3.0}, "weibull_modulus"),
         ({"grafting_probability": 1.0}, "grafting_probability"),
+        ({"grafting_probability": 0.0}, "grafting_probability"),
         ({"method": "gstools"}, "gstools"),
         ({"sampling": "sobol"}, "sobol"),
         ({"correlation_length": "24um"}, "correlation_length"),

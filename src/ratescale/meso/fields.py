@@ -29,13 +29,12 @@ No variance renormalisation and no Nataf correction (spec §8.D.5): the point va
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 import numpy as np
-from scipy.special import ndtr
-
 from ratescale.errors import InputError
 
 __all__ = [
@@ -125,10 +124,10 @@ class FieldSpec:
         positive("mean", self.mean)
         positive("cov", self.cov)
         positive("weibull_modulus", self.weibull_modulus)
-        positive("grafting_probability", self.grafting_probability, allow_zero=True)
+        positive("grafting_probability", self.grafting_probability)
         if not self.grafting_probability < 1.0:
             raise InputError(
-                f"field grafting_probability={self.grafting_probability!r} must lie in [0, 1)"
+                f"field grafting_probability={self.grafting_probability!r} must lie in (0, 1)"
             )
         if self.method not in _METHODS:
             extra = (
@@ -466,22 +465,35 @@ def gaussian_covariance(
     return np.einsum("mr,mr,r->m", pa, pb, 1.0 / basis.mode_eigenvalues)
 
 
-def marginal(spec: FieldSpec):
-    """The grafted Gauss–Weibull marginal of h for ``spec`` (Eqs. 2a, 2b; spec §1 table)."""
+@functools.lru_cache(maxsize=32)
+def _marginal_cached(mean: float, cov: float, m: float, p_gr: float):
+    # from_moments solves a 2×2 nonlinear system with quadratures (tens of ms): once per spec.
     from ratescale.stats.grafted import GraftedGaussWeibull
 
-    return GraftedGaussWeibull.from_moments(
-        mean=spec.mean, cov=spec.cov, m=spec.weibull_modulus, p_gr=spec.grafting_probability
+    return GraftedGaussWeibull.from_moments(mean=mean, cov=cov, m=m, p_gr=p_gr)
+
+
+def marginal(spec: FieldSpec):
+    """The grafted Gauss–Weibull marginal of h for ``spec`` (Eqs. 2a, 2b; spec §1 table).
+
+    Returns
+    -------
+    ratescale.stats.grafted.GraftedGaussWeibull
+        μ_G, δ_G solved so that the whole distribution has ``spec.mean`` and ``spec.cov``
+        (cached per parameter set).
+    """
+    return _marginal_cached(
+        float(spec.mean), float(spec.cov), float(spec.weibull_modulus),
+        float(spec.grafting_probability),
     )
 
 
 def to_marginal(gaussian: Any, spec: FieldSpec, *, distribution=None) -> np.ndarray:
-    """Isoprobabilistic transform h = F_GW⁻¹(Φ(ĥ)).
+    """Isoprobabilistic transform h = F_GW⁻¹(Φ(ĥ)) (spec §4 step 5).
 
-    Φ(ĥ) rounds to 1 for ĥ ≳ 8.3 and loses relative accuracy in 1 − Φ well before, so for
-    ĥ > 0 the upper tail is used: h = F_GW⁻¹ evaluated at the survival probability Φ(−ĥ)
-    (``isf``). For ĥ ≤ 0, Φ(ĥ) is accurate down to ĥ ≈ −37, where the Weibull tail gives
-    h = s_0 Φ(ĥ)^{1/m}, still a normal positive number.
+    Evaluated as ``distribution.ppf_from_normal(ĥ)``, which works with ln Φ(ĥ) and ln Φ(−ĥ):
+    forming Φ(ĥ) first would round to 1 for ĥ ≳ 8.3 (h = ∞) and to 0 for ĥ ≲ −38 (h = 0),
+    and lose relative accuracy of 1 − Φ well before.
 
     Parameters
     ----------
@@ -489,20 +501,16 @@ def to_marginal(gaussian: Any, spec: FieldSpec, *, distribution=None) -> np.ndar
         Standard Gaussian field values ĥ.
     spec : FieldSpec
     distribution : optional
-        An object with ``ppf`` and ``isf``; defaults to :func:`marginal` of ``spec``.
+        An object with ``ppf_from_normal``; defaults to :func:`marginal` of ``spec``.
 
     Returns
     -------
     (m,) float
-        h, positive.
+        h, positive and finite for finite ĥ.
     """
     g = np.asarray(gaussian, dtype=float)
     dist = marginal(spec) if distribution is None else distribution
-    out = np.empty_like(g)
-    low = g <= 0
-    out[low] = dist.ppf(ndtr(g[low]))
-    out[~low] = dist.isf(ndtr(-g[~low]))
-    return out
+    return np.asarray(dist.ppf_from_normal(g), dtype=float)
 
 
 def sample(
