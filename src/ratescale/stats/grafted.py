@@ -1,0 +1,534 @@
+"""Grafted Gauss–Weibull distribution of the strength of one RVE (spec §1, Eqs. 2a, 2b).
+
+Symbols (``equations.md`` §1): ``m`` Weibull modulus of the tail, ``p_gr`` grafting
+probability P_gr, ``mu``/``delta`` mean and std of the Gaussian core (μ_G, δ_G),
+``sigma_gr`` graft point, ``s0`` scale of the tail, ``r_f`` normalisation of the core.
+
+    P1(σ) = (σ/s0)^m                       (power tail, default)     0 ≤ σ ≤ σ_gr
+          = 1 − exp[−(σ/s0)^m]             (``tail="weibull"``)
+    P1(σ) = P_gr + r_f [Φ(z) − Φ(z_gr)],   z = (σ − μ)/δ             σ > σ_gr
+
+σ_gr, s0 and r_f follow from P1(σ_gr) = P_gr, P1(∞) = 1 and continuity of the pdf at σ_gr.
+
+Everything is computed in log space (``log P_gr`` is stored, not only ``P_gr``), because the
+rate-dependent grafting probability of a bundle, Eq. (6), is often far below the smallest
+double (e.g. (5e-4·0.1/100)^100 = 1e-630). As P_gr → 0 the graft point tends to 0 and the
+distribution tends continuously to the Gaussian core truncated at σ = 0, i.e. the pure
+Gaussian up to Φ(−μ/δ); there is no switch and no discontinuity (see
+``docs/decisions/stats.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, special
+
+from ratescale.errors import InputError
+
+__all__ = ["GraftedGaussWeibull", "scipy_class"]
+
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+_TAILS = ("power", "weibull")
+
+
+def _log1mexp(x):
+    """log(1 − exp(x)) for x ≤ 0, accurate over the whole range (Mächler 2012)."""
+    x = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return np.where(x > -math.log(2.0), np.log(-np.expm1(x)), np.log1p(-np.exp(x)))
+
+
+def _log1mexp_scalar(x: float) -> float:
+    if x == 0.0:
+        return -math.inf
+    if x == -math.inf:
+        return 0.0
+    return math.log(-math.expm1(x)) if x > -math.log(2.0) else math.log1p(-math.exp(x))
+
+
+def _log_norm_sf(z: float) -> float:
+    return float(special.log_ndtr(-z))
+
+
+def _log_mills(z: float) -> float:
+    """log of the inverse Mills ratio φ(z)/(1 − Φ(z))."""
+    return -0.5 * z * z - _LOG_SQRT_2PI - _log_norm_sf(z)
+
+
+def _log_tail_hazard_constant(m: float, log_p: float, delta: float, tail: str) -> float:
+    """log c in the graft equation c/σ_gr = φ(z_gr)/(1 − Φ(z_gr)).
+
+    Power tail: c = m P δ / (1 − P); 1−exp tail: c = m (−ln(1 − P)) δ.
+    """
+    p = math.exp(log_p)
+    if tail == "power":
+        return math.log(m) + log_p - math.log1p(-p) + math.log(delta)
+    # −ln(1−P) = P (1 + P/2 + …): use the series where P itself would lose digits.
+    log_h = log_p + p / 2.0 if log_p < -20.0 else math.log(-math.log1p(-p))
+    return math.log(m) + log_h + math.log(delta)
+
+
+def _solve_graft(m: float, log_p: float, mu: float, delta: float, tail: str):
+    """Return (log σ_gr, z_gr, log s0, log r_f) for the given four parameters.
+
+    The graft equation log c − log σ = log λ(z(σ)) is solved in u = log σ with brentq: its
+    left side decreases from +∞ and the inverse Mills ratio λ increases, so the root is unique.
+    """
+    if log_p == -math.inf:
+        # Exact limit P_gr → 0: empty tail, Gaussian core truncated at 0.
+        z_gr = -mu / delta
+        return -math.inf, z_gr, -math.inf, -_log_norm_sf(z_gr)
+    log_c = _log_tail_hazard_constant(m, log_p, delta, tail)
+
+    def h(u: float) -> float:
+        return log_c - u - _log_mills((math.exp(u) - mu) / delta)
+
+    u_hi = math.log(mu)
+    k = 1.0
+    while h(u_hi) > 0.0:  # root above μ: only for large m·P_gr·δ/μ
+        u_hi = math.log(mu + k * delta)
+        k *= 2.0
+    # For z ≤ 0, λ(z) ≤ λ(0) < 1, so h(u) > 0 for every u < log c: a safe lower bracket.
+    u_lo = min(log_c, u_hi) - 1.0
+    while h(u_lo) <= 0.0:
+        u_lo -= 10.0
+    u = optimize.brentq(h, u_lo, u_hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    sigma_gr = math.exp(u)
+    z_gr = (sigma_gr - mu) / delta
+    if tail == "power":
+        log_s0 = u - log_p / m
+    else:
+        p = math.exp(log_p)
+        log_h = log_p + p / 2.0 if log_p < -20.0 else math.log(-math.log1p(-p))
+        log_s0 = u - log_h / m
+    log_r_f = math.log1p(-math.exp(log_p)) - _log_norm_sf(z_gr)
+    return u, z_gr, log_s0, log_r_f
+
+
+@dataclass(frozen=True)
+class GraftedGaussWeibull:
+    """Grafted Gauss–Weibull distribution of RVE strength (Eqs. 2a, 2b).
+
+    Parameters
+    ----------
+    m : float
+        Weibull modulus of the lower tail (> 0).
+    p_gr : float
+        Grafting probability P_gr, in (0, 1). Use :meth:`from_log_p_gr` when P_gr is below
+        the smallest double (high-rate bundles).
+    mu, delta : float
+        Mean and standard deviation of the Gaussian core, Pa (or any unit: the distribution
+        scales with them). ``mu > 0``, ``delta > 0``.
+    tail : {"power", "weibull"}
+        ``"power"``: P1 = (σ/s0)^m (spec §8.A default); ``"weibull"``: 1 − exp[−(σ/s0)^m].
+
+    Attributes
+    ----------
+    sigma_gr, s0, r_f : float
+        Graft point (Pa), tail scale (Pa), core normalisation, solved from continuity of the
+        pdf at σ_gr and P1(∞) = 1.
+    log_p_gr : float
+        Natural log of P_gr (may be ``-inf``, the Gaussian limit).
+    z_gr : float
+        Standardised graft point (σ_gr − μ)/δ.
+
+    Notes
+    -----
+    Methods follow the scipy.stats vocabulary (``cdf``, ``sf``, ``logsf``, ``pdf``, ``ppf``,
+    ``isf``, ``mean``, ``std``) and are vectorised over their argument; :meth:`to_scipy`
+    returns a ``scipy.stats`` distribution object built with ``make_distribution``.
+    """
+
+    m: float
+    p_gr: float
+    mu: float
+    delta: float
+    tail: str = "power"
+    log_p_gr: float = field(default=math.nan, repr=False)
+    sigma_gr: float = field(init=False)
+    s0: float = field(init=False)
+    r_f: float = field(init=False)
+    z_gr: float = field(init=False, repr=False)
+    log_sigma_gr: float = field(init=False, repr=False)
+    log_s0: float = field(init=False, repr=False)
+    log_r_f: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for name in ("m", "mu", "delta"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"{name}={value!r} must be a number") from None
+            if not math.isfinite(value) or value <= 0.0:
+                raise InputError(f"{name}={value!r} must be positive and finite")
+            set_(self, name, value)
+        if self.tail not in _TAILS:
+            raise InputError(f"tail={self.tail!r} is not allowed; allowed: 'power', 'weibull'")
+        if math.isnan(self.log_p_gr):
+            try:
+                p = float(self.p_gr)
+            except (TypeError, ValueError):
+                raise InputError(f"p_gr={self.p_gr!r} must be a number in (0, 1)") from None
+            if not (0.0 < p < 1.0):
+                raise InputError(f"p_gr={self.p_gr!r} must lie in the open interval (0, 1)")
+            log_p = math.log(p)
+        else:
+            log_p = float(self.log_p_gr)
+            if not (log_p < 0.0) or math.isnan(log_p):
+                raise InputError(f"log_p_gr={self.log_p_gr!r} must be < 0 (P_gr in [0, 1))")
+            p = math.exp(log_p)
+        set_(self, "p_gr", p)
+        set_(self, "log_p_gr", log_p)
+        u, z_gr, log_s0, log_r_f = _solve_graft(self.m, log_p, self.mu, self.delta, self.tail)
+        set_(self, "log_sigma_gr", u)
+        set_(self, "sigma_gr", math.exp(u))
+        set_(self, "z_gr", z_gr)
+        set_(self, "log_s0", log_s0)
+        set_(self, "s0", math.exp(log_s0))
+        set_(self, "log_r_f", log_r_f)
+        set_(self, "r_f", math.exp(log_r_f))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_log_p_gr(cls, *, m: float, log_p_gr: float, mu: float, delta: float,
+                      tail: str = "power") -> GraftedGaussWeibull:
+        """Build from ln P_gr, for grafting probabilities that underflow (``-inf`` allowed)."""
+        return cls(m=m, p_gr=math.nan, mu=mu, delta=delta, tail=tail, log_p_gr=log_p_gr)
+
+    @classmethod
+    def from_moments(cls, *, mean: float, cov: float, m: float, p_gr: float,
+                     tail: str = "power") -> GraftedGaussWeibull:
+        """Solve μ_G, δ_G so that the whole distribution has the given mean and CoV.
+
+        Parameters
+        ----------
+        mean : float
+            Target mean (Pa or dimensionless), > 0.
+        cov : float
+            Target coefficient of variation std/mean, > 0.
+        m, p_gr, tail
+            As in the constructor.
+
+        Notes
+        -----
+        The family is closed under scaling (a·X has μ → aμ, δ → aδ), so the 2×2 system is
+        solved once for mean 1 and the result scaled.
+        """
+        for name, value in (("mean", mean), ("cov", cov)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError(f"{name}={value!r} must be positive and finite")
+
+        def resid(x):
+            d = cls(m=m, p_gr=p_gr, mu=x[0], delta=x[1], tail=tail)
+            return [d.mean() - 1.0, d.std() - cov]
+
+        sol = optimize.root(resid, [1.0, cov], method="hybr", tol=1e-14)
+        if not sol.success or max(abs(r) for r in resid(sol.x)) > 1e-11:
+            raise InputError(
+                f"no grafted Gauss–Weibull with mean={mean}, cov={cov}, m={m}, p_gr={p_gr}: "
+                f"{sol.message}")
+        return cls(m=m, p_gr=p_gr, mu=sol.x[0] * mean, delta=sol.x[1] * mean, tail=tail)
+
+    # ------------------------------------------------------------------ log-probabilities
+    def _z(self, x):
+        return (x - self.mu) / self.delta
+
+    def _tail_log_cdf_sf(self, x):
+        """(log P1, log(1 − P1)) of the tail branch at x ≥ 0 (x may exceed σ_gr: masked later)."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            log_t = self.m * (np.log(x) - self.log_s0)  # log (x/s0)^m
+            if self.tail == "power":
+                log_cdf = np.minimum(log_t, 0.0)
+                log_sf = _log1mexp(log_cdf)
+            else:
+                log_sf = -np.exp(log_t)
+                # ln(1 − e^{−t}) = ln t − t/2 + O(t²): keeps ln P1 finite where t underflows.
+                log_cdf = np.where(log_t < -20.0, log_t - 0.5 * np.exp(log_t), _log1mexp(log_sf))
+        return log_cdf, log_sf
+
+    def _core_log_cdf_sf(self, x):
+        z = self._z(x)
+        log_sf = self.log_r_f + special.log_ndtr(-z)
+        # Lower half: P_gr + r_f (Φ(z) − Φ(z_gr)), a sum of positive terms; upper half via sf.
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            diff = special.ndtr(z) - special.ndtr(self.z_gr)
+            log_lower = np.logaddexp(self.log_p_gr, self.log_r_f + np.log(np.maximum(diff, 0.0)))
+            log_cdf = np.where(z < 0.0, log_lower, _log1mexp(np.minimum(log_sf, 0.0)))
+        return log_cdf, log_sf
+
+    def _log_cdf_sf(self, x):
+        x = np.asarray(x, dtype=float)
+        t_cdf, t_sf = self._tail_log_cdf_sf(np.maximum(x, 0.0))
+        c_cdf, c_sf = self._core_log_cdf_sf(x)
+        in_tail = x <= self.sigma_gr
+        log_cdf = np.where(in_tail, t_cdf, c_cdf)
+        log_sf = np.where(in_tail, t_sf, c_sf)
+        neg = x <= 0.0
+        log_cdf = np.where(neg, -np.inf, log_cdf)
+        log_sf = np.where(neg, 0.0, log_sf)
+        return log_cdf, log_sf
+
+    def logcdf(self, x):
+        """ln P1(x); x in Pa, any shape."""
+        return self._log_cdf_sf(x)[0]
+
+    def logsf(self, x):
+        """ln(1 − P1(x)), accurate where P1 is tiny (the weakest-link exponent)."""
+        return self._log_cdf_sf(x)[1]
+
+    def cdf(self, x):
+        """P1(x) (Eqs. 2a, 2b)."""
+        return np.exp(self.logcdf(x))
+
+    def sf(self, x):
+        """1 − P1(x)."""
+        return np.exp(self.logsf(x))
+
+    def logpdf(self, x):
+        """ln of the density dP1/dx, 1/Pa."""
+        x = np.asarray(x, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            log_t = self.m * (np.log(np.maximum(x, 0.0)) - self.log_s0)
+            tail = math.log(self.m) + log_t - np.log(x)
+            if self.tail == "weibull":
+                tail = tail - np.exp(log_t)
+            z = self._z(x)
+            core = self.log_r_f - math.log(self.delta) - 0.5 * z * z - _LOG_SQRT_2PI
+            out = np.where(x <= self.sigma_gr, tail, core)
+        return np.where(x <= 0.0, -np.inf, out)
+
+    def pdf(self, x):
+        """Density dP1/dx, 1/Pa."""
+        return np.exp(self.logpdf(x))
+
+    # ------------------------------------------------------------------ quantiles
+    def _ppf_log(self, log_q, log_p):
+        """Quantile x with ln P1(x) = log_q and ln(1 − P1(x)) = log_p (both given accurately).
+
+        Passing both logs keeps full relative accuracy in either tail: the lower tail and the
+        lower half of the core use ``log_q``, the upper half of the core uses ``log_p``.
+        """
+        log_q = np.asarray(log_q, dtype=float)
+        log_p = np.asarray(log_p, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if self.tail == "power":
+                x_tail = np.exp(self.log_s0 + log_q / self.m)
+            else:
+                # −ln(1 − q): from ln q where q is tiny (ln(1 − q) rounds to −0 there).
+                log_h = np.where(log_q < -20.0, log_q + 0.5 * np.exp(log_q), np.log(-log_p))
+                x_tail = np.exp(self.log_s0 + log_h / self.m)
+            # Lower half of the core: Φ(z) = Φ(z_gr) + (q − P_gr)/r_f, all in logs.
+            log_excess = log_q + _log1mexp(np.minimum(self.log_p_gr - log_q, 0.0))
+            log_phi = np.logaddexp(special.log_ndtr(self.z_gr), log_excess - self.log_r_f)
+            z_lo = special.ndtri_exp(np.minimum(log_phi, 0.0))
+            # Upper half: r_f (1 − Φ(z)) = 1 − q.
+            z_hi = -special.ndtri_exp(np.minimum(log_p - self.log_r_f, 0.0))
+            z = np.where(log_q < -math.log(2.0), z_lo, z_hi)
+            x_core = np.maximum(self.mu + self.delta * z, self.sigma_gr)
+            out = np.where(log_q <= self.log_p_gr, x_tail, x_core)
+        out = np.where(log_q == -np.inf, 0.0, out)
+        return np.where(log_p == -np.inf, np.inf, out)
+
+    def ppf(self, q):
+        """Quantile function P1⁻¹(q), q in [0, 1]; Pa."""
+        q = np.asarray(q, dtype=float)
+        with np.errstate(divide="ignore"):
+            out = self._ppf_log(np.log(q), np.log1p(-q))
+        return np.where((q < 0) | (q > 1), np.nan, out)
+
+    def isf(self, p):
+        """Inverse survival function: x with 1 − P1(x) = p; Pa."""
+        p = np.asarray(p, dtype=float)
+        with np.errstate(divide="ignore"):
+            out = self._ppf_log(np.log1p(-p), np.log(p))
+        return np.where((p < 0) | (p > 1), np.nan, out)
+
+    def ppf_from_normal(self, z):
+        """P1⁻¹(Φ(z)) for a standard normal variate z, without forming Φ(z).
+
+        This is the isoprobabilistic transform of a Gaussian field (spec §8.D.6). Working with
+        ln Φ(z) and ln Φ(−z) keeps full accuracy for |z| up to ~1e150 (Φ(−40) = 4e-350 is not a
+        double, but its log is), where ``ppf(scipy.special.ndtr(z))`` returns 0 below z ≈ −38
+        and loses relative accuracy already for z < −8 in the upper tail.
+        """
+        z = np.asarray(z, dtype=float)
+        return self._ppf_log(special.log_ndtr(z), special.log_ndtr(-z))
+
+    def sample(self, size=None, rng: np.random.Generator | None = None):
+        """Independent draws by inversion of standard normal variates.
+
+        Parameters
+        ----------
+        size : int or tuple of int
+            Output shape.
+        rng : numpy.random.Generator
+            Required: every stochastic function takes an explicit generator.
+        """
+        if not isinstance(rng, np.random.Generator):
+            raise InputError(f"rng={rng!r} must be a numpy.random.Generator")
+        return self.ppf_from_normal(rng.standard_normal(size))
+
+    # ------------------------------------------------------------------ moments
+    def _partial_moments(self):
+        """(E[X], E[X²]) in closed form: tail branch + Gaussian core above σ_gr."""
+        m, s_gr = self.m, self.sigma_gr
+        p = self.p_gr
+        if self.tail == "power":
+            t1 = m / (m + 1.0) * p * s_gr
+            t2 = m / (m + 2.0) * p * s_gr * s_gr
+        else:
+            xg = math.exp(self.m * (self.log_sigma_gr - self.log_s0)) if p > 0 else 0.0
+            t1 = self.s0 * math.gamma(1 + 1 / m) * special.gammainc(1 + 1 / m, xg)
+            t2 = self.s0**2 * math.gamma(1 + 2 / m) * special.gammainc(1 + 2 / m, xg)
+        zg = self.z_gr
+        sf_g = math.exp(_log_norm_sf(zg))
+        phi_g = math.exp(-0.5 * zg * zg - _LOG_SQRT_2PI)
+        r = self.r_f
+        c1 = r * (self.mu * sf_g + self.delta * phi_g)
+        c2 = r * ((self.mu**2 + self.delta**2) * sf_g + self.delta * phi_g * (self.mu + s_gr))
+        return t1 + c1, t2 + c2
+
+    def mean(self) -> float:
+        """Mean strength, Pa (closed form)."""
+        return self._partial_moments()[0]
+
+    def var(self) -> float:
+        """Variance, Pa²."""
+        e1, e2 = self._partial_moments()
+        return max(e2 - e1 * e1, 0.0)
+
+    def std(self) -> float:
+        """Standard deviation, Pa."""
+        return math.sqrt(self.var())
+
+    def _raw1(self, x):
+        return np.full(np.shape(x), self._partial_moments()[0])
+
+    def _raw2(self, x):
+        return np.full(np.shape(x), self._partial_moments()[1])
+
+    def _var(self, x):
+        return np.full(np.shape(x), self.var())
+
+    def median(self) -> float:
+        """Median, Pa."""
+        return float(self.ppf(0.5))
+
+    # ------------------------------------------------------------------ scipy interface
+    def to_scipy(self):
+        """This distribution as a ``scipy.stats`` random variable (``make_distribution``).
+
+        The result has the new-infrastructure vocabulary (``pdf``, ``cdf``, ``logccdf``,
+        ``icdf``, ``iccdf``, ``mean``, ``standard_deviation``, ``sample(shape, rng=...)``,
+        arithmetic such as ``2 * X + 1``) with parameters ``m``, ``p_gr``, ``mu``, ``delta``
+        and evaluates through this class's log-space methods. The class itself (one per tail
+        form) is :func:`scipy_class`; it accepts array parameters.
+        """
+        if self.p_gr == 0.0:
+            raise InputError("to_scipy() needs p_gr > 0 as a double; this one underflows")
+        return scipy_class(self.tail)(m=self.m, p_gr=self.p_gr, mu=self.mu, delta=self.delta)
+
+
+_SCIPY_CLASSES: dict = {}
+
+
+def scipy_class(tail: str = "power"):
+    """The ``scipy.stats.make_distribution`` class of the grafted Gauss–Weibull family.
+
+    Examples
+    --------
+    >>> GGW = scipy_class()
+    >>> X = GGW(m=30.0, p_gr=5e-4, mu=1.0, delta=0.2)
+    >>> float(X.cdf(0.3)) > 0
+    True
+    """
+    if tail not in _TAILS:
+        raise InputError(f"tail={tail!r} is not allowed; allowed: 'power', 'weibull'")
+    if tail not in _SCIPY_CLASSES:
+        from scipy import stats
+
+        _SCIPY_CLASSES[tail] = stats.make_distribution(_ScipyAdapter(tail))
+    return _SCIPY_CLASSES[tail]
+
+
+class _ScipyAdapter:
+    """The interface ``scipy.stats.make_distribution`` expects.
+
+    Every method receives the parameters as arrays broadcast against its argument; the
+    grafted constants need a scalar root solve, so each distinct parameter set is built once
+    (cached) and evaluated on its share of the elements.
+    """
+
+    __make_distribution_version__ = "1.16.0"
+
+    def __init__(self, tail: str) -> None:
+        self._tail = tail
+        self.parameters = {
+            "m": {"endpoints": (0, math.inf), "typical": (5.0, 50.0)},
+            "p_gr": {"endpoints": (0, 1), "typical": (1e-5, 1e-2)},
+            "mu": {"endpoints": (0, math.inf), "typical": (0.5, 2.0)},
+            "delta": {"endpoints": (0, math.inf), "typical": (0.05, 0.4)},
+        }
+        self.support = (0.0, math.inf)
+        self._cache: dict = {}
+
+    def _dist(self, key) -> GraftedGaussWeibull:
+        d = self._cache.get(key)
+        if d is None:
+            d = GraftedGaussWeibull(m=key[0], p_gr=key[1], mu=key[2], delta=key[3],
+                                    tail=self._tail)
+            self._cache[key] = d
+        return d
+
+    def _apply(self, name, x, m, p_gr, mu, delta):
+        x, m, p_gr, mu, delta = np.broadcast_arrays(*(np.asarray(a, float)
+                                                    for a in (x, m, p_gr, mu, delta)))
+        out = np.empty(x.shape)
+        keys = np.stack([m.ravel(), p_gr.ravel(), mu.ravel(), delta.ravel()], axis=1)
+        flat_x, flat_out = x.ravel(), out.reshape(-1)
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        for k, key in enumerate(uniq):
+            sel = inverse.ravel() == k
+            flat_out[sel] = getattr(self._dist(tuple(key)), name)(flat_x[sel])
+        return out
+
+    def pdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("pdf", x, m, p_gr, mu, delta)
+
+    def logpdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("logpdf", x, m, p_gr, mu, delta)
+
+    def cdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("cdf", x, m, p_gr, mu, delta)
+
+    def logcdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("logcdf", x, m, p_gr, mu, delta)
+
+    def ccdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("sf", x, m, p_gr, mu, delta)
+
+    def logccdf(self, x, *, m, p_gr, mu, delta):
+        return self._apply("logsf", x, m, p_gr, mu, delta)
+
+    def icdf(self, p, *, m, p_gr, mu, delta):
+        return self._apply("ppf", p, m, p_gr, mu, delta)
+
+    def iccdf(self, p, *, m, p_gr, mu, delta):
+        return self._apply("isf", p, m, p_gr, mu, delta)
+
+    def moment(self, order, kind="raw", *, m, p_gr, mu, delta):
+        if order not in (1, 2) or kind not in ("raw", "central"):
+            return None
+        if kind == "central" and order == 1:
+            return None
+        name = "_raw1" if (kind, order) == ("raw", 1) else ("_raw2" if kind == "raw" else "_var")
+        return self._apply(name, np.zeros(np.shape(m)), m, p_gr, mu, delta)
+
+    def sample(self, shape, *, m, p_gr, mu, delta, rng):
+        z = rng.standard_normal(shape)
+        return self._apply("ppf_from_normal", z, m, p_gr, mu, delta)
