@@ -131,10 +131,10 @@ class FacetLaw:
             if h.size != m:
                 raise InputError(f"h has {h.size} values but there are {m} facet lengths")
         if m and not (np.all(np.isfinite(lengths)) and lengths.min() > 0):
-            bad = lengths[~(np.isfinite(lengths) & (lengths > 0))][0]
+            bad = float(lengths[~(np.isfinite(lengths) & (lengths > 0))][0])
             raise InputError(f"facet length {bad!r} m must be positive and finite")
         if m and not (np.all(np.isfinite(h)) and h.min() > 0):
-            bad = h[~(np.isfinite(h) & (h > 0))][0]
+            bad = float(h[~(np.isfinite(h) & (h > 0))][0])
             raise InputError(f"random-field value h = {bad!r} must be positive and finite")
 
         E0, alpha = material.E0, material.alpha
