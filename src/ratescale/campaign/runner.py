@@ -1,0 +1,323 @@
+"""Run a campaign: local worker processes (default) or a Dask distributed cluster.
+
+The driver owns the store: it checks what is already recorded (corrupt records are moved to
+``quarantine/`` and redone), sends the remaining tasks to the workers largest first, and writes
+each outcome as it arrives. A worker only computes: it returns plain arrays and scalars, so
+records are written by one process, atomically, and the store needs no shared file system.
+Seeds come from the task coordinates only, so records do not depend on the backend, the number
+of workers, the order of completion or on resumption after a kill.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import os
+import pathlib
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from typing import Any, Callable, Iterator
+
+from ratescale.campaign.spec import CampaignSpec
+from ratescale.campaign.store import Store, prepare_store
+from ratescale.campaign.tasks import (Task, TaskOutcome, execute_task, largest_first, make_tasks,
+                                      simulation_parameters)
+from ratescale.errors import InputError
+
+#: Environment given to local worker processes: one thread each, the pool is the parallelism.
+WORKER_ENV = {
+    "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1",
+}
+#: How many times a local pool may lose a worker process before the rest are marked failed.
+MAX_POOL_RESTARTS = 3
+
+TaskFunction = Callable[[Task, Any], Any]
+
+
+@dataclass(frozen=True)
+class RunReport:
+    """What one :func:`run_campaign` call did.
+
+    Attributes
+    ----------
+    store : pathlib.Path
+    n_tasks : int
+        Tasks in the spec.
+    already_done : int
+        Tasks found recorded and intact (skipped).
+    skipped_failed : int
+        Failed tasks not retried (no ``retry_failed``).
+    corrupt : int
+        Records found corrupt, quarantined and re-run.
+    ran : int
+        Tasks executed in this call.
+    succeeded, failed : int
+        Outcomes of the executed tasks.
+    wall_s : float
+        Wall time of the call, s.
+    backend : str
+        ``"local:N"``, ``"inline"`` or ``"dask:ADDRESS"``.
+    superseded : pathlib.Path or None
+        Where ``new_store`` moved an old store of another spec.
+    """
+
+    store: pathlib.Path
+    n_tasks: int
+    already_done: int
+    skipped_failed: int
+    corrupt: int
+    ran: int
+    succeeded: int
+    failed: int
+    wall_s: float
+    backend: str
+    superseded: pathlib.Path | None = None
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for processes started inside the block (then restore)."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _failed_outcome(task: Task, error: str, tb: str | None = None) -> TaskOutcome:
+    return TaskOutcome(task=task, ok=False, summary=None, curves=None, fields=None, error=error,
+                       traceback=tb or "", log="", wall_s=0.0, host="", pid=0,
+                       started_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+
+
+def _run_inline(tasks, params, task_fn) -> Iterator[TaskOutcome]:
+    for task in tasks:
+        yield execute_task(task, params, task_fn)
+
+
+def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
+    """Local process pool; a pool that loses a worker (crash, OOM kill) is restarted."""
+    pending = list(tasks)
+    restarts = 0
+    # spawn: workers start clean (no copied locks or threads of the driver, e.g. the progress
+    # bar) and read the one-thread environment when they import numpy.
+    context = multiprocessing.get_context("spawn")
+    with _environment(WORKER_ENV):
+        while pending:
+            pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context)
+            futures = {pool.submit(execute_task, t, params, task_fn): t for t in pending}
+            finished: set[str] = set()
+            broken = False
+            try:
+                for future in cf.as_completed(futures):
+                    task = futures[future]
+                    try:
+                        outcome = future.result()
+                    except cf.process.BrokenProcessPool:
+                        broken = True
+                        break
+                    except Exception as err:  # e.g. an unpicklable result
+                        import traceback
+
+                        outcome = _failed_outcome(task, f"{type(err).__name__}: {err}",
+                                                  traceback.format_exc())
+                    finished.add(task.task_id)
+                    yield outcome
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=not broken, cancel_futures=True)
+            pending = [t for t in pending if t.task_id not in finished]
+            if broken:
+                restarts += 1
+                if restarts > MAX_POOL_RESTARTS:
+                    for task in pending:
+                        yield _failed_outcome(
+                            task, f"BrokenProcessPool: a worker process died {restarts} times "
+                                  "(killed, out of memory or crashed) while this task was queued")
+                    return
+            else:
+                pending = []
+
+
+def _run_dask(tasks, params, task_fn, scheduler) -> Iterator[TaskOutcome]:
+    """Dask distributed: ``scheduler`` is an address (``tcp://host:8786``) or a Client."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler needs dask distributed: pip install 'ratescale[cluster]'"
+                         ) from None
+    own_client = not isinstance(scheduler, Client)
+    if own_client:
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise InputError(f"cannot reach the Dask scheduler {scheduler!r}: {err}") from None
+    else:
+        client = scheduler
+    try:
+        # Scatter the shared parameters once instead of pickling them into every task.
+        shared = client.scatter(params, broadcast=True)
+        n = len(tasks)
+        futures = {}
+        for rank, task in enumerate(tasks):
+            # Higher priority runs first: the order of ``tasks`` (largest first) is kept.
+            future = client.submit(execute_task, task, shared, task_fn, pure=False,
+                                   priority=n - rank, key=f"ratescale-{task.task_id}-"
+                                   f"{os.getpid()}-{time.time_ns()}")
+            futures[future] = task
+        for future in as_completed(futures):
+            task = futures.pop(future)
+            try:
+                outcome = future.result()
+            except Exception as err:  # KilledWorker and the like: the task is recorded failed
+                import traceback
+
+                outcome = _failed_outcome(task, f"{type(err).__name__}: {err}",
+                                          traceback.format_exc())
+            future.release()
+            yield outcome
+    finally:
+        if own_client:
+            client.close()
+
+
+class _Progress:
+    """Rich progress bar with done/failed counts and an ETA (or nothing when disabled)."""
+
+    def __init__(self, total: int, enabled: bool, description: str) -> None:
+        self.failed = 0
+        self._bar = None
+        if enabled and total:
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                       TimeElapsedColumn, TimeRemainingColumn)
+
+            self._bar = Progress(
+                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("failed {task.fields[failed]}"), TextColumn("elapsed"),
+                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                transient=False,
+            )
+            self._bar.start()
+            self._id = self._bar.add_task(description, total=total, failed=0)
+
+    def advance(self, ok: bool) -> None:
+        self.failed += not ok
+        if self._bar is not None:
+            self._bar.update(self._id, advance=1, failed=self.failed)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+
+def default_workers() -> int:
+    """Number of usable cores (the default of ``--workers``)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
+                 workers: int | None = None, scheduler: Any = None, retry_failed: bool = False,
+                 new_store: bool = False, task_fn: TaskFunction | None = None,
+                 progress: bool = False, on_outcome: Callable[[TaskOutcome], None] | None = None
+                 ) -> RunReport:
+    """Run (or resume) every task of ``spec`` that the store does not hold yet.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    store : path, optional
+        Store directory; default ``spec.store``.
+    workers : int, optional
+        Local worker processes (default: the number of cores); 0 runs the tasks in this
+        process, one after the other. Ignored with ``scheduler``.
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address (``tcp://host:8786``) or a connected client.
+    retry_failed : bool
+        Run the tasks recorded as failed again.
+    new_store : bool
+        If the store was made by another spec, move it aside and start a new one.
+    task_fn : callable, optional
+        ``task_fn(task, params)`` → object with ``summary()``, ``curves()``, ``fields()``;
+        default the discrete simulation. Must be picklable for worker processes.
+    progress : bool
+        Show a progress bar.
+    on_outcome : callable, optional
+        Called in the driver after each outcome has been written.
+
+    Raises
+    ------
+    InputError
+        Bad worker count, a store of another spec (without ``new_store``), a store in use.
+    """
+    start = time.perf_counter()
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 0):
+        raise InputError(f"workers = {workers!r} must be an integer >= 0 (0: in this process)")
+    workers = default_workers() if workers is None else workers
+    st, superseded = prepare_store(spec, store, new_store=new_store)
+    st.lock()
+    try:
+        st.remove_temporaries()
+        todo, done, skipped_failed, corrupt = [], 0, 0, 0
+        for task in make_tasks(spec):
+            state = st.check_record(task, arrays=True)
+            if state == "corrupt":
+                st.quarantine(task)
+                corrupt += 1
+                todo.append(task)
+            elif state == "done":
+                done += 1
+            elif state == "failed" and not retry_failed:
+                skipped_failed += 1
+            else:
+                todo.append(task)
+        todo = largest_first(todo)
+        params = simulation_parameters(spec)
+        if scheduler is not None:
+            backend = f"dask:{getattr(scheduler, 'scheduler_address', None) or scheduler}"
+            outcomes = _run_dask(todo, params, task_fn, scheduler)
+        elif workers == 0:
+            backend = "inline"
+            outcomes = _run_inline(todo, params, task_fn)
+        else:
+            backend = f"local:{workers}"
+            outcomes = _run_local(todo, params, task_fn, min(workers, max(1, len(todo))))
+        bar = _Progress(len(todo), progress, f"{spec.name} ({backend})")
+        succeeded = failed = 0
+        try:
+            for outcome in outcomes:
+                st.write_outcome(outcome)
+                succeeded += outcome.ok
+                failed += not outcome.ok
+                bar.advance(outcome.ok)
+                if on_outcome is not None:
+                    on_outcome(outcome)
+        finally:
+            bar.close()
+            if hasattr(outcomes, "close"):
+                outcomes.close()
+            st.write_tables()
+        report = RunReport(store=st.path, n_tasks=spec.n_tasks, already_done=done,
+                           skipped_failed=skipped_failed, corrupt=corrupt, ran=len(todo),
+                           succeeded=succeeded, failed=failed,
+                           wall_s=time.perf_counter() - start, backend=backend,
+                           superseded=superseded)
+        st.note_run({"finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                     "backend": backend, "ran": report.ran, "succeeded": succeeded,
+                     "failed": failed, "corrupt_redone": corrupt,
+                     "wall_s": round(report.wall_s, 3)})
+        return report
+    finally:
+        st.unlock()

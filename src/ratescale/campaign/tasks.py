@@ -1,0 +1,251 @@
+"""Tasks of a campaign and what a worker sends back; free of I/O.
+
+A task is one realization of one (size, rate) cell. :func:`execute_task` runs in the worker
+(a local process or a Dask worker): it calls the task function, turns its result into plain
+arrays and JSON scalars, captures the task's log lines, and never raises for a failing
+simulation — the failure travels back as a :class:`TaskOutcome` with its traceback.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import os
+import socket
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ratescale.campaign.seeds import task_seed
+from ratescale.campaign.spec import CampaignSpec, _thaw
+
+
+@dataclass(frozen=True)
+class Task:
+    """One realization of one (size, rate) cell.
+
+    Attributes
+    ----------
+    task_id : str
+        ``"d{size_index:02d}-r{rate_index:02d}-n{realization:05d}"``; also the record's file name.
+    size_index, rate_index, realization : int
+        Coordinates in the campaign grid.
+    size_m : float
+        Specimen size D in m.
+    rate_per_s : float
+        Strain rate in 1/s.
+    seed : int
+        63-bit seed from :func:`ratescale.campaign.seeds.task_seed`.
+    keep_fields : bool
+        Whether the record keeps the facet fields (damage maps).
+    """
+
+    task_id: str
+    size_index: int
+    rate_index: int
+    realization: int
+    size_m: float
+    rate_per_s: float
+    seed: int
+    keep_fields: bool
+
+
+def task_id(size_index: int, rate_index: int, realization: int) -> str:
+    """File-name-safe identifier of a task (sorts like its coordinates)."""
+    return f"d{size_index:02d}-r{rate_index:02d}-n{realization:05d}"
+
+
+def make_tasks(spec: CampaignSpec) -> list[Task]:
+    """Every task of ``spec`` in grid order (size, rate, realization)."""
+    tasks = []
+    for i, size in enumerate(spec.sizes):
+        for j, rate in enumerate(spec.rates):
+            for k in range(spec.realizations):
+                keep = spec.keep_fields == "all" or (spec.keep_fields == "first" and k == 0)
+                tasks.append(Task(task_id(i, j, k), i, j, k, float(size), float(rate),
+                                  task_seed(spec.root_seed, i, j, k), keep))
+    return tasks
+
+
+def largest_first(tasks: list[Task]) -> list[Task]:
+    """Order for load balance: the largest specimens (the longest tasks) first.
+
+    Within a size, lower rates first (they need more time steps to reach the peak).
+    """
+    return sorted(tasks, key=lambda t: (-t.size_m, t.rate_per_s, t.realization))
+
+
+def simulation_parameters(spec: CampaignSpec) -> dict:
+    """The picklable, task-independent inputs of the simulation (plain dicts, SI units)."""
+    return {
+        "thickness": spec.thickness,
+        "l_min": spec.l_min,
+        "material": _thaw(spec.material),
+        "field": _thaw(spec.field),
+        "solver": _thaw(spec.solver),
+    }
+
+
+def simulate_task(task: Task, params: Mapping[str, Any]):
+    """Default task function: one discrete simulation with the campaign's parameters.
+
+    The solver is imported here, in the worker, so that the campaign machinery does not
+    depend on it at import time. Empty ``material``/``field``/``solver`` tables mean the
+    solver's defaults.
+    """
+    from ratescale.discrete.realization import simulate_realization
+
+    material = field = options = None
+    if params["material"]:
+        from ratescale.discrete.material import Material
+
+        material = Material.from_mapping(params["material"])
+    if params["field"]:
+        from ratescale.meso.fields import FieldSpec
+
+        field = FieldSpec.from_mapping(params["field"])
+    if params["solver"]:
+        from ratescale.discrete.options import SolverOptions
+
+        options = SolverOptions.from_mapping(params["solver"])
+    return simulate_realization(
+        size=task.size_m, strain_rate=task.rate_per_s, seed=task.seed,
+        thickness=params["thickness"], l_min=params["l_min"], material=material, field=field,
+        options=options,
+    )
+
+
+@dataclass(frozen=True)
+class TaskOutcome:
+    """What a worker returns for one task (picklable, plain data).
+
+    Attributes
+    ----------
+    task : Task
+    ok : bool
+        True when the task function returned a result.
+    summary : dict or None
+        JSON scalars of the result (``Result.summary()``), non-finite floats as None.
+    curves : dict of str to ndarray or None
+        1-D arrays (``Result.curves()``).
+    fields : dict of str to ndarray or None
+        ``Result.fields()`` when ``task.keep_fields``, else None.
+    error, traceback : str or None
+        ``"Type: message"`` and the formatted traceback of a failure.
+    log : str
+        Log lines captured while the task ran.
+    wall_s : float
+        Wall time of the task in the worker, s.
+    host : str
+    pid : int
+    started_utc : str
+        ISO 8601 start time.
+    """
+
+    task: Task
+    ok: bool
+    summary: dict | None
+    curves: dict | None
+    fields: dict | None
+    error: str | None
+    traceback: str | None
+    log: str
+    wall_s: float
+    host: str
+    pid: int
+    started_utc: str
+
+
+def _json_scalar(key: str, value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"summary value {key!r} = {value!r} is not a JSON scalar")
+
+
+def _arrays(mapping: Mapping[str, Any], what: str) -> dict:
+    out = {}
+    for key, value in mapping.items():
+        if not isinstance(key, str) or not key.isidentifier():
+            raise TypeError(f"{what} name {key!r} must be an identifier")
+        out[key] = np.asarray(value)
+        if out[key].dtype == object:
+            raise TypeError(f"{what} {key!r} is not a numeric array")
+    return out
+
+
+class _ThreadLogHandler(logging.Handler):
+    """Collects log records of one thread (Dask runs several tasks per process in threads)."""
+
+    def __init__(self, stream: io.StringIO) -> None:
+        super().__init__(logging.DEBUG)
+        self.stream = stream
+        self.thread = threading.get_ident()
+        self.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.thread == self.thread:
+            self.stream.write(self.format(record) + "\n")
+
+
+def execute_task(task: Task, params: Mapping[str, Any],
+                 task_fn: Callable[[Task, Mapping[str, Any]], Any] | None = None) -> TaskOutcome:
+    """Run one task in a worker and package its outcome; never raises for a failing task.
+
+    Parameters
+    ----------
+    task : Task
+    params : Mapping
+        :func:`simulation_parameters` of the campaign.
+    task_fn : callable, optional
+        ``task_fn(task, params)`` returning an object with ``summary()``, ``curves()`` and
+        ``fields()``; default :func:`simulate_task`. Must be picklable (module level).
+    """
+    task_fn = simulate_task if task_fn is None else task_fn
+    buffer = io.StringIO()
+    handler = _ThreadLogHandler(buffer)
+    root = logging.getLogger()
+    old_level = root.level
+    root.addHandler(handler)
+    if root.level > logging.INFO or root.level == logging.NOTSET:
+        root.setLevel(logging.INFO)
+    started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    start = time.perf_counter()
+    summary = curves = fields = None
+    error = tb = None
+    # stdout of the task goes to its log only where no other task shares the process.
+    capture = threading.current_thread() is threading.main_thread()
+    try:
+        with contextlib.ExitStack() as stack:
+            if capture:
+                stack.enter_context(contextlib.redirect_stdout(buffer))
+                stack.enter_context(contextlib.redirect_stderr(buffer))
+            result = task_fn(task, params)
+            summary = {k: _json_scalar(k, v) for k, v in result.summary().items()}
+            curves = _arrays(result.curves(), "curve")
+            fields = _arrays(result.fields(), "field") if task.keep_fields else None
+    except Exception as err:  # a failing task must not stop the campaign; it is recorded
+        summary = curves = fields = None
+        error = f"{type(err).__name__}: {err}"
+        tb = traceback.format_exc()
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(old_level)
+    return TaskOutcome(
+        task=task, ok=error is None, summary=summary, curves=curves, fields=fields,
+        error=error, traceback=tb, log=buffer.getvalue(), wall_s=time.perf_counter() - start,
+        host=socket.gethostname(), pid=os.getpid(), started_utc=started,
+    )
