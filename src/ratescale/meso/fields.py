@@ -263,8 +263,11 @@ def _grid_axis(length: float, spacing: float, margin: float, axis: int) -> np.nd
 
 
 def _corr_1d(a: np.ndarray, b: np.ndarray, la: float) -> np.ndarray:
-    d = (a[:, None] - b[None, :]) / la
-    return np.exp(-(d * d))
+    """ρ_1(a_i − b_j) = exp(−((a_i − b_j)/l_a)²), shape (len(a), len(b)), in place."""
+    d = np.subtract.outer(a / la, b / la)
+    np.square(d, out=d)
+    np.negative(d, out=d)
+    return np.exp(d, out=d)
 
 
 def field_basis(size: Any, spec: FieldSpec) -> FieldBasis:
@@ -358,7 +361,11 @@ def _contract(
     used = [int(basis.modes[:, k].max()) + 1 for k in range(d)]
     tensor = np.zeros(used)
     tensor[tuple(basis.modes[:, k] for k in range(d))] = coeff
-    phis = [basis.eigenvectors[k][:, : used[k]] for k in range(d)]
+    # Contiguous copies: BLAS is several times slower on the strided column slice.
+    phis = [np.ascontiguousarray(basis.eigenvectors[k][:, : used[k]]) for k in range(d)]
+    first = int(np.argmax(used))
+    rest = [k for k in range(d) if k != first]
+    front = np.moveaxis(tensor, first, 0).reshape(used[first], -1)
     out = np.empty(x.shape[0])
     for start in range(0, x.shape[0], _BLOCK):
         xb = x[start : start + _BLOCK]
@@ -366,11 +373,12 @@ def _contract(
         for k in range(d):
             p = _corr_1d(xb[:, k], basis.axes[k], la) @ phis[k]
             proj.append(p * p if square else p)
-        # Contract the last axis first: (b, u_1…u_{d-1}) = P_d @ Tᵀ, then fold the others in.
-        acc = proj[-1] @ tensor.reshape(-1, used[-1]).T  # (b, u_1 … u_{d-1})
-        acc = acc.reshape((xb.shape[0],) + tuple(used[:-1]))
-        for k in range(d - 2, -1, -1):
-            # acc has shape (b, u_1, …, u_k); multiply by P_k over its last axis and sum.
+        # First contract, with one BLAS product, the axis that uses the most modes, so the
+        # intermediate (b, Π_{k≠first} u_k) stays small; then fold the others in, last first.
+        acc = proj[first] @ front  # (b, Π_{k≠first} u_k)
+        acc = acc.reshape((xb.shape[0],) + tuple(used[k] for k in rest))
+        for k in reversed(rest):
+            # acc has shape (b, u_…, u_k); multiply by P_k over its last axis and sum.
             acc = np.einsum("b...i,bi->b...", acc, proj[k])
         out[start : start + xb.shape[0]] = acc
     return out
