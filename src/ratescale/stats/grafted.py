@@ -28,7 +28,7 @@ from scipy import optimize, special
 
 from ratescale.errors import InputError
 
-__all__ = ["GraftedGaussWeibull", "scipy_class"]
+__all__ = ["GraftedBatch", "GraftedGaussWeibull", "scipy_class"]
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _TAILS = ("power", "weibull")
@@ -294,11 +294,11 @@ class GraftedGaussWeibull:
         x = np.asarray(x, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             log_t = self.m * (np.log(np.maximum(x, 0.0)) - self.log_s0)
-            tail = math.log(self.m) + log_t - np.log(x)
+            tail = np.log(self.m) + log_t - np.log(x)
             if self.tail == "weibull":
                 tail = tail - np.exp(log_t)
             z = self._z(x)
-            core = self.log_r_f - math.log(self.delta) - 0.5 * z * z - _LOG_SQRT_2PI
+            core = self.log_r_f - np.log(self.delta) - 0.5 * z * z - _LOG_SQRT_2PI
             out = np.where(x <= self.sigma_gr, tail, core)
         return np.where(x <= 0.0, -np.inf, out)
 
@@ -432,6 +432,37 @@ class GraftedGaussWeibull:
         if self.p_gr == 0.0:
             raise InputError("to_scipy() needs p_gr > 0 as a double; this one underflows")
         return scipy_class(self.tail)(m=self.m, p_gr=self.p_gr, mu=self.mu, delta=self.delta)
+
+
+class GraftedBatch:
+    """P grafted distributions with one tail form, evaluated together.
+
+    Parameters are stored as arrays of shape (P, 1) so that the log-space methods of
+    :class:`GraftedGaussWeibull` (borrowed below, not copied) broadcast against arguments of
+    shape (P, K): row i of the argument is evaluated with distribution i. Used by the
+    weakest-link model to compute whole size-effect curves in one pass.
+    """
+
+    _FIELDS = ("m", "log_p_gr", "mu", "delta", "sigma_gr", "z_gr", "log_s0", "log_r_f")
+
+    def __init__(self, dists) -> None:
+        dists = list(dists)
+        tails = {d.tail for d in dists}
+        if len(tails) != 1:
+            raise InputError(f"a GraftedBatch needs one tail form, got {sorted(tails)}")
+        self.tail = tails.pop()
+        for name in self._FIELDS:
+            setattr(self, name, np.array([getattr(d, name) for d in dists], float)[:, None])
+
+    _z = GraftedGaussWeibull._z
+    _tail_log_cdf_sf = GraftedGaussWeibull._tail_log_cdf_sf
+    _core_log_cdf_sf = GraftedGaussWeibull._core_log_cdf_sf
+    _log_cdf_sf = GraftedGaussWeibull._log_cdf_sf
+    _ppf_log = GraftedGaussWeibull._ppf_log
+    logcdf = GraftedGaussWeibull.logcdf
+    logsf = GraftedGaussWeibull.logsf
+    logpdf = GraftedGaussWeibull.logpdf
+    pdf = GraftedGaussWeibull.pdf
 
 
 _SCIPY_CLASSES: dict = {}

@@ -1,0 +1,847 @@
+"""Calibration of the rate-dependent finite weakest-link model on simulated strengths.
+
+The procedure of the paper (Le et al. 2018, "Comparison with rate-dependent weakest link
+model"), made explicit:
+
+1. At every strain rate, summarise the realizations per size: count, mean, std, standard error.
+2. At the **lowest** rate, fit the mean size-effect curve (Eq. 9) by weighted least squares
+   (weights 1/SE) for the static set (l0s, m0, P_gr0, mu_G0, delta_G0).
+3. At every other rate, with the static set fixed, fit (l0, m, P_gr, mu_G, delta_G) of the
+   fibre at that rate, i.e. the rate functions l0(rate), f = m/m0, g = P_gr/P_gr0,
+   p = mu_G/mu_G0, q = delta_G/delta_G0.
+4. After each fit, parameters that the data cannot identify -- a standard error of the log
+   parameter above ``FitOptions.identifiability_threshold`` (from the Jacobian of the weighted
+   residuals), a bound reached, or an RVE larger than every specimen -- are fixed one at a
+   time, as the paper does: l0 -> very large (``L_INF``) when every specimen is smaller than
+   the RVE; tail parameters held at the previous rate's values ("too short to be determined");
+   and the fit is repeated. Every fixed parameter is recorded with its reason.
+5. The standard-deviation size-effect curves (Eq. 10) are then *predicted*, not fitted, and
+   compared with the simulated ones.
+6. Beyond the paper: a maximum-likelihood fit over every realization, with the same sequence
+   (static set first, then rate by rate), and bootstrap confidence intervals (resampling the
+   realizations within each (size, rate) cell).
+
+All parameters are optimised as logarithms, so that bounds are positivity and the standard
+errors are relative. SI units throughout (m, Pa, 1/s). No file I/O here.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import optimize
+
+from ratescale.errors import InputError
+from ratescale.stats import likelihood as lk
+
+#: "Very large" RVE size (m) used where every specimen is smaller than the RVE (paper: l0 -> inf).
+L_INF = 1.0e3
+#: Names of the five per-rate slots (fibre parameters at one rate), in optimiser order.
+SLOTS = ("l0", "m", "p_gr", "mu", "delta")
+#: Their names in the static set and in the rate functions of the model file.
+STATIC_NAMES = ("l0s", "m0", "p_gr0", "mu0", "delta0")
+RATE_NAMES = ("l0", "f", "g", "p", "q")
+
+
+# --------------------------------------------------------------------------------------------
+# Data
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StrengthTable:
+    """One row per finished realization.
+
+    Attributes
+    ----------
+    size_m : ndarray, shape (k,)
+        Specimen size D (m).
+    rate_per_s : ndarray, shape (k,)
+        Applied strain rate (1/s).
+    strength_pa : ndarray, shape (k,)
+        Nominal strength sigma_N (Pa).
+    """
+
+    size_m: np.ndarray
+    rate_per_s: np.ndarray
+    strength_pa: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, size_m, rate_per_s, strength_pa) -> "StrengthTable":
+        """Validate and build; rows with a non-finite strength are rejected with a message."""
+        arrays = [np.asarray(a, dtype=float).ravel() for a in (size_m, rate_per_s, strength_pa)]
+        if not (arrays[0].size == arrays[1].size == arrays[2].size):
+            raise InputError("size, rate and strength columns must have the same length, got "
+                             f"{arrays[0].size}, {arrays[1].size}, {arrays[2].size}")
+        for name, a in zip(("size", "strain rate", "nominal strength"), arrays):
+            bad = ~np.isfinite(a) | (a <= 0)
+            if bad.any():
+                raise InputError(f"{int(bad.sum())} rows have a non-positive or non-finite "
+                                 f"{name} (first: {a[bad][0]!r}); all must be positive")
+        return cls(*arrays)
+
+    def __len__(self) -> int:
+        return int(self.size_m.size)
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    """Per (rate, size) statistics; arrays of shape (R, S), NaN where a cell has no data.
+
+    ``count`` is an int array; ``se`` is the standard error of the mean, std / sqrt(count).
+    """
+
+    sizes: np.ndarray
+    rates: np.ndarray
+    count: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    se: np.ndarray
+
+
+def summarise(table: StrengthTable) -> CellSummary:
+    """Group the table by (rate, size): count, mean, sample std (ddof=1) and standard error."""
+    sizes = np.unique(table.size_m)
+    rates = np.unique(table.rate_per_s)
+    shape = (rates.size, sizes.size)
+    count = np.zeros(shape, dtype=int)
+    mean = np.full(shape, np.nan)
+    std = np.full(shape, np.nan)
+    i_r = np.searchsorted(rates, table.rate_per_s)
+    i_s = np.searchsorted(sizes, table.size_m)
+    for r in range(rates.size):
+        for s in range(sizes.size):
+            x = table.strength_pa[(i_r == r) & (i_s == s)]
+            count[r, s] = x.size
+            if x.size:
+                mean[r, s] = x.mean()
+            if x.size > 1:
+                std[r, s] = x.std(ddof=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        se = std / np.sqrt(count)
+    return CellSummary(sizes=sizes, rates=rates, count=count, mean=mean, std=std, se=se)
+
+
+def table_from_store(store) -> StrengthTable:
+    """Read the finished realizations of a campaign store (``ratescale.campaign.store``)."""
+    t = store.table()
+    if "status" in t:
+        status = np.asarray(t["status"]).astype(str)
+        keep = np.isin(status, ("ok", "done", "finished", "success"))
+    else:
+        keep = np.ones(len(t["size_m"]), dtype=bool)
+    strength = np.asarray(t["nominal_strength_pa"], dtype=float)
+    keep &= np.isfinite(strength)
+    if not keep.any():
+        raise InputError("the store has no finished realizations with a nominal strength: "
+                         "nothing to fit yet; run the campaign first (ratescale campaign run)")
+    return StrengthTable.from_arrays(np.asarray(t["size_m"], dtype=float)[keep],
+                                     np.asarray(t["rate_per_s"], dtype=float)[keep],
+                                     strength[keep])
+
+
+# --------------------------------------------------------------------------------------------
+# Options and results
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FitOptions:
+    """Choices of the calibration (see ``docs/decisions/calibration.md``).
+
+    Attributes
+    ----------
+    min_realizations : int
+        Fewest realizations per (size, rate) cell for its mean and standard error to be used.
+    skip_incomplete : bool
+        Drop cells below ``min_realizations`` (and rates left with < 2 sizes) instead of
+        stopping with a message.
+    identifiability_threshold : float
+        A parameter whose log has a standard error above this (1.0: known only to within a
+        factor e) is declared non-identifiable and fixed.
+    prior_m0, prior_p_gr0 : float
+        Values the static tail parameters are fixed at when the mean curve cannot identify them.
+    bundle_count : {"ceil", "continuous"}
+        N_f in Eqs. (5), (6).
+    maximum_likelihood : bool
+        Also run the maximum-likelihood fit over every realization.
+    bootstrap : int
+        Bootstrap resamples for the maximum-likelihood confidence intervals (0: none).
+    confidence : float
+        Level of the bootstrap percentile intervals.
+    """
+
+    min_realizations: int = 5
+    skip_incomplete: bool = False
+    identifiability_threshold: float = 1.0
+    prior_m0: float = 30.0
+    prior_p_gr0: float = 1e-3
+    bundle_count: str = "ceil"
+    maximum_likelihood: bool = True
+    bootstrap: int = 20
+    confidence: float = 0.95
+
+    def __post_init__(self):
+        if self.min_realizations < 2:
+            raise InputError(f"min_realizations={self.min_realizations}: need >= 2 for a std")
+        if self.bundle_count not in ("ceil", "continuous"):
+            raise InputError(f"bundle_count={self.bundle_count!r}: allowed 'ceil', 'continuous'")
+        if self.bootstrap < 0:
+            raise InputError(f"bootstrap={self.bootstrap}: must be >= 0")
+        if not 0 < self.confidence < 1:
+            raise InputError(f"confidence={self.confidence}: must be in (0, 1)")
+        if not (self.prior_m0 > 0 and 0 < self.prior_p_gr0 < 1):
+            raise InputError("prior_m0 must be > 0 and prior_p_gr0 in (0, 1)")
+
+
+@dataclass(frozen=True)
+class RateFit:
+    """Fit at one strain rate: fibre parameters, their uncertainty and status.
+
+    Attributes
+    ----------
+    rate : float
+        Strain rate (1/s).
+    params : RateParameters
+        Fibre parameters at this rate (l0 in m, mu and delta in Pa).
+    log_se : dict
+        Standard error of the log of each slot name in ``SLOTS`` (NaN where fixed).
+    fixed : dict
+        Slot name -> reason, for the slots fixed instead of fitted.
+    sizes, mean, std, se : ndarray, shape (s,)
+        The simulated cells used (m, Pa).
+    model_mean, model_std : ndarray, shape (s,)
+        Model predictions at those sizes (Pa); the std is predicted, never fitted.
+    chi2 : float
+        Sum of squared weighted residuals of the mean fit.
+    """
+
+    rate: float
+    params: lk.RateParameters
+    log_se: dict
+    fixed: dict
+    sizes: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    se: np.ndarray
+    count: np.ndarray
+    model_mean: np.ndarray
+    model_std: np.ndarray
+    chi2: float
+
+    @property
+    def dof(self) -> int:
+        """Points minus fitted parameters."""
+        return int(self.sizes.size - (len(SLOTS) - len(self.fixed)))
+
+    @property
+    def r_squared(self) -> float:
+        """1 - SS_res/SS_tot of the mean curve (NaN when the means do not vary)."""
+        ss_tot = float(((self.mean - self.mean.mean()) ** 2).sum())
+        ss_res = float(((self.mean - self.model_mean) ** 2).sum())
+        return 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")
+
+    @property
+    def std_relative_error(self) -> np.ndarray:
+        """(predicted - simulated) / simulated std, per size."""
+        return (self.model_std - self.std) / self.std
+
+
+@dataclass(frozen=True)
+class MLFit:
+    """Maximum-likelihood fit over all realizations, with bootstrap intervals.
+
+    ``params[i]`` are the fibre parameters at ``rates[i]`` (``params[0]`` is the static set and
+    ``l0s = params[0].l0``); ``interval[name]`` is an array (R, 2) of percentile bounds of the
+    model-file quantity (``STATIC_NAMES`` at the lowest rate, ``RATE_NAMES`` above), NaN where
+    fixed or when no bootstrap was run; ``log_sd`` the bootstrap std of its logarithm.
+    """
+
+    rates: np.ndarray
+    params: tuple
+    free: tuple
+    log_likelihood: float
+    bootstrap: int
+    confidence: float
+    interval: dict = field(default_factory=dict)
+    log_sd: dict = field(default_factory=dict)
+    failures: int = 0
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Everything the calibration produced; ``model_dict()`` is the model file."""
+
+    rate_fits: tuple
+    options: FitOptions
+    ml: MLFit | None
+    notes: tuple
+
+    @property
+    def rates(self) -> np.ndarray:
+        """Strain rates of the fit (1/s), increasing; the first is the static rate."""
+        return np.array([rf.rate for rf in self.rate_fits])
+
+    @property
+    def static(self) -> lk.RateParameters:
+        """The static RVE set (l0 = l0s)."""
+        return self.rate_fits[0].params
+
+    def rate_functions(self) -> dict:
+        """Rate-function table of the model file: l0 (m), f, g, p, q per rate."""
+        s = self.static
+        ps = [rf.params for rf in self.rate_fits]
+        return {"rate": [float(r) for r in self.rates],
+                "l0": [p.l0 for p in ps],
+                "f": [p.m / s.m for p in ps],
+                "g": [p.p_gr / s.p_gr for p in ps],
+                "p": [p.mu / s.mu for p in ps],
+                "q": [p.delta / s.delta for p in ps]}
+
+    def model_dict(self) -> dict:
+        """The calibrated model in the ``ratescale-model/1`` format, with a ``fit`` record."""
+        s = self.static
+        return {"format": "ratescale-model/1",
+                "static_rve": {"l0": s.l0, "m": s.m, "p_gr": s.p_gr, "mu": s.mu,
+                               "delta": s.delta},
+                "rate_functions": self.rate_functions(),
+                "options": {"bundle_count": self.options.bundle_count, "tail": "power"},
+                "fit": self.report_dict()}
+
+    def report_dict(self) -> dict:
+        """Parameters, their uncertainty and status, residuals, R^2, std agreement (JSON-able)."""
+        per_rate = []
+        for i, rf in enumerate(self.rate_fits):
+            names = STATIC_NAMES if i == 0 else RATE_NAMES
+            values = _model_values(rf.params, self.static, i == 0)
+            per_rate.append({
+                "rate_per_s": rf.rate,
+                "parameters": {
+                    n: {"value": values[n],
+                        "relative_se": _finite(rf.log_se.get(slot, float("nan"))),
+                        "status": "fixed" if slot in rf.fixed else "fitted",
+                        **({"reason": rf.fixed[slot]} if slot in rf.fixed else {})}
+                    for n, slot in zip(names, SLOTS)},
+                "points": [{"size_m": float(d), "count": int(c), "mean_pa": float(m),
+                            "se_pa": float(e), "model_mean_pa": float(mm),
+                            "weighted_residual": float((mm - m) / e),
+                            "std_pa": float(sd), "predicted_std_pa": float(ms),
+                            "std_relative_error": float((ms - sd) / sd)}
+                           for d, c, m, e, mm, sd, ms in zip(rf.sizes, rf.count, rf.mean, rf.se,
+                                                             rf.model_mean, rf.std,
+                                                             rf.model_std)],
+                "chi2": rf.chi2, "dof": rf.dof, "r_squared": _finite(rf.r_squared),
+                "mean_rms_relative_error": float(np.sqrt(np.mean(
+                    ((rf.model_mean - rf.mean) / rf.mean) ** 2))),
+                "std_rms_relative_error": float(np.sqrt(np.mean(rf.std_relative_error ** 2))),
+            })
+        all_std = np.concatenate([rf.std_relative_error for rf in self.rate_fits])
+        out = {"method": "weighted least squares of the mean size-effect curve (Eq. 9) per "
+                         "rate, weights 1/SE; std curves (Eq. 10) predicted",
+               "identifiability_threshold": self.options.identifiability_threshold,
+               "bundle_count": self.options.bundle_count,
+               "rates": per_rate,
+               "std_prediction_rms_relative_error": float(np.sqrt(np.mean(all_std ** 2))),
+               "notes": list(self.notes)}
+        if self.ml is not None:
+            out["maximum_likelihood"] = _ml_dict(self.ml)
+        return out
+
+    def report_markdown(self) -> str:
+        """A human-readable fit report (Markdown tables)."""
+        return _markdown(self)
+
+
+def _finite(x: float):
+    return float(x) if np.isfinite(x) else None
+
+
+def _model_values(p: lk.RateParameters, s: lk.RateParameters, static: bool) -> dict:
+    if static:
+        return {"l0s": p.l0, "m0": p.m, "p_gr0": p.p_gr, "mu0": p.mu, "delta0": p.delta}
+    return {"l0": p.l0, "f": p.m / s.m, "g": p.p_gr / s.p_gr, "p": p.mu / s.mu,
+            "q": p.delta / s.delta}
+
+
+# --------------------------------------------------------------------------------------------
+# Mean-curve fit
+# --------------------------------------------------------------------------------------------
+def _params(x: np.ndarray) -> lk.RateParameters:
+    return lk.RateParameters(*np.exp(x))
+
+
+def _bounds(static: bool, sizes, mean, base: lk.RateParameters | None):
+    """Log-space bounds of the five slots.
+
+    They keep the model well defined and, above the static rate, keep the rate functions in a
+    physically plausible range around the static set ``base`` (f in [0.5, 100], g <= 100,
+    p in [0.2, 20], q in [0.05, 20]); without them a flat mean curve lets the optimiser trade a
+    degenerate tail (m -> 1) against the core.
+    """
+    d_min, d_max = float(sizes.min()), float(sizes.max())
+    m_lo, m_hi = float(np.nanmin(mean)), float(np.nanmax(mean))
+    if static:
+        lo = [1e-3 * d_min, 2.0, 1e-9, 0.2 * m_lo, 1e-3 * m_hi]
+        hi = [10.0 * d_max, 500.0, 0.2, 5.0 * m_hi, 2.0 * m_hi]
+    else:
+        b = base
+        lo = [0.2 * b.l0, 0.5 * b.m, 1e-15, max(0.2 * b.mu, 0.2 * m_lo), 0.05 * b.delta]
+        hi = [10.0 * d_max, 100.0 * b.m, min(0.2, 100.0 * b.p_gr), 20.0 * b.mu, 20.0 * b.delta]
+    return np.log(lo), np.log(hi)
+
+
+def _mean_model(x, sizes, static: bool, l0s, bundle):
+    p = _params(x)
+    return lk.moments(sizes, p, p.l0 if static else l0s, bundle)[0]
+
+
+def _lsq(x0, free, lo, hi, sizes, mean, se, static, l0s, bundle):
+    """Weighted least squares over the free slots; returns (x, jacobian over free, chi2)."""
+    idx = np.flatnonzero(free)
+
+    def resid(y):
+        x = x0.copy()
+        x[idx] = y
+        return (_mean_model(x, sizes, static, l0s, bundle) - mean) / se
+
+    y0 = np.clip(x0[idx], lo[idx] + 1e-9, hi[idx] - 1e-9)
+    res = optimize.least_squares(resid, y0, bounds=(lo[idx], hi[idx]), method="trf",
+                                 diff_step=1e-5, x_scale=1.0, max_nfev=400)
+    x = x0.copy()
+    x[idx] = res.x
+    return x, res.jac, float(2.0 * res.cost)
+
+
+def _log_se(jac: np.ndarray) -> np.ndarray:
+    """Standard errors of the log parameters from the Jacobian of the standardised residuals."""
+    jtj = jac.T @ jac
+    # pinv: a singular direction gives a huge (not an infinite or failing) variance.
+    cov = np.linalg.pinv(jtj, rcond=1e-12)
+    with np.errstate(invalid="ignore"):
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # A column with no sensitivity at all is plainly non-identifiable.
+    se[np.linalg.norm(jac, axis=0) < 1e-10] = np.inf
+    return se
+
+
+def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: np.ndarray,
+                  starts: list[np.ndarray], opts: FitOptions) -> RateFit:
+    """Fit one rate with the identify-and-fix loop described in the module docstring."""
+    l0s = None if static else base.l0
+    lo, hi = _bounds(static, sizes, mean, base)
+    d_max = float(sizes.max())
+    free = np.ones(len(SLOTS), dtype=bool)
+    fixed: dict[str, str] = {}
+    best = None
+    for x_start in starts:
+        cand = _lsq(np.asarray(x_start, float), free, lo, hi, sizes, mean, se, static, l0s,
+                    opts.bundle_count)
+        if best is None or cand[2] < best[2]:
+            best = cand
+    x, jac, chi2 = best
+    thr = opts.identifiability_threshold
+    for _ in range(len(SLOTS)):
+        idx = np.flatnonzero(free)
+        s = _log_se(jac)
+        at_bound = (np.abs(x[idx] - lo[idx]) < 1e-6) | (np.abs(x[idx] - hi[idx]) < 1e-6)
+        score = np.where(at_bound, np.inf, s)
+        l0_big = free[0] and math.exp(x[0]) >= d_max
+        if l0_big:
+            score[0] = np.inf
+        score[idx == 3] = -np.inf       # mu (the level) is always identified by the means
+        if not np.any(score > thr):
+            break
+        k = int(idx[np.argmax(score)])
+        name = SLOTS[k]
+        how = f"log-parameter standard error {s[np.argmax(score)]:.3g} > {thr:g}" \
+            if np.isfinite(s[np.argmax(score)]) else "no sensitivity of the mean curve"
+        if np.any(at_bound & (idx == k)):
+            how = "the fit ran into its bound"
+        if k == 0 and (l0_big or math.exp(x[0]) >= d_max):
+            x[0] = math.log(L_INF)
+            fixed[name] = (f"every specimen (D <= {d_max:.3g} m) is smaller than the RVE: "
+                           f"l0 set very large ({L_INF:g} m), as the paper does")
+        elif static and k in (1, 2):
+            x[k] = math.log(opts.prior_m0 if k == 1 else opts.prior_p_gr0)
+            fixed[name] = (f"tail not identifiable from the mean curve ({how}): fixed at the "
+                           f"prior {math.exp(x[k]):g}")
+        elif static and k == 4:
+            x[k] = math.log(float(std[0]))
+            fixed[name] = f"not identifiable ({how}): fixed at the std of the smallest size"
+        elif static:
+            fixed[name] = f"not identifiable ({how}): kept at its estimate"
+        else:
+            x[k] = prev[k]
+            what = "power-law tail too short to be determined (paper: above 7500/s)" \
+                if k in (1, 2) else "not identifiable"
+            fixed[name] = f"{what} ({how}): held at the previous rate's value"
+        free[k] = False
+        if not free.any():
+            break
+        x, jac, chi2 = _lsq(x, free, lo, hi, sizes, mean, se, static, l0s, opts.bundle_count)
+    log_se = dict.fromkeys(SLOTS, float("nan"))
+    if free.any():
+        for k, v in zip(np.flatnonzero(free), _log_se(jac)):
+            log_se[SLOTS[k]] = float(v)
+    p = _params(x)
+    l0s_used = p.l0 if static else l0s
+    model_mean, model_std = lk.moments(sizes, p, l0s_used, opts.bundle_count)
+    return RateFit(rate=float(rate), params=p, log_se=log_se, fixed=fixed, sizes=sizes,
+                   mean=mean, std=std, se=se, count=count, model_mean=model_mean,
+                   model_std=model_std, chi2=float((((model_mean - mean) / se) ** 2).sum()))
+
+
+def _static_starts(sizes, mean, std) -> list[np.ndarray]:
+    mu = 1.05 * float(mean[0])
+    delta = float(std[0])
+    out = []
+    for l0 in (0.3 * sizes[0], sizes[0], float(np.sqrt(sizes[0] * sizes[-1]))):
+        out.append(np.log([l0, 30.0, 1e-3, mu, delta]))
+    return out
+
+
+def _rate_starts(prev: np.ndarray, sizes, mean) -> list[np.ndarray]:
+    d_max = float(sizes.max())
+    x = prev.copy()
+    x[3] = math.log(float(mean[0]))
+    out = []
+    l0_prev = min(math.exp(prev[0]), d_max)
+    for l0 in {l0_prev, math.sqrt(l0_prev * d_max), 2.0 * d_max}:
+        y = x.copy()
+        y[0] = math.log(l0)
+        out.append(y)
+    return out
+
+
+def _select_cells(summary: CellSummary, opts: FitOptions) -> tuple[list, list[str]]:
+    """Cells usable for the fit per rate, or an InputError saying what is missing."""
+    notes: list[str] = []
+    if summary.sizes.size < 2:
+        raise InputError(
+            f"only one specimen size ({summary.sizes[0]:.3g} m) in the data: the size effect "
+            "needs at least 2 sizes (3 or more recommended); with one size only the mean and "
+            "std per rate can be reported (ratescale campaign summary)")
+    enough = summary.count >= opts.min_realizations
+    short = [(r, s) for r in range(summary.rates.size) for s in range(summary.sizes.size)
+             if 0 < summary.count[r, s] < opts.min_realizations]
+    ok_rates = [summary.rates[r] for r in range(summary.rates.size) if enough[r].sum() >= 2]
+    if short and not opts.skip_incomplete:
+        listing = ", ".join(f"{summary.rates[r]:g}/s at {summary.sizes[s] * 1e6:g} um has "
+                            f"{summary.count[r, s]}" for r, s in short[:8])
+        more = f" (and {len(short) - 8} more)" if len(short) > 8 else ""
+        can = (f"rates with >= 2 complete sizes: {', '.join(f'{r:g}' for r in ok_rates)} /s; "
+               "rerun with --skip-incomplete (skip_incomplete=True) to fit those"
+               if ok_rates else "no rate has two complete sizes yet; run more realizations")
+        raise InputError(f"too few realizations for a standard error (need >= "
+                         f"{opts.min_realizations} per size and rate): {listing}{more}; {can}")
+    cells = []
+    for r, rate in enumerate(summary.rates):
+        use = enough[r]
+        if use.sum() < 2:
+            notes.append(f"rate {rate:g}/s skipped: fewer than 2 sizes with >= "
+                         f"{opts.min_realizations} realizations")
+            continue
+        if (~use & (summary.count[r] > 0)).any():
+            notes.append(f"rate {rate:g}/s: sizes {summary.sizes[~use & (summary.count[r] > 0)]}"
+                         " m dropped (too few realizations)")
+        se = summary.se[r, use].copy()
+        floor = 1e-6 * summary.mean[r, use]
+        if (se < floor).any():
+            notes.append(f"rate {rate:g}/s: zero scatter at some sizes; standard error floored "
+                         "at 1e-6 of the mean")
+            se = np.maximum(se, floor)
+        cells.append((float(rate), summary.sizes[use], summary.mean[r, use], se,
+                      summary.std[r, use], summary.count[r, use]))
+    if not cells:
+        raise InputError(f"no strain rate has two sizes with >= {opts.min_realizations} "
+                         "realizations each: nothing can be fitted; run more realizations")
+    if cells[0][0] != summary.rates[0]:
+        notes.append(f"the static set comes from {cells[0][0]:g}/s, the lowest rate with data")
+    return cells, notes
+
+
+def fit_table(table: StrengthTable, options: FitOptions | None = None,
+              rng: np.random.Generator | None = None) -> FitResult:
+    """Calibrate the model on a table of realizations (see the module docstring).
+
+    Parameters
+    ----------
+    table : StrengthTable
+        One row per realization (sizes in m, rates in 1/s, strengths in Pa).
+    options : FitOptions, optional
+    rng : numpy.random.Generator, optional
+        Drives the bootstrap only; default ``numpy.random.default_rng(0)`` for reproducibility.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    InputError
+        Empty table, a single size, or cells with too few realizations (unless
+        ``options.skip_incomplete``); the message says what is missing and what can be done.
+    """
+    opts = options or FitOptions()
+    if len(table) == 0:
+        raise InputError("no realizations to fit: the table/store is empty; run the campaign "
+                         "first (ratescale campaign run)")
+    cells, notes = _select_cells(summarise(table), opts)
+    fits: list[RateFit] = []
+    prev = None
+    base = None
+    for rate, sizes, mean, se, std, count in cells:
+        static = prev is None
+        starts = _static_starts(sizes, mean, std) if static else _rate_starts(prev, sizes, mean)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rf = _fit_one_rate(sizes, mean, se, std, count, rate, static, base, prev, starts,
+                               opts)
+        fits.append(rf)
+        prev = np.log([rf.params.l0, rf.params.m, rf.params.p_gr, rf.params.mu,
+                       rf.params.delta])
+        if static:
+            base = rf.params
+    result = FitResult(rate_fits=tuple(fits), options=opts, ml=None, notes=tuple(notes))
+    if opts.maximum_likelihood:
+        rng = rng if rng is not None else np.random.default_rng(0)
+        used = [c[0] for c in cells]
+        keep = np.isin(table.rate_per_s, used)
+        for rate, sizes, *_ in cells:
+            keep &= ~((table.rate_per_s == rate) & ~np.isin(table.size_m, sizes))
+        sub = StrengthTable(table.size_m[keep], table.rate_per_s[keep], table.strength_pa[keep])
+        result = replace(result, ml=fit_maximum_likelihood(sub, result, rng))
+    return result
+
+
+def fit_store(store, options: FitOptions | None = None,
+              rng: np.random.Generator | None = None) -> FitResult:
+    """Calibrate on the finished realizations of a campaign store (see :func:`fit_table`)."""
+    return fit_table(table_from_store(store), options, rng)
+
+
+# --------------------------------------------------------------------------------------------
+# Maximum likelihood
+# --------------------------------------------------------------------------------------------
+def _nll(x, sizes_u, inverse, strength, static, l0s, bundle) -> float:
+    p = _params(x)
+    sp = lk.specimen_parameters(sizes_u, p, p.l0 if static else l0s, bundle)
+    spo = lk.SpecimenParameters(*(getattr(sp, f)[inverse] for f in sp.__dataclass_fields__))
+    ll = lk.log_pdf(strength, spo)
+    if not np.all(np.isfinite(ll)):
+        return 1e300
+    return float(-ll.sum())
+
+
+def _ml_rate(x0, free, sizes, strength, static, l0s, bundle, lo, hi) -> tuple[np.ndarray, float]:
+    sizes_u, inverse = np.unique(sizes, return_inverse=True)
+    idx = np.flatnonzero(free)
+
+    def obj(y):
+        x = x0.copy()
+        x[idx] = y
+        return _nll(x, sizes_u, inverse, strength, static, l0s, bundle)
+
+    y0 = np.clip(x0[idx], lo[idx] + 1e-9, hi[idx] - 1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = optimize.minimize(obj, y0, method="L-BFGS-B", bounds=list(zip(lo[idx], hi[idx])),
+                                options={"maxiter": 300})
+        # L-BFGS-B with numerical gradients can stop early on this surface; polish.
+        res2 = optimize.minimize(obj, res.x, method="Nelder-Mead",
+                                 options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 2000})
+    best = res2 if res2.fun < res.fun else res
+    y = np.clip(best.x, lo[idx], hi[idx])
+    x = x0.copy()
+    x[idx] = y
+    return x, -float(best.fun)
+
+
+def _ml_all(table: StrengthTable, rates, starts, frees, bundle):
+    xs, total = [], 0.0
+    l0s = None
+    base = None
+    for i, rate in enumerate(rates):
+        sel = table.rate_per_s == rate
+        sizes, strength = table.size_m[sel], table.strength_pa[sel]
+        static = i == 0
+        lo, hi = _bounds(static, np.unique(sizes), strength, base)
+        lo[0] = min(lo[0], math.log(L_INF))
+        hi[0] = max(hi[0], math.log(L_INF))
+        x, ll = _ml_rate(starts[i], frees[i], sizes, strength, static, l0s, bundle, lo, hi)
+        xs.append(x)
+        total += ll
+        if static:
+            l0s = math.exp(x[0])
+            base = _params(x)
+    return xs, total
+
+
+def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
+                           rng: np.random.Generator) -> MLFit:
+    """Maximum-likelihood fit over every realization, started from the mean-curve fit.
+
+    The free parameters are those of the mean-curve fit plus delta (the spread of the
+    realizations identifies it even where the mean curve does not); an l0 set very large
+    stays so. Confidence intervals come from ``mean_fit.options.bootstrap`` resamples of the
+    realizations within each (size, rate) cell, each refitted from the point estimate.
+    """
+    opts = mean_fit.options
+    rates = mean_fit.rates
+    starts, frees = [], []
+    for rf in mean_fit.rate_fits:
+        starts.append(np.log([rf.params.l0, rf.params.m, rf.params.p_gr, rf.params.mu,
+                              rf.params.delta]))
+        free = np.array([s not in rf.fixed for s in SLOTS])
+        # The spread of the realizations identifies delta and the RVE size even where the
+        # mean curve does not; an RVE larger than every specimen stays so.
+        free[4] = True
+        free[0] = not ("l0" in rf.fixed and rf.params.l0 >= L_INF)
+        frees.append(free)
+    xs, ll = _ml_all(table, rates, starts, frees, opts.bundle_count)
+    params = tuple(_params(x) for x in xs)
+    interval: dict = {}
+    log_sd: dict = {}
+    failures = 0
+    if opts.bootstrap > 0:
+        groups = {}
+        for i in range(len(table)):
+            groups.setdefault((table.size_m[i], table.rate_per_s[i]), []).append(i)
+        groups = [np.array(v) for v in groups.values()]
+        draws = []
+        for _ in range(opts.bootstrap):
+            pick = np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups])
+            boot = StrengthTable(table.size_m[pick], table.rate_per_s[pick],
+                                 table.strength_pa[pick])
+            bx, bll = _ml_all(boot, rates, xs, frees, opts.bundle_count)
+            if not np.isfinite(bll):
+                failures += 1
+                continue
+            draws.append(_model_log_values(bx))
+        if draws:
+            d = np.array(draws)                                   # (B, R, 5)
+            a = 0.5 * (1.0 - opts.confidence)
+            q = np.quantile(d, [a, 1.0 - a], axis=0)              # (2, R, 5)
+            sd = d.std(axis=0, ddof=1) if len(draws) > 1 else np.full(d.shape[1:], np.nan)
+            for k in range(len(SLOTS)):
+                for i in range(len(rates)):
+                    name = STATIC_NAMES[k] if i == 0 else RATE_NAMES[k]
+                    key = f"{name}@{rates[i]:g}"
+                    is_free = frees[i][k]
+                    interval[key] = [float(np.exp(q[0, i, k])), float(np.exp(q[1, i, k]))] \
+                        if is_free else [None, None]
+                    log_sd[key] = float(sd[i, k]) if np.isfinite(sd[i, k]) else None
+    return MLFit(rates=rates, params=params, free=tuple(tuple(bool(v) for v in f) for f in frees),
+                 log_likelihood=ll, bootstrap=opts.bootstrap, confidence=opts.confidence,
+                 interval=interval, log_sd=log_sd, failures=failures)
+
+
+def _model_log_values(xs) -> np.ndarray:
+    """Logs of the model-file quantities: static set, then ratios to it (shape (R, 5))."""
+    x = np.array(xs)
+    out = x.copy()
+    out[1:, 1:] = x[1:, 1:] - x[0, 1:]
+    return out
+
+
+def _ml_dict(ml: MLFit) -> dict:
+    static = ml.params[0]
+    rows = []
+    for i, (rate, p) in enumerate(zip(ml.rates, ml.params)):
+        vals = _model_values(p, static, i == 0)
+        names = STATIC_NAMES if i == 0 else RATE_NAMES
+        rows.append({"rate_per_s": float(rate), "parameters": {
+            n: {"value": vals[n], "status": "fitted" if ml.free[i][k] else "fixed",
+                "interval": ml.interval.get(f"{n}@{rate:g}"),
+                "log_sd": ml.log_sd.get(f"{n}@{rate:g}")}
+            for k, n in enumerate(names)}})
+    return {"method": "maximum likelihood over all realizations, rate by rate",
+            "log_likelihood": ml.log_likelihood, "bootstrap": ml.bootstrap,
+            "confidence": ml.confidence, "bootstrap_failures": ml.failures, "rates": rows}
+
+
+# --------------------------------------------------------------------------------------------
+# Report text
+# --------------------------------------------------------------------------------------------
+def _fmt(name: str, v: float) -> str:
+    if name in ("l0s", "l0"):
+        return "very large" if v >= L_INF else f"{v * 1e6:.4g} um"
+    if name in ("mu0", "delta0"):
+        return f"{v / 1e6:.4g} MPa"
+    return f"{v:.4g}"
+
+
+def _markdown(res: FitResult) -> str:
+    lines = ["# Calibration report", "",
+             "Mean size-effect curves fitted per strain rate (weighted least squares, weights "
+             "1/SE); standard-deviation curves predicted.", ""]
+    lines += ["## Parameters", "",
+              "| rate (1/s) | parameter | value | rel. SE | status |", "|---|---|---|---|---|"]
+    report = res.report_dict()
+    for row in report["rates"]:
+        for n, p in row["parameters"].items():
+            se = "" if p["relative_se"] is None else f"{p['relative_se']:.2g}"
+            status = p["status"] + (f": {p['reason']}" if "reason" in p else "")
+            lines.append(f"| {row['rate_per_s']:g} | {n} | {_fmt(n, p['value'])} | {se} | "
+                         f"{status} |")
+    lines += ["", "## Agreement", "",
+              "| rate (1/s) | D (um) | n | mean (MPa) | model (MPa) | resid/SE | std (MPa) | "
+              "predicted std (MPa) | std rel. err |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in report["rates"]:
+        for pt in row["points"]:
+            lines.append(f"| {row['rate_per_s']:g} | {pt['size_m'] * 1e6:.4g} | {pt['count']} | "
+                         f"{pt['mean_pa'] / 1e6:.4g} | {pt['model_mean_pa'] / 1e6:.4g} | "
+                         f"{pt['weighted_residual']:+.2f} | {pt['std_pa'] / 1e6:.3g} | "
+                         f"{pt['predicted_std_pa'] / 1e6:.3g} | "
+                         f"{pt['std_relative_error']:+.1%} |")
+    lines += ["", "| rate (1/s) | chi2 | dof | R^2 (mean) | RMS rel. err. mean | "
+              "RMS rel. err. std (predicted) |", "|---|---|---|---|---|---|"]
+    for row in report["rates"]:
+        r2 = "n/a" if row["r_squared"] is None else f"{row['r_squared']:.4f}"
+        lines.append(f"| {row['rate_per_s']:g} | {row['chi2']:.3g} | {row['dof']} | {r2} | "
+                     f"{row['mean_rms_relative_error']:.2%} | "
+                     f"{row['std_rms_relative_error']:.1%} |")
+    lines.append("")
+    lines.append(f"Overall RMS relative error of the predicted std: "
+                 f"{report['std_prediction_rms_relative_error']:.1%}.")
+    if res.ml is not None:
+        ml = report["maximum_likelihood"]
+        lines += ["", "## Maximum likelihood (all realizations)", "",
+                  f"log-likelihood {ml['log_likelihood']:.6g}; {ml['bootstrap']} bootstrap "
+                  f"resamples, {ml['confidence']:.0%} percentile intervals.", "",
+                  "| rate (1/s) | parameter | value | interval | status |", "|---|---|---|---|---|"]
+        for row in ml["rates"]:
+            for n, p in row["parameters"].items():
+                iv = p["interval"]
+                ivs = "" if not iv or iv[0] is None else f"[{_fmt(n, iv[0])}, {_fmt(n, iv[1])}]"
+                lines.append(f"| {row['rate_per_s']:g} | {n} | {_fmt(n, p['value'])} | {ivs} | "
+                             f"{p['status']} |")
+    if res.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in res.notes]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# Reading a model back (for predictions in the report and the FE export)
+# --------------------------------------------------------------------------------------------
+def rate_parameters(model: dict, rate: float) -> tuple[lk.RateParameters, float]:
+    """Fibre parameters at ``rate`` from a ``ratescale-model/1`` dict, and l0s (m).
+
+    Rate functions are interpolated piecewise-linearly in log10(rate), flat beyond the ends,
+    as the model file defines them.
+    """
+    try:
+        s = model["static_rve"]
+        rfn = model["rate_functions"]
+        table_rates = np.asarray(rfn["rate"], dtype=float)
+        cols = {k: np.asarray(rfn[k], dtype=float) for k in ("l0", "f", "g", "p", "q")}
+        static = lk.RateParameters(float(s["l0"]), float(s["m"]), float(s["p_gr"]),
+                                   float(s["mu"]), float(s["delta"]))
+    except (KeyError, TypeError, ValueError) as err:
+        from ratescale.errors import ModelFileError
+
+        raise ModelFileError(f"model is not a ratescale-model/1 document: {err}") from None
+    lr = np.log10(table_rates)
+    at = lambda k: float(np.interp(math.log10(rate), lr, cols[k]))  # noqa: E731
+    p = lk.RateParameters(l0=at("l0"), m=static.m * at("f"), p_gr=static.p_gr * at("g"),
+                          mu=static.mu * at("p"), delta=static.delta * at("q"))
+    return p, static.l0
