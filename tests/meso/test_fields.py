@@ -348,6 +348,11 @@ def test_from_mapping_rejects_unknown_keys_and_parses_units():
     assert spec.spacing == pytest.approx(5e-6)
     assert spec.grid_margin == pytest.approx(30e-6)
     assert F.FieldSpec.from_mapping({}) == F.FieldSpec()
+    # The campaign store records dataclasses.asdict(spec) (None for the derived lengths).
+    import dataclasses
+
+    other = F.FieldSpec(dimension=3, trace_fraction=0.995, margin=0.0)
+    assert F.FieldSpec.from_mapping(dataclasses.asdict(other)) == other
     with pytest.raises(InputError, match="mapping"):
         F.FieldSpec.from_mapping([("dimension", 3)])
 
