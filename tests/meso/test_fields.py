@@ -372,3 +372,31 @@ def test_bad_geometry_inputs(spec):
         F.gaussian_field(np.zeros((5, 3)), SIZE_200, spec, 42)
     with pytest.raises(InputError, match="nodes"):
         F.field_basis([1.0, 1.0, 1e-5], spec)  # 1 m at 6 µm: far beyond the node limit
+
+
+@pytest.mark.slow
+def test_empirical_covariance_matches_exact_generator_covariance_tightly(spec):
+    """3000 realizations × 9 pairs per lag: Fisher-z 3 σ ≈ 0.018, against the exact
+    Cov/√(Var Var) of the generator (not the model, whose difference ≤ ε ≈ 0.01 would be at
+    the resolution of this test)."""
+    basis = F.field_basis(SIZE_MC, spec)
+    anchors = _anchors()
+    n = anchors.shape[0]
+    lags = (0.25, 0.5, 1.0, 1.5, 2.0)
+    unit = np.array([[math.cos(0.3), math.sin(0.3), 0.0]])
+    pts = np.concatenate([anchors] + [anchors + lag * LA * unit for lag in lags])
+    values = np.stack(
+        [
+            F.gaussian_field(pts, SIZE_MC, spec, np.random.default_rng([99, s]), basis=basis)
+            for s in range(3000)
+        ]
+    )
+    eps = F.point_variance_error(pts, SIZE_MC, spec, basis=basis)
+    for i, lag in enumerate(lags):
+        a = values[:, :n].ravel()
+        b = values[:, n * (i + 1) : n * (i + 2)].ravel()
+        cov = F.gaussian_covariance(anchors, pts[n * (i + 1) : n * (i + 2)], SIZE_MC, spec,
+                                    basis=basis)
+        exact = np.mean(cov / np.sqrt((1 - eps[:n]) * (1 - eps[n * (i + 1) : n * (i + 2)])))
+        r = np.corrcoef(a, b)[0, 1]
+        assert abs(np.arctanh(r) - np.arctanh(exact)) < 3 / math.sqrt(a.size - 3), (lag, r, exact)
