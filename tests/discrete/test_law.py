@@ -318,7 +318,7 @@ def test_shear_slope_cap_is_counted():
 # --- kernel versus reference, purity -------------------------------------------------------
 
 
-@pytest.mark.parametrize("m", [700, PARALLEL_MIN_FACETS + 1])
+@pytest.mark.parametrize("m", [700, 2 * PARALLEL_MIN_FACETS + 1])
 def test_numba_kernel_agrees_with_numpy_reference(m):
     rng = np.random.default_rng(m)
     law = FacetLaw.build(ALN, rng.uniform(3e-6, 14e-6, m), rng.uniform(0.3, 2.0, m))

@@ -32,8 +32,9 @@ from ratescale.discrete.material import Material
 from ratescale.errors import InputError
 
 _HALF_PI = 0.5 * math.pi
-#: Below this many facets the serial kernel is used (thread start-up costs more than it saves).
-PARALLEL_MIN_FACETS = 20_000
+#: Below this many facets the kernel runs on one thread (thread start-up costs more than it
+#: saves, and on a shared machine a second thread can stall a small call for a whole time slice).
+PARALLEL_MIN_FACETS = 4096
 
 
 @dataclass(frozen=True)
@@ -225,11 +226,19 @@ class FacetLaw:
             History including this strain; commit it only if the step converged.
         """
         strain = self._check(strain, state)
-        kernel = _kernel_parallel if self.n_facets >= PARALLEL_MIN_FACETS else _kernel_serial
-        traction, en, et, om = kernel(
-            strain, state.e_n_max, state.e_t_max, state.omega, self.ft, self.Kt, self.n_t,
-            self.E0, self.alpha, self.eta, self.mu, self.psi0,
-        )
+        args = (strain, state.e_n_max, state.e_t_max, state.omega, self.ft, self.Kt, self.n_t,
+                self.E0, self.alpha, self.eta, self.mu, self.psi0)
+        threads = numba.get_num_threads()
+        if self.n_facets < PARALLEL_MIN_FACETS and threads > 1:
+            # The prange kernel on one thread beats a plain range loop (measured ~2x, see
+            # docs/decisions/law.md), so small calls use it with the thread count lowered.
+            numba.set_num_threads(1)
+            try:
+                traction, en, et, om = _kernel(*args)
+            finally:
+                numba.set_num_threads(threads)
+        else:
+            traction, en, et, om = _kernel(*args)
         return traction, FacetState(en, et, om)
 
     def evaluate_reference(
@@ -286,10 +295,10 @@ def evaluate_reference(
     return traction, FacetState(en_max, et_max, omega)
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
                 traction, en_new, et_new, om_new):
-    """Spec §8.C for facet k, written into the output arrays (shared by both kernels)."""
+    """Spec §8.C for facet k, written into the output arrays."""
     sqa = math.sqrt(alpha)
     e_n = strain[k, 0]
     e_l = strain[k, 1]
@@ -331,21 +340,9 @@ def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, 
     traction[k, 2] = secant * alpha * E0 * e_m
 
 
-@numba.njit(cache=True, fastmath=False)
-def _kernel_serial(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0):
-    m = strain.shape[0]
-    traction = np.empty((m, 3))
-    en_new = np.empty(m)
-    et_new = np.empty(m)
-    om_new = np.empty(m)
-    for k in range(m):
-        _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
-                    traction, en_new, et_new, om_new)
-    return traction, en_new, et_new, om_new
-
-
-@numba.njit(cache=True, fastmath=False, parallel=True)
-def _kernel_parallel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0):
+@numba.njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
+def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0):
+    """All facets, numba-parallel over facets; same arguments and returns as the reference."""
     m = strain.shape[0]
     traction = np.empty((m, 3))
     en_new = np.empty(m)
