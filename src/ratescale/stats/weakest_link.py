@@ -137,7 +137,7 @@ class RateFunctions:
             bad = ~np.isfinite(a) | (a <= 0)
             if bad.any():
                 raise InputError(f"rate_functions.{name}[{int(np.argmax(bad))}]="
-                                 f"{a[bad][0]!r} must be positive and finite")
+                                 f"{float(a[bad][0])!r} must be positive and finite")
             a.setflags(write=False)
             arrays[name] = a
         k = arrays["rate"].size
@@ -149,7 +149,8 @@ class RateFunctions:
             i = int(np.argmax(d <= 0))
             raise InputError(
                 f"rate_functions.rate must be strictly increasing: rate[{i}]="
-                f"{arrays['rate'][i]!r} is followed by rate[{i + 1}]={arrays['rate'][i + 1]!r}")
+                f"{float(arrays['rate'][i])!r} is followed by "
+                f"rate[{i + 1}]={float(arrays['rate'][i + 1])!r}")
         for name, a in arrays.items():
             object.__setattr__(self, name, a)
 
@@ -162,7 +163,7 @@ class RateFunctions:
         """Interpolated l0, f, g, p, q at the given rate(s), 1/s; arrays of rate's shape."""
         r = np.asarray(rate, dtype=float)
         if np.any(~np.isfinite(r) | (r <= 0)):
-            bad = r[~np.isfinite(r) | (r <= 0)].ravel()[0]
+            bad = float(r[~np.isfinite(r) | (r <= 0)].ravel()[0])
             raise InputError(f"strain rate {bad!r} must be positive and finite (1/s)")
         lr = np.log10(r)
         table = np.log10(self.rate)
@@ -437,7 +438,7 @@ class RateDependentWeakestLink:
         bad = self.static_rve.p_gr * self.rate_functions.g >= 1.0
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(f"rate_functions.g[{i}]={self.rate_functions.g[i]!r} makes "
+            raise InputError(f"rate_functions.g[{i}]={float(self.rate_functions.g[i])!r} makes "
                              f"P_gr0·g = {self.static_rve.p_gr * self.rate_functions.g[i]:g}; "
                              "allowed: P_gr0·g < 1")
 
@@ -446,7 +447,7 @@ class RateDependentWeakestLink:
         """RVE parameters (Eqs. 3, 5–8) for sizes D (m) and rates ε̇ (1/s), broadcast."""
         size = np.asarray(size, dtype=float)
         if np.any(~np.isfinite(size) | (size <= 0)):
-            bad = size[~np.isfinite(size) | (size <= 0)].ravel()[0]
+            bad = float(size[~np.isfinite(size) | (size <= 0)].ravel()[0])
             raise InputError(f"size {bad!r} must be a positive finite length (m)")
         if length is None:
             length = size
