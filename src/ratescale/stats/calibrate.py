@@ -265,6 +265,8 @@ class MLFit:
     interval: dict = field(default_factory=dict)
     log_sd: dict = field(default_factory=dict)
     failures: int = 0
+    fixed: tuple = ()
+    log_se: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -412,23 +414,85 @@ def _lsq(x0, free, lo, hi, sizes, mean, se, static, l0s, bundle):
 
 
 def _log_se(jac: np.ndarray) -> np.ndarray:
-    """Standard errors of the log parameters from the Jacobian of the standardised residuals."""
-    jtj = jac.T @ jac
-    # pinv: a singular direction gives a huge (not an infinite or failing) variance.
-    cov = np.linalg.pinv(jtj, rcond=1e-12)
-    with np.errstate(invalid="ignore"):
-        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    # A column with no sensitivity at all is plainly non-identifiable.
+    """Standard errors of the log parameters from the Jacobian of the standardised residuals.
+
+    The covariance is (J^T J)^-1 through its eigen-decomposition (see
+    :func:`_sd_from_curvature`); a column without any sensitivity gives an infinite one.
+    """
+    w, vec = np.linalg.eigh(jac.T @ jac)
+    se = _sd_from_curvature(w, vec)
     se[np.linalg.norm(jac, axis=0) < 1e-10] = np.inf
     return se
 
 
+def _sd_from_curvature(w: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """sqrt(diag(H^-1)) from the eigenpairs of a curvature matrix H.
+
+    Eigenvalues are floored at 1e-12 of the largest (a flat or negative direction does not
+    make its parameters "exactly known", as a pseudo-inverse would): their parameters get a
+    huge, finite variance and show up as non-identifiable.
+    """
+    floor = 1e-12 * max(float(np.abs(w).max()), 1e-300)
+    return np.sqrt((vec**2 / np.maximum(w, floor)[None, :]).sum(axis=1))
+
+
+def _fix_rule(k: int, x, static: bool, prev, std, d_max: float, how: str,
+              opts: FitOptions) -> tuple[float, str]:
+    """Value and reason for fixing slot ``k`` (the paper's rules, see the module docstring)."""
+    if k == 0 and math.exp(x[0]) >= d_max:
+        return math.log(L_INF), (f"every specimen (D <= {d_max:.3g} m) is smaller than the "
+                                 f"RVE: l0 set very large ({L_INF:g} m), as the paper does")
+    if static and k in (1, 2):
+        v = opts.prior_m0 if k == 1 else opts.prior_p_gr0
+        return math.log(v), f"tail not identifiable ({how}): fixed at the prior {v:g}"
+    if static and k == 4:
+        return math.log(float(std[0])), (f"not identifiable ({how}): fixed at the std of the "
+                                         "smallest size")
+    if static:
+        return float(x[k]), f"not identifiable ({how}): kept at its estimate"
+    what = ("power-law tail too short to be determined (paper: above 7500/s)"
+            if k in (1, 2) else "not identifiable")
+    return float(prev[k]), f"{what} ({how}): held at the previous rate's value"
+
+
+def _identify(x, free, fixed, sizes, mean, se, std, static, l0s, prev, lo, hi, opts, fit):
+    """Fix non-identifiable slots one at a time (worst first), refitting after each."""
+    jac, chi2 = fit["jac"], fit["chi2"]
+    thr = opts.identifiability_threshold
+    d_max = float(sizes.max())
+    while free.any():
+        idx = np.flatnonzero(free)
+        s = _log_se(jac)
+        at_bound = (np.abs(x[idx] - lo[idx]) < 1e-6) | (np.abs(x[idx] - hi[idx]) < 1e-6)
+        score = np.where(at_bound, np.inf, s)
+        if free[0] and math.exp(x[0]) >= d_max:
+            score[idx == 0] = np.inf    # an RVE above every specimen: the curve ignores l0
+        score[idx == 3] = -np.inf       # mu (the level) is always identified by the means
+        if not np.any(score > thr):
+            break
+        j = int(np.argmax(score))
+        k = int(idx[j])
+        how = (f"log-parameter standard error {s[j]:.3g} > {thr:g}" if np.isfinite(s[j])
+               else "the mean curve does not depend on it")
+        if at_bound[j]:
+            how = "the fit ran into its bound"
+        x[k], fixed[SLOTS[k]] = _fix_rule(k, x, static, prev, std, d_max, how, opts)
+        free[k] = False
+        if free.any():
+            x, jac, chi2 = _lsq(x, free, lo, hi, sizes, mean, se, static, l0s,
+                                opts.bundle_count)
+    return x, jac, chi2
+
+
+#: 95 % quantiles of chi-square with 1 and 2 degrees of freedom (likelihood-ratio tests).
+_CHI2_95 = {1: 3.841458820694124, 2: 5.991464547107979}
+
+
 def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: np.ndarray,
                   starts: list[np.ndarray], opts: FitOptions) -> RateFit:
-    """Fit one rate with the identify-and-fix loop described in the module docstring."""
+    """Fit one rate: multi-start least squares, identify-and-fix, nested-model tests."""
     l0s = None if static else base.l0
     lo, hi = _bounds(static, sizes, mean, base)
-    d_max = float(sizes.max())
     free = np.ones(len(SLOTS), dtype=bool)
     fixed: dict[str, str] = {}
     best = None
@@ -438,53 +502,40 @@ def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: n
         if best is None or cand[2] < best[2]:
             best = cand
     x, jac, chi2 = best
-    thr = opts.identifiability_threshold
-    for _ in range(len(SLOTS)):
-        idx = np.flatnonzero(free)
-        s = _log_se(jac)
-        at_bound = (np.abs(x[idx] - lo[idx]) < 1e-6) | (np.abs(x[idx] - hi[idx]) < 1e-6)
-        score = np.where(at_bound, np.inf, s)
-        l0_big = free[0] and math.exp(x[0]) >= d_max
-        if l0_big:
-            score[0] = np.inf
-        score[idx == 3] = -np.inf       # mu (the level) is always identified by the means
-        if not np.any(score > thr):
-            break
-        k = int(idx[np.argmax(score)])
-        name = SLOTS[k]
-        how = f"log-parameter standard error {s[np.argmax(score)]:.3g} > {thr:g}" \
-            if np.isfinite(s[np.argmax(score)]) else "no sensitivity of the mean curve"
-        if np.any(at_bound & (idx == k)):
-            how = "the fit ran into its bound"
-        if k == 0 and (l0_big or math.exp(x[0]) >= d_max):
-            x[0] = math.log(L_INF)
-            fixed[name] = (f"every specimen (D <= {d_max:.3g} m) is smaller than the RVE: "
-                           f"l0 set very large ({L_INF:g} m), as the paper does")
-        elif static and k in (1, 2):
-            x[k] = math.log(opts.prior_m0 if k == 1 else opts.prior_p_gr0)
-            fixed[name] = (f"tail not identifiable from the mean curve ({how}): fixed at the "
-                           f"prior {math.exp(x[k]):g}")
-        elif static and k == 4:
-            x[k] = math.log(float(std[0]))
-            fixed[name] = f"not identifiable ({how}): fixed at the std of the smallest size"
-        elif static:
-            fixed[name] = f"not identifiable ({how}): kept at its estimate"
-        else:
-            x[k] = prev[k]
-            what = "power-law tail too short to be determined (paper: above 7500/s)" \
-                if k in (1, 2) else "not identifiable"
-            fixed[name] = f"{what} ({how}): held at the previous rate's value"
-        free[k] = False
-        if not free.any():
-            break
-        x, jac, chi2 = _lsq(x, free, lo, hi, sizes, mean, se, static, l0s, opts.bundle_count)
+    args = (sizes, mean, se, std, static, l0s, prev, lo, hi, opts)
+    x, jac, chi2 = _identify(x, free, fixed, *args, {"jac": jac, "chi2": chi2})
+    if not static:
+        # The paper's simplifications, as nested models: "every specimen smaller than the RVE"
+        # (l0 -> L_INF) and "tail too short to be determined" (f, g held). Each is kept unless
+        # the data reject it by a likelihood-ratio (delta chi^2) test at the 5 % level.
+        for slots, reason in (((0,), f"every specimen is smaller than the RVE: l0 set very "
+                                      f"large ({L_INF:g} m), as the paper does; accepted"),
+                              ((1, 2), "power-law tail too short to be determined (paper: "
+                                       "above 7500/s): held at the previous rate's value; "
+                                       "accepted")):
+            ks = [k for k in slots if free[k]]
+            if not ks or free.sum() <= len(ks):
+                continue
+            y = x.copy()
+            for k in ks:
+                y[k] = math.log(L_INF) if k == 0 else prev[k]
+            f2 = free.copy()
+            f2[ks] = False
+            y, jac2, chi2b = _lsq(y, f2, lo, hi, sizes, mean, se, static, l0s,
+                                  opts.bundle_count)
+            dchi2 = chi2b - chi2
+            if dchi2 < _CHI2_95[len(ks)]:
+                for k in ks:
+                    fixed[SLOTS[k]] = f"{reason} (delta chi2 = {dchi2:.2f} < " \
+                                      f"{_CHI2_95[len(ks)]:.2f}, 5 % test)"
+                x, free, jac, chi2 = y, f2, jac2, chi2b
+                x, jac, chi2 = _identify(x, free, fixed, *args, {"jac": jac, "chi2": chi2})
     log_se = dict.fromkeys(SLOTS, float("nan"))
     if free.any():
         for k, v in zip(np.flatnonzero(free), _log_se(jac)):
             log_se[SLOTS[k]] = float(v)
     p = _params(x)
-    l0s_used = p.l0 if static else l0s
-    model_mean, model_std = lk.moments(sizes, p, l0s_used, opts.bundle_count)
+    model_mean, model_std = lk.moments(sizes, p, p.l0 if static else l0s, opts.bundle_count)
     return RateFit(rate=float(rate), params=p, log_se=log_se, fixed=fixed, sizes=sizes,
                    mean=mean, std=std, se=se, count=count, model_mean=model_mean,
                    model_std=model_std, chi2=float((((model_mean - mean) / se) ** 2).sum()))
@@ -633,6 +684,7 @@ def _nll(x, sizes_u, inverse, strength, static, l0s, bundle) -> float:
 
 
 def _ml_rate(x0, free, sizes, strength, static, l0s, bundle, lo, hi) -> tuple[np.ndarray, float]:
+    """Minimise the negative log-likelihood over the free slots (L-BFGS-B in log parameters)."""
     sizes_u, inverse = np.unique(sizes, return_inverse=True)
     idx = np.flatnonzero(free)
 
@@ -645,21 +697,45 @@ def _ml_rate(x0, free, sizes, strength, static, l0s, bundle, lo, hi) -> tuple[np
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = optimize.minimize(obj, y0, method="L-BFGS-B", bounds=list(zip(lo[idx], hi[idx])),
-                                options={"maxiter": 300})
-        # L-BFGS-B with numerical gradients can stop early on this surface; polish.
-        res2 = optimize.minimize(obj, res.x, method="Nelder-Mead",
-                                 options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 2000})
-    best = res2 if res2.fun < res.fun else res
-    y = np.clip(best.x, lo[idx], hi[idx])
+                                options={"maxiter": 500, "ftol": 1e-10, "gtol": 1e-6})
     x = x0.copy()
-    x[idx] = y
-    return x, -float(best.fun)
+    x[idx] = np.clip(res.x, lo[idx], hi[idx])
+    return x, -float(res.fun)
 
 
-def _ml_all(table: StrengthTable, rates, starts, frees, bundle):
+def _ml_log_sd(x, free, sizes, strength, static, l0s, bundle, h=2e-3) -> np.ndarray:
+    """Standard errors of the free log parameters from the observed information (finite
+    differences of the negative log-likelihood); inf along directions without curvature."""
+    sizes_u, inverse = np.unique(sizes, return_inverse=True)
+    idx = np.flatnonzero(free)
+    f = lambda y: _nll(y, sizes_u, inverse, strength, static, l0s, bundle)  # noqa: E731
+    k = idx.size
+    hess = np.zeros((k, k))
+    f0 = f(x)
+    for a_, i in enumerate(idx):
+        for b_, j in enumerate(idx[: a_ + 1]):
+            def at(di, dj):
+                y = x.copy()
+                y[i] += di
+                y[j] += dj
+                return f(y)
+            if i == j:
+                v = (at(h, 0) - 2 * f0 + at(-h, 0)) / h**2
+            else:
+                v = (at(h, h) - at(h, -h) - at(-h, h) + at(-h, -h)) / (4 * h * h)
+            hess[a_, b_] = hess[b_, a_] = v
+    w, vec = np.linalg.eigh(hess)
+    return _sd_from_curvature(w, vec)
+
+
+def _ml_all(table: StrengthTable, rates, starts, frees, opts: FitOptions, identify: bool):
+    """ML rate by rate (static set first). With ``identify``, non-identifiable slots (observed-
+    information standard error above the threshold, or at a bound) are fixed by the same rules
+    as the mean-curve fit; ``frees`` is updated in place. Returns (xs, log-likelihood, fixed)."""
     xs, total = [], 0.0
     l0s = None
     base = None
+    fixed_all, ses = [], []
     for i, rate in enumerate(rates):
         sel = table.rate_per_s == rate
         sizes, strength = table.size_m[sel], table.strength_pa[sel]
@@ -667,13 +743,46 @@ def _ml_all(table: StrengthTable, rates, starts, frees, bundle):
         lo, hi = _bounds(static, np.unique(sizes), strength, base)
         lo[0] = min(lo[0], math.log(L_INF))
         hi[0] = max(hi[0], math.log(L_INF))
-        x, ll = _ml_rate(starts[i], frees[i], sizes, strength, static, l0s, bundle, lo, hi)
+        free = frees[i]
+        x0 = np.array(starts[i], dtype=float)
+        if not static:
+            # Slots fixed above the static rate are "held at the previous rate's value": take
+            # that value from this (ML) fit, not from the mean-curve fit.
+            for k in np.flatnonzero(~free):
+                if not (k == 0 and x0[0] >= math.log(L_INF)):
+                    x0[k] = xs[-1][k]
+        x, ll = _ml_rate(x0, free, sizes, strength, static, l0s, opts.bundle_count, lo,
+                         hi)
+        fixed = {}
+        while identify and free.sum() > 1:
+            idx = np.flatnonzero(free)
+            sd = _ml_log_sd(x, free, sizes, strength, static, l0s, opts.bundle_count)
+            at_bound = (np.abs(x[idx] - lo[idx]) < 1e-6) | (np.abs(x[idx] - hi[idx]) < 1e-6)
+            score = np.where(at_bound, np.inf, sd)
+            score[idx == 3] = -np.inf
+            if not np.any(score > opts.identifiability_threshold):
+                break
+            j = int(np.argmax(score))
+            k = int(idx[j])
+            how = "the fit ran into its bound" if at_bound[j] else \
+                f"log-parameter standard error {sd[j]:.3g} > {opts.identifiability_threshold:g}"
+            std0 = [float(np.std(strength[sizes == sizes.min()], ddof=1))]
+            x[k], fixed[SLOTS[k]] = _fix_rule(k, x, static, xs[-1] if xs else None, std0,
+                                              float(sizes.max()), how, opts)
+            free[k] = False
+            x, ll = _ml_rate(x, free, sizes, strength, static, l0s, opts.bundle_count, lo, hi)
+        se = dict.fromkeys(SLOTS, float("nan"))
+        if identify and free.any():
+            sd = _ml_log_sd(x, free, sizes, strength, static, l0s, opts.bundle_count)
+            se.update({SLOTS[k]: float(v) for k, v in zip(np.flatnonzero(free), sd)})
         xs.append(x)
+        fixed_all.append(fixed)
+        ses.append(se)
         total += ll
         if static:
             l0s = math.exp(x[0])
             base = _params(x)
-    return xs, total
+    return xs, total, fixed_all, ses
 
 
 def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
@@ -697,7 +806,7 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         free[4] = True
         free[0] = not ("l0" in rf.fixed and rf.params.l0 >= L_INF)
         frees.append(free)
-    xs, ll = _ml_all(table, rates, starts, frees, opts.bundle_count)
+    xs, ll, ml_fixed, ml_se = _ml_all(table, rates, starts, frees, opts, identify=True)
     params = tuple(_params(x) for x in xs)
     interval: dict = {}
     log_sd: dict = {}
@@ -712,7 +821,7 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
             pick = np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups])
             boot = StrengthTable(table.size_m[pick], table.rate_per_s[pick],
                                  table.strength_pa[pick])
-            bx, bll = _ml_all(boot, rates, xs, frees, opts.bundle_count)
+            bx, bll, _, _ = _ml_all(boot, rates, xs, frees, opts, identify=False)
             if not np.isfinite(bll):
                 failures += 1
                 continue
@@ -732,7 +841,8 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
                     log_sd[key] = float(sd[i, k]) if np.isfinite(sd[i, k]) else None
     return MLFit(rates=rates, params=params, free=tuple(tuple(bool(v) for v in f) for f in frees),
                  log_likelihood=ll, bootstrap=opts.bootstrap, confidence=opts.confidence,
-                 interval=interval, log_sd=log_sd, failures=failures)
+                 interval=interval, log_sd=log_sd, failures=failures,
+                 fixed=tuple(ml_fixed), log_se=tuple(ml_se))
 
 
 def _model_log_values(xs) -> np.ndarray:
@@ -751,7 +861,11 @@ def _ml_dict(ml: MLFit) -> dict:
         names = STATIC_NAMES if i == 0 else RATE_NAMES
         rows.append({"rate_per_s": float(rate), "parameters": {
             n: {"value": vals[n], "status": "fitted" if ml.free[i][k] else "fixed",
+                **({"reason": ml.fixed[i][SLOTS[k]]}
+                   if ml.fixed and SLOTS[k] in ml.fixed[i] else {}),
                 "interval": ml.interval.get(f"{n}@{rate:g}"),
+                "relative_se_observed_information": _finite(
+                    ml.log_se[i][SLOTS[k]]) if ml.log_se else None,
                 "log_sd": ml.log_sd.get(f"{n}@{rate:g}")}
             for k, n in enumerate(names)}})
     return {"method": "maximum likelihood over all realizations, rate by rate",
@@ -764,7 +878,7 @@ def _ml_dict(ml: MLFit) -> dict:
 # --------------------------------------------------------------------------------------------
 def _fmt(name: str, v: float) -> str:
     if name in ("l0s", "l0"):
-        return "very large" if v >= L_INF else f"{v * 1e6:.4g} um"
+        return "very large" if v >= 0.999 * L_INF else f"{v * 1e6:.4g} um"
     if name in ("mu0", "delta0"):
         return f"{v / 1e6:.4g} MPa"
     return f"{v:.4g}"

@@ -32,7 +32,6 @@ from scipy import special
 P_GR_GAUSSIAN = 1e-12
 #: Graft points further than this many core standard deviations below the core mean: Gaussian.
 Z_GR_GAUSSIAN = -8.0
-_ITER=[]
 _LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 
 
@@ -124,7 +123,8 @@ def graft_point(m, log_p_gr, mu, delta) -> tuple[np.ndarray, np.ndarray, np.ndar
     lo = np.log(a) - 60.0
     hi = np.log(a + 40.0)
     u = np.log(np.maximum(a - 1.0, 1e-3 * a))      # sigma_gr one core std below the mean
-    for it in range(60):
+    skip = log_p_gr < np.log(P_GR_GAUSSIAN)       # Gaussian anyway: no need to converge
+    for _ in range(60):
         z = np.exp(u) - a
         log_lam = _log_mills(z)
         g = log_lam + u - log_c
@@ -134,11 +134,10 @@ def graft_point(m, log_p_gr, mu, delta) -> tuple[np.ndarray, np.ndarray, np.ndar
         step = g / (np.exp(u) * (np.exp(log_lam) - z) + 1.0)
         u_new = u - step
         u_new = np.where((u_new > lo) & (u_new < hi), u_new, 0.5 * (lo + hi))
-        done = np.abs(u_new - u) < 1e-12 * np.maximum(1.0, np.abs(u))
+        done = skip | (np.abs(u_new - u) < 1e-12 * np.maximum(1.0, np.abs(u)))
         u = u_new
         if done.all():
             break
-    _ITER.append(it)
     z_gr = np.exp(u) - a
     gaussian = (log_p_gr < np.log(P_GR_GAUSSIAN)) | (z_gr < Z_GR_GAUSSIAN)
     sigma_gr = np.where(gaussian, np.nan, delta * np.exp(u))
