@@ -3,6 +3,14 @@ finite weakest-link model (spec ``equations.md`` §1 and §8.A)."""
 
 from ratescale.stats import asymptotes
 from ratescale.stats.grafted import GraftedGaussWeibull, scipy_class
+from ratescale.stats.model_file import (
+    example_model,
+    example_model_path,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+    save_model,
+)
 from ratescale.stats.weakest_link import (
     ExtrapolationWarning,
     RateDependentWeakestLink,
@@ -21,5 +29,11 @@ __all__ = [
     "StaticRVE",
     "WeakestLinkStrength",
     "asymptotes",
+    "example_model",
+    "example_model_path",
+    "load_model",
+    "model_from_dict",
+    "model_to_dict",
+    "save_model",
     "scipy_class",
 ]
