@@ -11,6 +11,7 @@ the facets softening), ``softening`` (every facet past its peak).
 from __future__ import annotations
 
 import sys
+import time
 
 import numba
 import numpy as np
@@ -38,6 +39,17 @@ def _inputs(mix: str, m: int, rng: np.random.Generator):
     return law, strain, state
 
 
+def best_time(fn, repeat: int = 15) -> float:
+    """Fastest of ``repeat`` runs [s]: on a shared machine the least disturbed one."""
+    fn()
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
 def _parallel(law, strain, state):
     return law_module._kernel(
         strain, state.e_n_max, state.e_t_max, state.omega, law.ft, law.Kt, law.n_t,
@@ -49,28 +61,30 @@ def main() -> int:
     rng = np.random.default_rng(2024)
     max_threads = numba.config.NUMBA_NUM_THREADS
     rows = []
-    print(f"facet law, {N_FACETS} facets, ns per facet evaluation (median; machine shared)")
-    print(f"{'mix':10s} {'numpy':>8s} {'numba 1t':>8s} {'numba 2t':>8s}  damaging")
+    print(f"facet law, {N_FACETS} facets, ns per facet evaluation: median (best) of 15 calls;"
+          " machine shared with other jobs")
+    print(f"{'mix':10s} {'numpy':>16s} {'numba 1 thread':>16s} {'numba 2 threads':>16s}  damaging")
     for mix in ("elastic", "mixed", "softening"):
         law, strain, state = _inputs(mix, N_FACETS, rng)
         _, trial = law.evaluate(strain, state)
         damaging = float(np.mean(trial.omega > state.omega))
         row = {"mix": mix, "n_facets": N_FACETS, "fraction_damaging": damaging}
-        row["numpy_ns"] = median_time(lambda: law.evaluate_reference(strain, state), 7) / N_FACETS * 1e9
-        for threads in (1, 2):
+        cells = []
+        for name, fn, threads in (
+            ("numpy", lambda: law.evaluate_reference(strain, state), max_threads),
+            ("numba_1t", lambda: _parallel(law, strain, state), 1),
+            ("numba_2t", lambda: _parallel(law, strain, state), 2),
+        ):
             if threads > max_threads:
+                cells.append(f"{'n/a':>16s}")
                 continue
             numba.set_num_threads(threads)
-            row[f"numba_parallel_{threads}t_ns"] = (
-                median_time(lambda: _parallel(law, strain, state), 15) / N_FACETS * 1e9
-            )
+            row[f"{name}_ns"] = median_time(fn, 15) / N_FACETS * 1e9
+            row[f"{name}_best_ns"] = best_time(fn, 15) / N_FACETS * 1e9
+            cells.append(f"{row[f'{name}_ns']:8.1f} ({row[f'{name}_best_ns']:5.1f})")
         numba.set_num_threads(max_threads)
         rows.append(row)
-        print(
-            f"{mix:10s} {row['numpy_ns']:8.1f} "
-            f"{row.get('numba_parallel_1t_ns', float('nan')):8.1f} "
-            f"{row.get('numba_parallel_2t_ns', float('nan')):8.1f}  {damaging:.2f}"
-        )
+        print(f"{mix:10s} {' '.join(cells)}  {damaging:.2f}")
 
     # Where the parallel kernel starts paying for its thread start-up (sets PARALLEL_MIN_FACETS).
     crossover = []

@@ -305,7 +305,9 @@ def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, 
     e_m = strain[k, 2]
     e_t = math.sqrt(e_l * e_l + e_m * e_m)
     eps_eq = math.sqrt(e_n * e_n + alpha * e_t * e_t)
-    psi = math.atan2(e_n, sqa * e_t)
+    # e_n > 0 means ψ > 0 exactly (atan2 of a positive ordinate), so atan2 is deferred to the
+    # softening branch there; for e_n <= 0 it is needed now, for the ψ0 test and χ.
+    psi = math.atan2(e_n, sqa * e_t) if e_n <= 0.0 else 1.0
     en_max = max(en_old[k], e_n)
     et_max = max(et_old[k], e_t)
     omega = om_old[k]
@@ -322,7 +324,10 @@ def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, 
             chi = eps_eq * (psi / psi0) + e_max * (1.0 - psi / psi0)
         excess = chi - f_eq / E0
         if excess > 0.0:
-            # exp and pow only on the softening branch: most facets stay elastic.
+            # atan2 (tension side), pow and exp only on the softening branch: most facets
+            # stay elastic.
+            if e_n > 0.0:
+                psi = math.atan2(e_n, sqa * e_t)
             ratio = (psi - _HALF_PI) / (psi0 - _HALF_PI)
             K = -Kt[k] * (1.0 - ratio ** n_t[k])
             sigma_eq = f_eq * math.exp(K * excess / f_eq)
