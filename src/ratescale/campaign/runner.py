@@ -148,7 +148,8 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
                 pending = []
 
 
-def _run_dask(tasks, params, task_fn, scheduler) -> Iterator[TaskOutcome]:
+def _run_dask(tasks, params, task_fn, scheduler, connect_timeout_s: float = 30.0
+              ) -> Iterator[TaskOutcome]:
     """Dask distributed: ``scheduler`` is an address (``tcp://host:8786``) or a Client."""
     try:
         from distributed import Client, as_completed
@@ -158,7 +159,7 @@ def _run_dask(tasks, params, task_fn, scheduler) -> Iterator[TaskOutcome]:
     own_client = not isinstance(scheduler, Client)
     if own_client:
         try:
-            client = Client(scheduler, timeout="30s")
+            client = Client(scheduler, timeout=f"{connect_timeout_s}s")
         except (OSError, TimeoutError, ValueError) as err:
             raise InputError(f"cannot reach the Dask scheduler {scheduler!r}: {err}") from None
     else:
@@ -230,8 +231,8 @@ def default_workers() -> int:
 def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
                  workers: int | None = None, scheduler: Any = None, retry_failed: bool = False,
                  new_store: bool = False, task_fn: TaskFunction | None = None,
-                 progress: bool = False, on_outcome: Callable[[TaskOutcome], None] | None = None
-                 ) -> RunReport:
+                 progress: bool = False, on_outcome: Callable[[TaskOutcome], None] | None = None,
+                 connect_timeout_s: float = 30.0) -> RunReport:
     """Run (or resume) every task of ``spec`` that the store does not hold yet.
 
     Parameters
@@ -255,6 +256,8 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
         Show a progress bar.
     on_outcome : callable, optional
         Called in the driver after each outcome has been written.
+    connect_timeout_s : float
+        How long to wait for the Dask scheduler, s.
 
     Raises
     ------
@@ -287,7 +290,7 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
         params = simulation_parameters(spec)
         if scheduler is not None:
             backend = f"dask:{getattr(scheduler, 'scheduler_address', None) or scheduler}"
-            outcomes = _run_dask(todo, params, task_fn, scheduler)
+            outcomes = _run_dask(todo, params, task_fn, scheduler, connect_timeout_s)
         elif workers == 0:
             backend = "inline"
             outcomes = _run_inline(todo, params, task_fn)

@@ -171,7 +171,14 @@ def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
     return value
 
 
+def _decimal(value: float) -> float:
+    """Round to 15 significant digits: ``"50um"`` parses to 50·1e-6 = 4.9999999999999996e-05,
+    which must equal the 5e-05 of ``sizes = [5e-5]`` (same digest, clean tables)."""
+    return float(f"{value:.15g}")
+
+
 def _increasing(values: list[float], where: str, unit: str) -> tuple[float, ...]:
+    values = [_decimal(v) for v in values]
     if not values:
         raise InputError(f"{where} is empty; give at least one value ({unit})")
     for a, b in zip(values, values[1:]):
@@ -266,8 +273,8 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
             raise InputError(f"campaign.{key} must be a list, got {camp[key]!r}")
     sizes = _increasing([parse_size(s) for s in camp["sizes"]], "campaign.sizes", "m")
     rates = _increasing([parse_rate(r) for r in camp["rates"]], "campaign.rates", "1/s")
-    thickness = parse_size(camp.get("thickness", 10e-6))
-    l_min = parse_size(camp.get("l_min", 6e-6))
+    thickness = _decimal(parse_size(camp.get("thickness", 10e-6)))
+    l_min = _decimal(parse_size(camp.get("l_min", 6e-6)))
     keep_fields = camp.get("keep_fields", "first")
     if keep_fields not in _KEEP_FIELDS:
         raise InputError(f"campaign.keep_fields = {keep_fields!r}; allowed: "

@@ -1,0 +1,132 @@
+"""The runner: same records whatever the backend, the worker count, a kill or a crash."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from ratescale.campaign.runner import run_campaign
+from ratescale.campaign.store import open_store
+from ratescale.errors import InputError
+
+from campaign_fake import fake_task
+from campaign_helpers import assert_same_records, record_contents
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def test_one_and_two_workers_and_inline_give_identical_records(spec_factory):
+    records = {}
+    for workers in (0, 1, 2):
+        spec = spec_factory(name=f"w{workers}")
+        report = run_campaign(spec, workers=workers, task_fn=fake_task)
+        assert report.succeeded == 12 and report.failed == 0
+        records[workers] = record_contents(spec.store)
+    assert len(records[0]) == 12
+    assert_same_records(records[0], records[1])
+    assert_same_records(records[1], records[2])
+
+
+def test_dask_local_cluster_gives_the_local_pool_records(spec_factory):
+    distributed = pytest.importorskip("distributed")
+    pool_spec = spec_factory(name="pool", solver={"fail_realizations": [1]})
+    run_campaign(pool_spec, workers=2, task_fn=fake_task)
+    dask_spec = spec_factory(name="dask", solver={"fail_realizations": [1]})
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        report = run_campaign(dask_spec, scheduler=cluster.scheduler_address, task_fn=fake_task)
+    assert report.backend.startswith("dask:") and (report.succeeded, report.failed) == (8, 4)
+    assert_same_records(record_contents(pool_spec.store), record_contents(dask_spec.store))
+    failed_pool = sorted(f["task_id"] for f in open_store(pool_spec.store).failures())
+    failed_dask = sorted(f["task_id"] for f in open_store(dask_spec.store).failures())
+    assert failed_pool == failed_dask and len(failed_dask) == 4
+
+
+def test_unreachable_scheduler_is_an_input_error(spec_factory):
+    pytest.importorskip("distributed")
+    with pytest.raises(InputError, match="cannot reach the Dask scheduler"):
+        run_campaign(spec_factory(), scheduler="tcp://127.0.0.1:9", task_fn=fake_task,
+                     connect_timeout_s=1.0)
+
+
+def test_failures_are_recorded_and_retried(spec_factory, tmp_path):
+    flag = tmp_path / "still-failing"
+    flag.write_text("")
+    spec = spec_factory(solver={"fail_realizations": [0, 2], "fail_while_file": str(flag)})
+    first = run_campaign(spec, workers=2, task_fn=fake_task)
+    assert (first.succeeded, first.failed) == (4, 8)
+    again = run_campaign(spec, workers=2, task_fn=fake_task)   # failed ones are not retried
+    assert (again.ran, again.skipped_failed, again.already_done) == (0, 8, 4)
+    retry = run_campaign(spec, workers=2, task_fn=fake_task, retry_failed=True)
+    assert (retry.ran, retry.failed) == (8, 8)
+    assert {f["attempts"] for f in open_store(spec.store).failures()} == {2}
+    flag.unlink()
+    fixed = run_campaign(spec, workers=2, task_fn=fake_task, retry_failed=True)
+    assert (fixed.ran, fixed.succeeded) == (8, 8)
+    store = open_store(spec.store)
+    assert store.failures() == [] and all(r["done"] == 3 for r in store.status())
+    reference = spec_factory(name="ref")
+    run_campaign(reference, workers=0, task_fn=fake_task)
+    assert_same_records(record_contents(spec.store), record_contents(reference.store))
+
+
+def test_a_crashing_worker_process_does_not_stop_the_campaign(spec_factory):
+    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=4,
+                        solver={"crash_realizations": [3]})
+    report = run_campaign(spec, workers=2, task_fn=fake_task)
+    store = open_store(spec.store)
+    assert report.succeeded == 3 and report.failed == 1
+    [failure] = store.failures()
+    assert failure["realization"] == 3 and "BrokenProcessPool" in failure["error"]
+
+
+DRIVER = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {here!r})
+    from campaign_fake import fake_task
+    from campaign_helpers import fake_spec
+    from ratescale.campaign.runner import run_campaign
+    spec = fake_spec({store!r}, realizations=6, solver={{"sleep_s": 0.15}})
+    run_campaign(spec, workers=2, task_fn=fake_task)
+""")
+
+
+def test_sigkill_mid_campaign_then_rerun_loses_nothing(spec_factory, tmp_path):
+    store = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER.format(here=str(HERE), store=str(store))],
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if len(list((store / "records").glob("*.json"))) >= 6:
+                break
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)           # the campaign process, without warning
+        proc.wait(10)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)     # and its orphaned workers, if any remain
+        except ProcessLookupError:
+            pass
+    survivors = record_contents(store)
+    assert 6 <= len(survivors) < 24, "the kill should land in the middle of the campaign"
+    before = {p.name: p.read_bytes() for p in (store / "records").iterdir()
+              if not p.name.startswith(".")}
+    spec = spec_factory(name="killed", realizations=6, solver={"sleep_s": 0.15})
+    report = run_campaign(spec, workers=2, task_fn=fake_task)
+    assert report.already_done == len(survivors) and report.succeeded == 24 - len(survivors)
+    # Nothing that had finished was lost or rewritten ...
+    for task_id in survivors:
+        for name in (f"{task_id}.json", f"{task_id}.npz"):
+            assert (store / "records" / name).read_bytes() == before[name], name
+    # ... and the result equals an uninterrupted run.
+    reference = spec_factory(name="uninterrupted", realizations=6)
+    run_campaign(reference, workers=0, task_fn=fake_task)
+    assert_same_records(record_contents(store), record_contents(reference.store))
