@@ -1,7 +1,203 @@
-"""CLI: `ratescale predict` (placeholder until its issue lands)."""
+"""CLI: ``ratescale predict`` — strength statistics of a calibrated model.
+
+One point::
+
+    ratescale predict --model model.json --size 100um --rate 1e4 --pf 1e-6 [--json]
+
+Size-effect curves (table, optional log–log figure, optional JSON)::
+
+    ratescale predict --model model.json --sizes 50um:10mm --rates 1,1e4,1e5 --plot curves.png
+
+Without ``--model`` the bundled, illustrative AlN example model is used (and said so on
+stderr). Parsing only; the numbers come from :mod:`ratescale.stats`.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Optional
 
 import typer
 
+DEFAULT_PF = (1e-6, 1e-3)
+
+
+def _probability_list(values: list[str] | None) -> list[float]:
+    from ratescale.errors import InputError
+
+    out = []
+    for text in values or []:
+        for part in str(text).split(","):
+            if not part.strip():
+                continue
+            try:
+                p = float(part)
+            except ValueError:
+                raise InputError(f"--pf {part!r} is not a number; allowed: 0 < pf < 1") from None
+            if not (0.0 < p < 1.0):
+                raise InputError(f"--pf {part!r} is outside the allowed range 0 < pf < 1")
+            out.append(p)
+    return out or list(DEFAULT_PF)
+
+
+def _pf_key(p: float) -> str:
+    return f"{p:g}"
+
+
+def _load(model_path: str | None):
+    from ratescale.stats import example_model, load_model
+
+    if model_path is None:
+        typer.echo("ratescale: note: no --model given; using the bundled ILLUSTRATIVE AlN "
+                   "example model", err=True)
+        return example_model(), "example:aln_example_model.json"
+    return load_model(model_path), model_path
+
+
+def _with_warnings(fn):
+    """Run fn, echoing each warning (e.g. rates beyond the table) as one stderr line."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = fn()
+    seen = set()
+    for w in caught:
+        text = str(w.message)
+        if text not in seen:
+            seen.add(text)
+            typer.echo(f"ratescale: warning: {text}", err=True)
+    return result
+
+
+def point_report(model, size: float, rate: float, pfs: list[float]) -> dict:
+    """The JSON-ready summary of one (D, ε̇): moments, quantiles and RVE parameters."""
+    s = model.strength(size=size, rate=rate)
+    mean, std = s.mean(), s.std()
+    return {
+        "size_m": size,
+        "rate_per_s": rate,
+        "mean_pa": mean,
+        "std_pa": std,
+        "cov": std / mean,
+        "quantiles": {_pf_key(p): float(s.ppf(p)) for p in pfs},
+        "n": s.n,
+        "n_b": s.n_b,
+        "n_f": s.n_f,
+        "l0_m": s.l0,
+        "m": s.m,
+        "p_gr": s.p_gr,
+        "log_p_gr": s.log_p_gr,
+        "mu_pa": s.mu,
+        "delta_pa": s.delta,
+        "bundle_count": model.bundle_count,
+        "tail": model.tail,
+    }
+
+
+def _print_point(rep: dict, source: str) -> None:
+    mpa = 1e-6
+    lines = [
+        f"model            {source}",
+        f"size D           {rep['size_m'] * 1e6:.6g} um",
+        f"strain rate      {rep['rate_per_s']:.6g} /s",
+        f"mean strength    {rep['mean_pa'] * mpa:.6g} MPa",
+        f"std              {rep['std_pa'] * mpa:.6g} MPa",
+        f"CoV              {rep['cov']:.4g}",
+    ]
+    for key, value in rep["quantiles"].items():
+        lines.append(f"P_f = {key:<10} {value * mpa:.6g} MPa")
+    p_gr = (f"{rep['p_gr']:.4g}" if rep["p_gr"] > 0
+            else f"exp({rep['log_p_gr']:.6g}) (below the smallest double)")
+    lines += [
+        f"n = A/l0^2       {rep['n']:.6g}   (l0 = {rep['l0_m'] * 1e6:.6g} um)",
+        f"n_b              {rep['n_b']:.6g}   (fibres {rep['n_f']})",
+        f"m                {rep['m']:.6g}",
+        f"p_gr             {p_gr}",
+        f"mu_G             {rep['mu_pa'] * mpa:.6g} MPa",
+        f"delta_G          {rep['delta_pa'] * mpa:.6g} MPa",
+    ]
+    typer.echo("\n".join(lines))
+
+
+def _print_curves(sizes, rates, means, stds, source: str) -> None:
+    typer.echo(f"model {source}; mean and std of strength in MPa")
+    typer.echo(f"{'':>10}" + "".join(f" | {'rate ' + format(r, 'g') + '/s':^21}" for r in rates))
+    typer.echo(f"{'D [um]':>10}" + "".join(f" | {'mean':>10} {'std':>10}" for _ in rates))
+    for i, d in enumerate(sizes):
+        typer.echo(f"{d * 1e6:10.5g}" + "".join(
+            f" | {means[i, j] * 1e-6:10.5g} {stds[i, j] * 1e-6:10.4g}" for j in range(len(rates))))
+
+
+def predict(
+    model: Optional[str] = typer.Option(
+        None, "--model", help="Calibrated model JSON (ratescale-model/1). Default: the "
+        "bundled illustrative AlN example."),
+    size: Optional[str] = typer.Option(None, "--size", help="Specimen size D: 100um, 0.1mm, "
+                                       "1e-4 (m)."),
+    rate: Optional[str] = typer.Option(None, "--rate", help="Strain rate, 1/s (e.g. 1e4)."),
+    sizes: Optional[str] = typer.Option(None, "--sizes", help="Sizes for curves: 50um:10mm "
+                                        "(30 log-spaced), 50um:10mm:100, or 50um,100um."),
+    rates: Optional[str] = typer.Option(None, "--rates", help="Rates for curves: 1,1e4,1e5."),
+    pf: Optional[list[str]] = typer.Option(None, "--pf", help="Failure probability of a design "
+                                           "quantile; repeat or comma-separate. Default "
+                                           "1e-6 and 1e-3."),
+    plot: Optional[str] = typer.Option(None, "--plot", help="Write the size-effect figure "
+                                       "(PNG/PDF/SVG) of the curves."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead."),
+) -> None:
+    """Predict strength statistics: mean, std, CoV, design quantiles and RVE parameters."""
+    import numpy as np
+
+    from ratescale.errors import InputError
+    from ratescale.units import parse_rate, parse_rate_list, parse_size, parse_size_list
+
+    if size is not None and sizes is not None:
+        raise InputError("give either --size (one point) or --sizes (curves), not both")
+    if size is None and sizes is None:
+        raise InputError("give --size D (one point) or --sizes RANGE (size-effect curves)")
+    if rate is not None and rates is not None:
+        raise InputError("give either --rate or --rates, not both")
+    if rate is None and rates is None:
+        raise InputError("give --rate (1/s) or --rates R1,R2,...")
+    pfs = _probability_list(pf)
+
+    if size is not None:
+        if rates is not None:
+            raise InputError("--rates is for curves with --sizes; use --rate with --size")
+        if plot is not None:
+            raise InputError("--plot draws curves: use it with --sizes")
+        d, r = parse_size(size), parse_rate(rate)
+        m, source = _load(model)
+        rep = _with_warnings(lambda: point_report(m, d, r, pfs))
+        if as_json:
+            typer.echo(json.dumps({"model": source, **rep}, allow_nan=False))
+        else:
+            _print_point(rep, source)
+        return
+
+    size_list = parse_size_list(sizes)
+    rate_list = [parse_rate(rate)] if rate is not None else parse_rate_list(rates)
+    if not size_list or not rate_list:
+        raise InputError("--sizes and --rates need at least one value each")
+    d = np.array(size_list)
+    r = np.array(rate_list)
+    m, source = _load(model)
+    means, stds = _with_warnings(lambda: m.mean_std(d[:, None], r[None, :]))
+    if plot is not None:
+        from ratescale.report.figures_model import plot_size_effect
+
+        out = plot_size_effect(d, r, means, stds, plot, title=source)
+        typer.echo(f"ratescale: wrote {out}", err=True)
+    if as_json:
+        doc = {"model": source, "sizes_m": d.tolist(), "rates_per_s": r.tolist(),
+               "curves": [{"rate_per_s": float(r[j]), "mean_pa": means[:, j].tolist(),
+                           "std_pa": stds[:, j].tolist()} for j in range(r.size)]}
+        typer.echo(json.dumps(doc, allow_nan=False))
+    else:
+        _print_curves(d, r, means, stds, source)
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the application."""
+    """Add ``predict`` to the application."""
+    app.command("predict")(predict)
