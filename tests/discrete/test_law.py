@@ -392,3 +392,11 @@ def test_bad_strain_shape():
     law = FacetLaw.build(ALN, [6e-6, 7e-6])
     with pytest.raises(InputError, match=r"shape \(3, 3\), expected \(2, 3\)"):
         law.evaluate(np.zeros((3, 3)), law.initial_state())
+
+
+def test_law_constants_are_read_only():
+    law = FacetLaw.build(ALN, [6e-6, 7e-6])
+    with pytest.raises(ValueError):
+        law.Kt[0] = 0.0
+    with pytest.raises(ValueError):
+        law.stiffness[0] = 0.0

@@ -161,13 +161,13 @@ class FacetLaw:
         # ψ0 < 0 so the log base 1 − 2ψ0/π > 1; Ks < Kt keeps the argument above 1.
         n_t = np.log(Kt / (Kt - Ks)) / math.log(1 - 2 * psi0 / math.pi)
         return cls(
-            lengths=lengths,
-            h=h,
-            ft=material.ft * h,
-            Kt=Kt,
-            Ks=Ks,
-            n_t=n_t,
-            stiffness=np.array([E0, alpha * E0, alpha * E0]),
+            lengths=_frozen(lengths),
+            h=_frozen(h),
+            ft=_frozen(material.ft * h),
+            Kt=_frozen(Kt),
+            Ks=_frozen(Ks),
+            n_t=_frozen(n_t),
+            stiffness=_frozen(np.array([E0, alpha * E0, alpha * E0])),
             E0=E0,
             alpha=alpha,
             eta=material.fs / material.ft,
@@ -255,6 +255,12 @@ class FacetLaw:
         if state.omega.shape != (m,):
             raise InputError(f"facet state has {state.omega.shape[0]} facets, law has {m}")
         return strain
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only: the law's constants are shared by every step and must not drift."""
+    a.flags.writeable = False
+    return a
 
 
 def _f_eq(s, c, ft, eta, mu, alpha):
