@@ -7,11 +7,16 @@ projection, of the transform, and of a whole ``sample`` call that builds its own
 Target (issue 3): the 800 µm field in ≤ 5 s on the 2-core machine.
 
 Run: ``.venv/bin/python benchmarks/bench_fields.py`` → table + ``results/fields.json``.
+The script measures twice: with the BLAS threads of the calling environment, and in a child
+process with ``OPENBLAS_NUM_THREADS=1`` (what ``campaign.runner`` sets for its workers).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
 import sys
 
 import numpy as np
@@ -24,9 +29,10 @@ CASES = [(50e-6, 450), (100e-6, 2000), (200e-6, 8200), (400e-6, 34000), (800e-6,
 THICKNESS = 10e-6
 
 
-def main() -> int:
+def measure() -> list[dict]:
     spec2 = F.FieldSpec()
     F.marginal(spec2)  # the marginal is cached per spec: solve it once, outside the timings
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     rows = []
     for dimension in (2, 3):
         spec = F.FieldSpec(dimension=dimension)
@@ -48,6 +54,7 @@ def main() -> int:
             used = [int(basis.modes[:, k].max()) + 1 for k in range(dimension)]
             rows.append(
                 {
+                    "blas_threads": threads,
                     "dimension": dimension,
                     "size_um": d * 1e6,
                     "facets": m,
@@ -63,27 +70,50 @@ def main() -> int:
             )
             r = rows[-1]
             print(
-                f"{dimension}D {r['size_um']:6.0f} µm {m:7d} facets grid {'x'.join(map(str, r['grid'])):>11}"
-                f" modes {r['modes']:6d} (per axis {'x'.join(map(str, used))})"
-                f"  basis {t_basis:7.4f} s  EOLE {t_proj:7.4f} s  transform {t_tr:7.4f} s"
-                f"  sample {t_all:7.4f} s",
+                f"BLAS threads {threads:>7} {dimension}D {r['size_um']:4.0f} µm {m:6d} facets"
+                f" grid {'x'.join(map(str, r['grid'])):>10} modes {r['modes']:5d}"
+                f" ({'x'.join(map(str, used))})  basis {t_basis:.4f} s  EOLE {t_proj:.4f} s"
+                f"  transform {t_tr:.4f} s  sample {t_all:.4f} s",
                 flush=True,
             )
-    two = [r for r in rows if r["dimension"] == 2]
-    slope = np.polyfit(
-        [math.log(r["facets"]) for r in two[2:]], [math.log(r["sample_s"]) for r in two[2:]], 1
-    )[0]
-    print(f"2D: log-log slope of sample time vs facets (200–800 µm): {slope:.2f}")
+    return rows
+
+
+def main() -> int:
+    if os.environ.get("_BENCH_FIELDS_CHILD"):
+        print("JSON " + json.dumps(measure()))
+        return 0
+    rows = measure()
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", _BENCH_FIELDS_CHILD="1")
+    child = subprocess.run(
+        [sys.executable, __file__], env=env, capture_output=True, text=True, check=True
+    )
+    for line in child.stdout.splitlines():
+        if line.startswith("JSON "):
+            rows += json.loads(line[5:])
+        else:
+            print(line, flush=True)
+    summary = {}
+    for threads in sorted({r["blas_threads"] for r in rows}):
+        two = [r for r in rows if r["dimension"] == 2 and r["blas_threads"] == threads]
+        slope = np.polyfit(
+            [math.log(r["facets"]) for r in two[2:]],
+            [math.log(r["sample_s"]) for r in two[2:]],
+            1,
+        )[0]
+        summary[threads] = slope
+        print(f"BLAS threads {threads}: 2D log-log slope of sample time vs facets, 200–800 µm: "
+              f"{slope:.2f}")
     path = save(
         "fields",
         {
             "note": "medians; 2-core machine shared with other engineers' tests (contention)",
             "rows": rows,
-            "slope_sample_vs_facets_2d_200_800um": slope,
+            "slope_sample_vs_facets_2d_200_800um": summary,
         },
     )
     print(f"wrote {path}")
-    worst = max(r["sample_s"] for r in two if r["size_um"] == 800)
+    worst = max(r["sample_s"] for r in rows if r["size_um"] == 800 and r["dimension"] == 2)
     return 0 if worst <= 5.0 else 1
 
 

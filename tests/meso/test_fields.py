@@ -63,9 +63,14 @@ def _dense_eole(x, basis, xi):
 # --- spectral basis -------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("dimension", [2, 3])
-def test_factored_projection_equals_dense_eole(dimension):
-    size = np.array([60e-6, 50e-6, 10e-6])
+@pytest.mark.parametrize(
+    "dimension, length",
+    # 60 µm: every axis shorter than the projection window (full 1-D products);
+    # 320, 400 µm: the x1 axis (63, 75 nodes) uses the windowed, grouped projection.
+    [(2, 60e-6), (3, 60e-6), (2, 400e-6), (3, 320e-6)],
+)
+def test_factored_projection_equals_dense_eole(dimension, length):
+    size = np.array([length, 50e-6, 10e-6])
     spec = F.FieldSpec(dimension=dimension)
     basis = F.field_basis(size, spec)
     x = _box_points(np.random.default_rng(3), 300, size)
@@ -73,6 +78,16 @@ def test_factored_projection_equals_dense_eole(dimension):
     xi = np.random.default_rng(7).standard_normal(basis.n_modes)
     dense = _dense_eole(x, basis, xi)
     np.testing.assert_allclose(g, dense, rtol=0, atol=1e-11 * np.abs(dense).max())
+
+
+def test_windowed_axis_projection_equals_full_product():
+    la = LA
+    nodes = -la + (la / 4) * np.arange(200)  # 200 nodes: far longer than the window
+    phi = np.linalg.eigh(F._corr_1d(nodes, nodes, la))[1][:, ::-1][:, :60].copy()
+    xk = np.random.default_rng(1).uniform(nodes[0], nodes[-1], 5000)
+    xk[:4] = [nodes[0], nodes[-1], nodes[1] + 1e-9, nodes[-2] - 1e-9]  # the clipped ends
+    full = F._corr_1d(xk, nodes, la) @ phi
+    np.testing.assert_allclose(F._project_axis(xk, nodes, phi, la), full, rtol=0, atol=1e-14)
 
 
 def test_kronecker_spectrum_is_the_grid_spectrum_and_truncation_is_minimal(spec):

@@ -54,8 +54,12 @@ __all__ = [
 #: matrices O(n²); 4000 nodes (a 24 mm specimen at l_a/4 = 6 µm) is ~0.1 GB and a few seconds.
 MAX_NODES_PER_AXIS = 4000
 
-#: Facets projected per block: bounds the (block × nodes) temporaries to a few tens of MB.
-_BLOCK = 8192
+#: Facets projected per block: bounds the (block × modes) temporaries to a few tens of MB.
+_BLOCK = 16384
+
+#: Grid nodes farther than this many l_a from a point are skipped in its 1-D projection:
+#: their correlation exp(−36) = 2.3e-16 is below double rounding of the leading terms.
+_CUTOFF = 6.0
 
 _METHODS = ("eole",)
 _SAMPLINGS = ("mc",)
@@ -347,6 +351,32 @@ def _check_inside(x: np.ndarray, basis: FieldBasis) -> None:
             )
 
 
+def _project_axis(xk: np.ndarray, nodes: np.ndarray, phi: np.ndarray, la: float) -> np.ndarray:
+    """p(x) = φᵀ c(x) along one axis, (len(xk), phi.shape[1]), from a window of nearby nodes.
+
+    The grid is regular, so every point needs only the ``w`` nodes within ±_CUTOFF·l_a
+    (≈ 50 of 143 at 800 µm). Points are grouped by the first node of their window and each
+    group is one BLAS product (g × w) @ (w × u): 3× fewer exponentials and flops than the
+    full (points × nodes) product, with the same result to ~1e-16.
+    """
+    n = nodes.size
+    spacing = (nodes[-1] - nodes[0]) / (n - 1) if n > 1 else 1.0
+    half = int(math.ceil(_CUTOFF * la / spacing))
+    w = min(2 * half + 2, n)
+    if w == n:
+        return _corr_1d(xk, nodes, la) @ phi
+    start = np.floor((xk - nodes[0]) / spacing).astype(np.intp) - half
+    np.clip(start, 0, n - w, out=start)
+    order = np.argsort(start, kind="stable")
+    starts, first = np.unique(start[order], return_index=True)
+    bounds = np.append(first, order.size)
+    out = np.empty((xk.size, phi.shape[1]))
+    for j, lo, hi in zip(starts, bounds[:-1], bounds[1:]):
+        idx = order[lo:hi]
+        out[idx] = _corr_1d(xk[idx], nodes[j : j + w], la) @ phi[j : j + w]
+    return out
+
+
 def _contract(
     x: np.ndarray, basis: FieldBasis, coeff: np.ndarray, square: bool
 ) -> np.ndarray:
@@ -371,7 +401,7 @@ def _contract(
         xb = x[start : start + _BLOCK]
         proj = []
         for k in range(d):
-            p = _corr_1d(xb[:, k], basis.axes[k], la) @ phis[k]
+            p = _project_axis(xb[:, k], basis.axes[k], phis[k], la)
             proj.append(p * p if square else p)
         # First contract, with one BLAS product, the axis that uses the most modes, so the
         # intermediate (b, Π_{k≠first} u_k) stays small; then fold the others in, last first.
