@@ -341,6 +341,7 @@ def test_transform_is_accurate_in_both_tails(spec, marginal):
         ({"trace_fraction": 1.5}, "trace_fraction"),
         ({"dimension": 4}, "dimension"),
         ({"dimension": 1}, "dimension"),
+        ({"dimension": 2.0}, "dimension"),
         ({"cov": 0.0}, "cov"),
         ({"weibull_modulus": -3.0}, "weibull_modulus"),
         ({"grafting_probability": 1.0}, "grafting_probability"),

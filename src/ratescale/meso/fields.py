@@ -110,7 +110,8 @@ class FieldSpec:
         def positive(name: str, value: Any, allow_none: bool = False, allow_zero: bool = False):
             if value is None and allow_none:
                 return
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            numeric = (int, float, np.floating, np.integer)
+            if isinstance(value, bool) or not isinstance(value, numeric):
                 raise InputError(f"field {name}={value!r} must be a number")
             ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
             if not ok:
@@ -123,7 +124,11 @@ class FieldSpec:
         positive("trace_fraction", self.trace_fraction)
         if not self.trace_fraction <= 1.0:
             raise InputError(f"field trace_fraction={self.trace_fraction!r} must lie in (0, 1]")
-        if isinstance(self.dimension, bool) or self.dimension not in (2, 3):
+        if (
+            isinstance(self.dimension, bool)
+            or not isinstance(self.dimension, (int, np.integer))
+            or self.dimension not in (2, 3)
+        ):
             raise InputError(f"field dimension={self.dimension!r} must be 2 or 3")
         positive("mean", self.mean)
         positive("cov", self.cov)
