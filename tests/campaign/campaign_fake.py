@@ -50,6 +50,8 @@ class FakeResult:
             "steps": int(self.strain.size),
             "wall_s": time.perf_counter() % 1.0,  # not reproducible, like the real one
             "energy_error": float("nan"),
+            "stop_reason": "peak_passed",
+            "options": {"tolerance": 1e-5, "dt": None},   # nested, like the solver's info
         }
 
     def curves(self) -> dict:

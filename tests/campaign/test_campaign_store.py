@@ -36,6 +36,8 @@ def test_reading_api(spec_factory):
     done = table["status"] == "done"
     assert done.sum() == 8 and np.all(np.isnan(table["nominal_strength_pa"][~done]))
     assert np.all(table["nominal_strength_pa"][done] > 0)
+    assert list(table["stop_reason"][:3]) == ["peak_passed", "peak_passed", ""]
+    assert np.all(np.isnan(table["energy_error"])) and "options" not in table
     # Values are those of the task function for the recorded seed.
     tasks = {t.task_id: t for t in make_tasks(spec)}
     t0 = tasks[table["task_id"][0]]

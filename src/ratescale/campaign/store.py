@@ -175,7 +175,7 @@ class Store:
         return count
 
     # ---- writing --------------------------------------------------------------------------
-    def write_outcome(self, outcome: TaskOutcome, *, task_wall_s: float | None = None) -> None:
+    def write_outcome(self, outcome: TaskOutcome) -> None:
         """Write a finished task: its record (success) or its failure, and its log."""
         t = outcome.task
         self._check_task(t)
@@ -186,7 +186,7 @@ class Store:
         tail = ("# done\n" if outcome.ok else f"# FAILED: {outcome.error}\n{outcome.traceback}")
         atomic_write_bytes(self.path / "logs" / f"{t.task_id}.log",
                            (header + outcome.log + tail).encode())
-        base = self._base_content(t, outcome, task_wall_s)
+        base = self._base_content(t, outcome)
         if outcome.ok:
             self._write_record(t, outcome, base)
             (self.path / "failures" / f"{t.task_id}.json").unlink(missing_ok=True)
@@ -207,15 +207,14 @@ class Store:
                                     rel_tol=1e-12)):
             raise ModelFileError(f"task {t.task_id} does not belong to the store's campaign")
 
-    def _base_content(self, t: Task, outcome: TaskOutcome, task_wall_s: float | None) -> dict:
+    def _base_content(self, t: Task, outcome: TaskOutcome) -> dict:
         return {
             "format": FORMAT, "format_version": FORMAT_VERSION, "task_id": t.task_id,
             "size_index": t.size_index, "rate_index": t.rate_index, "realization": t.realization,
             "size_m": t.size_m, "rate_per_s": t.rate_per_s, "seed": t.seed,
             "spec_digest": self.digest, "package_version": __version__,
             "host": outcome.host, "pid": outcome.pid, "started_utc": outcome.started_utc,
-            "worker_wall_s": outcome.wall_s,
-            "task_wall_s": outcome.wall_s if task_wall_s is None else task_wall_s,
+            "task_wall_s": outcome.wall_s,
         }
 
     def _write_record(self, t: Task, outcome: TaskOutcome, base: dict) -> None:
@@ -309,10 +308,12 @@ class Store:
 
         Columns: ``task_id`` (str), ``size_index``, ``rate_index``, ``realization``, ``seed``
         (int64), ``size_m`` (m), ``rate_per_s`` (1/s), ``status`` (``"done"``/``"failed"``),
-        ``task_wall_s`` (s, incl. transport and writing), then every scalar of the solver's
-        summary (float64; NaN where missing or failed), e.g. ``nominal_strength_pa``,
-        ``strain_at_peak``, ``initial_modulus_pa``, ``n_bodies``, ``n_facets``, ``steps``,
-        ``wall_s``. Rows are sorted by (size_index, rate_index, realization).
+        ``task_wall_s`` (s, the worker's time for the task), then every scalar of the
+        solver's summary: numbers as float64 (NaN where missing or failed), e.g.
+        ``nominal_strength_pa``, ``strain_at_peak``, ``initial_modulus_pa``, ``n_bodies``,
+        ``n_facets``, ``steps``, ``wall_s``; strings (e.g. a stop reason) as str ("" where
+        missing). Nested entries stay in the JSON sidecars. Rows are sorted by
+        (size_index, rate_index, realization).
         """
         rows = list(self._sidecars("records"))
         done_ids = {r["task_id"] for r in rows}
@@ -335,11 +336,14 @@ class Store:
             "task_wall_s": np.array([r["task_wall_s"] for r in rows], dtype=float),
         }
         for k in keys:
-            values = []
-            for r in rows:
-                v = (r.get("summary") or {}).get(k)
-                values.append(float(v) if isinstance(v, (int, float)) else math.nan)
-            table[k] = np.array(values, dtype=float)
+            values = [(r.get("summary") or {}).get(k) for r in rows]
+            if any(isinstance(v, (dict, list)) for v in values):
+                continue  # nested entries (e.g. solver options) stay in the sidecar only
+            if any(isinstance(v, str) for v in values):
+                table[k] = np.array(["" if v is None else str(v) for v in values], dtype=str)
+            else:
+                table[k] = np.array([math.nan if v is None else float(v) for v in values],
+                                    dtype=float)
         return table
 
     def _cell(self, size_m: float, rate_per_s: float) -> tuple[int, int]:

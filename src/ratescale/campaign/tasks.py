@@ -118,8 +118,23 @@ def simulate_task(task: Task, params: Mapping[str, Any]):
     return simulate_realization(
         size=task.size_m, strain_rate=task.rate_per_s, seed=task.seed,
         thickness=params["thickness"], l_min=params["l_min"], material=material, field=field,
-        options=options,
+        options=options, progress=_ProgressLog(task.task_id),
     )
+
+
+class _ProgressLog:
+    """Solver progress callback → the task's log, one line per tenth of the run."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.next = 0.1
+        self.log = logging.getLogger("ratescale.campaign.task")
+
+    def __call__(self, fraction: float, info: str = "") -> None:
+        if fraction >= self.next:
+            self.log.info("%s: %3.0f %% %s", self.name, 100 * fraction, info)
+            while self.next <= fraction:
+                self.next += 0.1
 
 
 @dataclass(frozen=True)
@@ -132,7 +147,7 @@ class TaskOutcome:
     ok : bool
         True when the task function returned a result.
     summary : dict or None
-        JSON scalars of the result (``Result.summary()``), non-finite floats as None.
+        ``Result.summary()`` as JSON (non-finite floats as None; nested values kept).
     curves : dict of str to ndarray or None
         1-D arrays (``Result.curves()``).
     fields : dict of str to ndarray or None
@@ -163,7 +178,9 @@ class TaskOutcome:
     started_utc: str
 
 
-def _json_scalar(key: str, value: Any) -> Any:
+def _json_value(key: str, value: Any) -> Any:
+    """JSON form of a summary entry: scalars as such, non-finite floats as None, nested
+    dicts/lists (e.g. the solver options) recursively."""
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):
@@ -173,7 +190,12 @@ def _json_scalar(key: str, value: Any) -> Any:
         return value if math.isfinite(value) else None
     if value is None or isinstance(value, str):
         return value
-    raise TypeError(f"summary value {key!r} = {value!r} is not a JSON scalar")
+    if isinstance(value, Mapping):
+        return {str(k): _json_value(f"{key}.{k}", v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json_value(key, v) for v in (value.tolist() if isinstance(value, np.ndarray)
+                                              else value)]
+    raise TypeError(f"summary value {key!r} = {value!r} cannot be stored as JSON")
 
 
 def _arrays(mapping: Mapping[str, Any], what: str) -> dict:
@@ -234,7 +256,7 @@ def execute_task(task: Task, params: Mapping[str, Any],
                 stack.enter_context(contextlib.redirect_stdout(buffer))
                 stack.enter_context(contextlib.redirect_stderr(buffer))
             result = task_fn(task, params)
-            summary = {k: _json_scalar(k, v) for k, v in result.summary().items()}
+            summary = {str(k): _json_value(str(k), v) for k, v in result.summary().items()}
             curves = _arrays(result.curves(), "curve")
             fields = _arrays(result.fields(), "field") if task.keep_fields else None
     except Exception as err:  # a failing task must not stop the campaign; it is recorded
