@@ -270,13 +270,14 @@ def test_f_eq_lies_on_the_hyperbola_and_matches_the_unrationalised_form():
     f = law.f_eq(psi)
     t_n, t_t = f * np.sin(psi), math.sqrt(ALPHA) * f * np.cos(psi)
     lhs, rhs = t_t**2, mu**2 * (ft - t_n) * (ft + 2 * sigma_a - t_n)
-    # Near ψ = π/2 both sides carry the cancellation ft − t_n: compare on the scale μ² ft (ft + 2σa).
+    # Near ψ = π/2 both sides carry the cancellation ft − t_n: compare on μ² ft (ft + 2σa).
     np.testing.assert_allclose(lhs, rhs, rtol=1e-10, atol=1e-12 * mu**2 * ft * (ft + 2 * sigma_a))
     # Eq. (16) as printed, away from its 0/0 point tan ψ = √α/μ.
     s, c = np.sin(psi), np.cos(psi)
     d = ALPHA * c**2 / mu**2 - s**2
     ok = np.abs(d) > 0.05
-    raw = (-(ft + sigma_a) * s + np.sqrt((ft + sigma_a) ** 2 * s**2 + d * (ft + 2 * sigma_a) * ft)) / d
+    b = ft + sigma_a
+    raw = (-b * s + np.sqrt(b**2 * s**2 + d * (ft + 2 * sigma_a) * ft)) / d
     np.testing.assert_allclose(f[ok], raw[ok], rtol=1e-9)
     assert law.f_eq(np.array([asym + 1e-6]))[0] > 100 * ft  # asymptote |t_T| ≈ μ|t_n|
 
@@ -356,7 +357,8 @@ def test_secant_diagonal():
     law = FacetLaw.build(ALN, [6e-6, 7e-6])
     state = FacetState(np.zeros(2), np.zeros(2), np.array([0.0, 0.25]))
     np.testing.assert_allclose(
-        law.secant_diagonal(state), [[E0, ALPHA * E0, ALPHA * E0], [0.75 * E0, 0.75 * ALPHA * E0, 0.75 * ALPHA * E0]]
+        law.secant_diagonal(state),
+        [[E0, ALPHA * E0, ALPHA * E0], [0.75 * E0, 0.75 * ALPHA * E0, 0.75 * ALPHA * E0]],
     )
 
 
@@ -364,7 +366,8 @@ def test_secant_diagonal():
 
 
 def test_snap_back_in_shear_names_length_and_limit():
-    with pytest.raises(InputError, match=r"l_ij = 30 um snaps back in shear.*below 2 alpha l_s = .*= 28\.47"):
+    pattern = r"l_ij = 30 um snaps back in shear.*below 2 alpha l_s = .*= 28\.47"
+    with pytest.raises(InputError, match=pattern):
         FacetLaw.build(ALN, [6e-6, 30e-6, 12e-6])
 
 

@@ -44,7 +44,8 @@ def test_file_round_trip(tmp_path):
 
 
 def test_material_table_is_accepted(tmp_path):
-    body = "[material]\n" + "".join(f"{k} = {v!r}\n" for k, v in Material.aln().to_mapping().items())
+    items = Material.aln().to_mapping().items()
+    body = "[material]\n" + "".join(f"{k} = {v!r}\n" for k, v in items)
     (tmp_path / "m.toml").write_text(body)
     assert load_material(tmp_path / "m.toml") == Material.aln()
 

@@ -135,7 +135,9 @@ class Material:
             message names the keys and lists the allowed ones.
         """
         if not isinstance(mapping, Mapping):
-            raise InputError(f"material must be a table of parameters, got {type(mapping).__name__}")
+            raise InputError(
+                f"material must be a table of parameters, got {type(mapping).__name__}"
+            )
         unknown = sorted(str(k) for k in mapping if k not in MATERIAL_KEYS)
         if unknown:
             raise InputError(
@@ -152,7 +154,7 @@ class Material:
         return replace(base, **dict(mapping))
 
     def to_mapping(self) -> dict[str, float]:
-        """The parameters as a plain ``{key: float}`` dict (round-trips through :meth:`from_mapping`)."""
+        """The parameters as a plain ``{key: float}`` dict (inverse of :meth:`from_mapping`)."""
         return {k: getattr(self, k) for k in MATERIAL_KEYS}
 
     @property
@@ -185,19 +187,20 @@ def load_material(path: str | os.PathLike) -> Material:
         If the file cannot be read, is not TOML, or has unknown, missing or bad values; the
         message names the file and the offending key.
     """
+    where = f"material file {os.fspath(path)!r}"
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except OSError as exc:
-        raise ModelFileError(f"material file {os.fspath(path)!r}: cannot read ({exc.strerror})") from None
+        raise ModelFileError(f"{where}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(f"material file {os.fspath(path)!r} is not valid TOML: {exc}") from None
+        raise ModelFileError(f"{where} is not valid TOML: {exc}") from None
     if set(data) == {"material"} and isinstance(data["material"], Mapping):
         data = data["material"]
     try:
         return Material.from_mapping(data)
     except InputError as exc:
-        raise ModelFileError(f"material file {os.fspath(path)!r}: {exc}") from None
+        raise ModelFileError(f"{where}: {exc}") from None
 
 
 def default_material() -> Material:
