@@ -382,7 +382,7 @@ def _bounds(static: bool, sizes, mean, base: lk.RateParameters | None):
     d_min, d_max = float(sizes.min()), float(sizes.max())
     m_lo, m_hi = float(np.nanmin(mean)), float(np.nanmax(mean))
     if static:
-        lo = [1e-3 * d_min, 2.0, 1e-9, 0.2 * m_lo, 1e-3 * m_hi]
+        lo = [0.05 * d_min, 2.0, 1e-9, 0.2 * m_lo, 1e-3 * m_hi]
         hi = [10.0 * d_max, 500.0, 0.2, 5.0 * m_hi, 2.0 * m_hi]
     else:
         b = base
@@ -490,52 +490,66 @@ _CHI2_95 = {1: 3.841458820694124, 2: 5.991464547107979}
 
 def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: np.ndarray,
                   starts: list[np.ndarray], opts: FitOptions) -> RateFit:
-    """Fit one rate: multi-start least squares, identify-and-fix, nested-model tests."""
+    """Fit one rate by forward selection from the paper's simplest model.
+
+    1. Tail fixed (static: the priors; above: held at the previous rate), fit l0, mu, delta
+       from several starts.
+    2. Above the static rate: "every specimen smaller than the RVE" (l0 -> L_INF) is kept
+       unless the data reject it (likelihood-ratio / delta-chi^2 test at 5 %, 1 dof).
+    3. The tail (m, P_gr) is freed only if that improves chi^2 significantly (5 %, 2 dof).
+    4. Any remaining parameter whose log has a standard error above the threshold is fixed
+       by the rules of :func:`_fix_rule`, worst first, refitting after each.
+    """
     l0s = None if static else base.l0
     lo, hi = _bounds(static, sizes, mean, base)
-    free = np.ones(len(SLOTS), dtype=bool)
-    fixed: dict[str, str] = {}
+    bundle = opts.bundle_count
+    d_max = float(sizes.max())
+    tail_value = ((math.log(opts.prior_m0), math.log(opts.prior_p_gr0)) if static
+                  else (prev[1], prev[2]))
+    tail_source = "the prior" if static else "the previous rate's value"
+    free = np.array([True, False, False, True, True])
     best = None
     for x_start in starts:
-        cand = _lsq(np.asarray(x_start, float), free, lo, hi, sizes, mean, se, static, l0s,
-                    opts.bundle_count)
+        y = np.asarray(x_start, float).copy()
+        y[1], y[2] = tail_value
+        cand = _lsq(y, free, lo, hi, sizes, mean, se, static, l0s, bundle)
         if best is None or cand[2] < best[2]:
             best = cand
     x, jac, chi2 = best
+    fixed: dict[str, str] = {}
+    if not static:
+        y = x.copy()
+        y[0] = math.log(L_INF)
+        f2 = free.copy()
+        f2[0] = False
+        y, jac2, chi2b = _lsq(y, f2, lo, hi, sizes, mean, se, static, l0s, bundle)
+        dchi2 = chi2b - chi2
+        if dchi2 < _CHI2_95[1] or math.exp(x[0]) >= d_max:
+            fixed["l0"] = (f"every specimen (D <= {d_max:.3g} m) is smaller than the RVE: l0 "
+                           f"set very large ({L_INF:g} m), as the paper does (delta chi2 = "
+                           f"{max(dchi2, 0.0):.2f} < {_CHI2_95[1]:.2f}, 5 % test)")
+            x, free, jac, chi2 = y, f2, jac2, chi2b
+    # Step 3: does the data need the tail?
+    f3 = free.copy()
+    f3[1] = f3[2] = True
+    y, jac3, chi2c = _lsq(x.copy(), f3, lo, hi, sizes, mean, se, static, l0s, bundle)
+    gain = chi2 - chi2c
+    if gain > _CHI2_95[2] and chi2c < chi2:
+        x, free, jac, chi2 = y, f3, jac3, chi2c
+    else:
+        why = ("power-law tail too short to be determined (paper: above 7500/s)" if not static
+               else "tail not identifiable from the mean curve")
+        for k in (1, 2):
+            fixed[SLOTS[k]] = (f"{why}: fixed at {tail_source}; freeing the tail improves "
+                               f"chi2 by {max(gain, 0.0):.2f} < {_CHI2_95[2]:.2f} (5 % test)")
     args = (sizes, mean, se, std, static, l0s, prev, lo, hi, opts)
     x, jac, chi2 = _identify(x, free, fixed, *args, {"jac": jac, "chi2": chi2})
-    if not static:
-        # The paper's simplifications, as nested models: "every specimen smaller than the RVE"
-        # (l0 -> L_INF) and "tail too short to be determined" (f, g held). Each is kept unless
-        # the data reject it by a likelihood-ratio (delta chi^2) test at the 5 % level.
-        for slots, reason in (((0,), f"every specimen is smaller than the RVE: l0 set very "
-                                      f"large ({L_INF:g} m), as the paper does; accepted"),
-                              ((1, 2), "power-law tail too short to be determined (paper: "
-                                       "above 7500/s): held at the previous rate's value; "
-                                       "accepted")):
-            ks = [k for k in slots if free[k]]
-            if not ks or free.sum() <= len(ks):
-                continue
-            y = x.copy()
-            for k in ks:
-                y[k] = math.log(L_INF) if k == 0 else prev[k]
-            f2 = free.copy()
-            f2[ks] = False
-            y, jac2, chi2b = _lsq(y, f2, lo, hi, sizes, mean, se, static, l0s,
-                                  opts.bundle_count)
-            dchi2 = chi2b - chi2
-            if dchi2 < _CHI2_95[len(ks)]:
-                for k in ks:
-                    fixed[SLOTS[k]] = f"{reason} (delta chi2 = {dchi2:.2f} < " \
-                                      f"{_CHI2_95[len(ks)]:.2f}, 5 % test)"
-                x, free, jac, chi2 = y, f2, jac2, chi2b
-                x, jac, chi2 = _identify(x, free, fixed, *args, {"jac": jac, "chi2": chi2})
     log_se = dict.fromkeys(SLOTS, float("nan"))
     if free.any():
         for k, v in zip(np.flatnonzero(free), _log_se(jac)):
             log_se[SLOTS[k]] = float(v)
     p = _params(x)
-    model_mean, model_std = lk.moments(sizes, p, p.l0 if static else l0s, opts.bundle_count)
+    model_mean, model_std = lk.moments(sizes, p, p.l0 if static else l0s, bundle)
     return RateFit(rate=float(rate), params=p, log_se=log_se, fixed=fixed, sizes=sizes,
                    mean=mean, std=std, se=se, count=count, model_mean=model_mean,
                    model_std=model_std, chi2=float((((model_mean - mean) / se) ** 2).sum()))
