@@ -8,9 +8,12 @@ input parameters, scipy's generic machinery, and a Kolmogorov–Smirnov bound fo
 import math
 
 import mpmath
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from scipy import integrate, special, stats
+from scipy import integrate, special
+from scipy import stats as sps
 
 from ratescale.errors import InputError
 from ratescale.stats import GraftedGaussWeibull, scipy_class
@@ -52,7 +55,7 @@ def test_graft_conditions_hold(dist):
     assert dist.cdf(right) == pytest.approx(dist.p_gr, rel=1e-12)
     assert dist.pdf(left) == pytest.approx(dist.pdf(right), rel=1e-10)
     z_gr = (s - dist.mu) / dist.delta
-    assert dist.r_f * stats.norm.sf(z_gr) == pytest.approx(1 - dist.p_gr, rel=1e-13)
+    assert dist.r_f * sps.norm.sf(z_gr) == pytest.approx(1 - dist.p_gr, rel=1e-13)
     assert float(dist.cdf(dist.mu + 40 * dist.delta)) == 1.0
 
 
@@ -136,7 +139,7 @@ def test_ppf_from_normal_deep_tails(dist):
 
 def test_sampling_matches_cdf(dist):
     sample = dist.sample(20000, rng=np.random.default_rng(20261212))
-    ks = stats.kstest(sample, dist.cdf)
+    ks = sps.kstest(sample, dist.cdf)
     # Fixed seed; the critical value of the KS statistic at α = 1e-3 is 1.95/√n.
     assert ks.statistic < 1.95 / math.sqrt(sample.size)
 
@@ -156,7 +159,7 @@ def test_graceful_gaussian_limit(log_p):
     mu, delta = 1.0, 0.1
     d = GraftedGaussWeibull.from_log_p_gr(m=3000.0, log_p_gr=log_p, mu=mu, delta=delta)
     x = np.linspace(0.0, 2.0, 401)
-    gauss = stats.norm(mu, delta)
+    gauss = sps.norm(mu, delta)
     assert np.all(np.isfinite(d.logsf(x[:-1]))) and np.all(np.isfinite(d.pdf(x)))
     np.testing.assert_allclose(d.cdf(x), gauss.cdf(x), atol=1e-12)
     up = x > mu
@@ -215,3 +218,20 @@ def test_sample_requires_generator():
     d = GraftedGaussWeibull(**CASES[0])
     with pytest.raises(InputError, match="Generator"):
         d.sample(3, rng=None)
+
+
+@settings(max_examples=60, deadline=None)
+@given(m=st.floats(1.5, 500.0), log10_p=st.floats(-200.0, -0.5), cov=st.floats(0.02, 0.45),
+       tail=st.sampled_from(["power", "weibull"]))
+def test_property_graft_and_round_trip(m, log10_p, cov, tail):
+    """Over a wide parameter box: the graft equations hold and ppf inverts cdf."""
+    d = GraftedGaussWeibull.from_log_p_gr(m=m, log_p_gr=log10_p * math.log(10), mu=1.0,
+                                          delta=cov, tail=tail)
+    assert 0.0 < d.sigma_gr and np.isfinite(d.s0) and d.r_f >= 1.0 - d.p_gr
+    if d.p_gr > 1e-300:
+        left, right = np.nextafter(d.sigma_gr, 0), np.nextafter(d.sigma_gr, np.inf)
+        assert d.pdf(left) == pytest.approx(d.pdf(right), rel=1e-8)
+        assert d.cdf(left) == pytest.approx(d.p_gr, rel=1e-9)
+    q = np.array([1e-10, 1e-4, 0.2, 0.5, 0.8, 1 - 1e-6])
+    np.testing.assert_allclose(d.cdf(d.ppf(q)), q, rtol=1e-9)
+    assert np.all(np.diff(d.ppf(q)) > 0)

@@ -53,6 +53,38 @@ def _log_norm_sf(z: float) -> float:
     return float(special.log_ndtr(-z))
 
 
+_GL12_X, _GL12_W = np.polynomial.legendre.leggauss(12)
+_GL12_LOGW = np.log(_GL12_W)
+
+
+def _log_norm_interval(a, h):
+    """ln(Φ(a + h) − Φ(a)) for h ≥ 0, accurate also when h is small.
+
+    The width h is an argument of its own (not b = a + h) because callers know it more
+    accurately than a + h: (x − σ_gr)/δ keeps full precision where (x − μ)/δ does not.
+
+    ``ndtr(b) − ndtr(a)`` loses digits in proportion to Φ(a)/(Φ(b) − Φ(a)); just above the
+    graft point that ratio is large (e.g. 4e-3/1e-10). Where the interval is short on the
+    scale of φ (h·max(1, |a|, |b|) < 1) the integral of φ is taken with 12-point
+    Gauss–Legendre, exact to rounding for such a smooth integrand; elsewhere Φ(b)/Φ(a) > e and
+    the difference of the tails (the smaller side, in logs) is well conditioned.
+    """
+    a, h = np.broadcast_arrays(np.asarray(a, float), np.asarray(h, float))
+    b = a + h
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = a[..., None] + (0.5 * h)[..., None] * (1.0 + _GL12_X)
+        log_gl = (np.log(0.5 * h) - _LOG_SQRT_2PI
+                  + special.logsumexp(_GL12_LOGW - 0.5 * t * t, axis=-1))
+        la, lb = special.log_ndtr(a), special.log_ndtr(b)
+        lower = lb + _log1mexp(np.minimum(la - lb, 0.0))
+        ua, ub = special.log_ndtr(-a), special.log_ndtr(-b)
+        upper = ua + _log1mexp(np.minimum(ub - ua, 0.0))
+        far = np.where(b <= 0.0, lower, upper)
+        short = h * np.maximum(1.0, np.maximum(np.abs(a), np.abs(b))) < 1.0
+        out = np.where(short, log_gl, far)
+    return np.where(h <= 0.0, -np.inf, out)
+
+
 def _log_mills(z: float) -> float:
     """log of the inverse Mills ratio φ(z)/(1 − Φ(z))."""
     return -0.5 * z * z - _LOG_SQRT_2PI - _log_norm_sf(z)
@@ -254,11 +286,12 @@ class GraftedGaussWeibull:
     def _core_log_cdf_sf(self, x):
         z = self._z(x)
         log_sf = self.log_r_f + special.log_ndtr(-z)
-        # Lower half: P_gr + r_f (Φ(z) − Φ(z_gr)), a sum of positive terms; upper half via sf.
+        # P_gr + r_f (Φ(z) − Φ(z_gr)): a sum of positive terms, with the interval of Φ taken
+        # without cancellation, so ln P1 keeps full relative accuracy just above σ_gr too.
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            diff = special.ndtr(z) - special.ndtr(self.z_gr)
-            log_lower = np.logaddexp(self.log_p_gr, self.log_r_f + np.log(np.maximum(diff, 0.0)))
-            log_cdf = np.where(z < 0.0, log_lower, _log1mexp(np.minimum(log_sf, 0.0)))
+            width = np.maximum(x - self.sigma_gr, 0.0) / self.delta
+            log_int = _log_norm_interval(self.z_gr, width)
+            log_cdf = np.logaddexp(self.log_p_gr, self.log_r_f + log_int)
         return log_cdf, log_sf
 
     def _log_cdf_sf(self, x):
@@ -325,11 +358,24 @@ class GraftedGaussWeibull:
             # Lower half of the core: Φ(z) = Φ(z_gr) + (q − P_gr)/r_f, all in logs.
             log_excess = log_q + _log1mexp(np.minimum(self.log_p_gr - log_q, 0.0))
             log_phi = np.logaddexp(special.log_ndtr(self.z_gr), log_excess - self.log_r_f)
-            z_lo = special.ndtri_exp(np.minimum(log_phi, 0.0))
+            # Solve for the width w = (x − σ_gr)/δ above the graft point: Newton on
+            # ln(Φ(z_gr + w) − Φ(z_gr)) = ln t restores the digits that Φ(z_gr) + t loses
+            # when t ≪ Φ(z_gr) (the function is concave in w, so the iteration is monotone),
+            # and x = σ_gr + δ w keeps them where σ_gr ≪ μ.
+            w = np.maximum(special.ndtri_exp(np.minimum(log_phi, 0.0)) - self.z_gr, 0.0)
+            log_t = log_excess - self.log_r_f
+            for _ in range(4):
+                log_int = _log_norm_interval(self.z_gr, w)
+                g = log_int - log_t
+                zw = self.z_gr + w
+                slope = np.exp(-0.5 * zw * zw - _LOG_SQRT_2PI - log_int)
+                step = np.where(np.isfinite(g) & (slope > 0), g / slope, 0.0)
+                w = np.maximum(w - step, 0.0)
+            x_lo = self.sigma_gr + self.delta * np.where(log_t == -np.inf, 0.0, w)
             # Upper half: r_f (1 − Φ(z)) = 1 − q.
             z_hi = -special.ndtri_exp(np.minimum(log_p - self.log_r_f, 0.0))
-            z = np.where(log_q < -math.log(2.0), z_lo, z_hi)
-            x_core = np.maximum(self.mu + self.delta * z, self.sigma_gr)
+            x_hi = self.mu + self.delta * z_hi
+            x_core = np.maximum(np.where(log_q < -math.log(2.0), x_lo, x_hi), self.sigma_gr)
             out = np.where(log_q <= self.log_p_gr, x_tail, x_core)
         out = np.where(log_q == -np.inf, 0.0, out)
         return np.where(log_p == -np.inf, np.inf, out)
