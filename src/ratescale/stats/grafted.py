@@ -70,19 +70,28 @@ def _log_norm_interval(a, h):
     the difference of the tails (the smaller side, in logs) is well conditioned.
     """
     a, h = np.broadcast_arrays(np.asarray(a, float), np.asarray(h, float))
+    shape = a.shape
+    a, h = a.ravel(), h.ravel()
     b = a + h
+    out = np.full(a.shape, -np.inf)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t = a[..., None] + (0.5 * h)[..., None] * (1.0 + _GL12_X)
-        log_gl = (np.log(0.5 * h) - _LOG_SQRT_2PI
-                  + special.logsumexp(_GL12_LOGW - 0.5 * t * t, axis=-1))
-        la, lb = special.log_ndtr(a), special.log_ndtr(b)
-        lower = lb + _log1mexp(np.minimum(la - lb, 0.0))
-        ua, ub = special.log_ndtr(-a), special.log_ndtr(-b)
-        upper = ua + _log1mexp(np.minimum(ub - ua, 0.0))
-        far = np.where(b <= 0.0, lower, upper)
-        short = h * np.maximum(1.0, np.maximum(np.abs(a), np.abs(b))) < 1.0
-        out = np.where(short, log_gl, far)
-    return np.where(h <= 0.0, -np.inf, out)
+        short = (h > 0.0) & (h * np.maximum(1.0, np.maximum(np.abs(a), np.abs(b))) < 1.0)
+        far = (h > 0.0) & ~short
+        # Each branch only on its own elements: this sits in the inner loop of the moments.
+        if short.any():
+            hs = h[short]
+            t = a[short, None] + (0.5 * hs)[:, None] * (1.0 + _GL12_X)
+            out[short] = (np.log(0.5 * hs) - _LOG_SQRT_2PI
+                          + special.logsumexp(_GL12_LOGW - 0.5 * t * t, axis=-1))
+        lo = far & (b <= 0.0)
+        if lo.any():
+            la, lb = special.log_ndtr(a[lo]), special.log_ndtr(b[lo])
+            out[lo] = lb + _log1mexp(np.minimum(la - lb, 0.0))
+        up = far & (b > 0.0)
+        if up.any():
+            ua, ub = special.log_ndtr(-a[up]), special.log_ndtr(-b[up])
+            out[up] = ua + _log1mexp(np.minimum(ub - ua, 0.0))
+    return out.reshape(shape)
 
 
 def _log_mills(z: float) -> float:
@@ -364,13 +373,23 @@ class GraftedGaussWeibull:
             # and x = σ_gr + δ w keeps them where σ_gr ≪ μ.
             w = np.maximum(special.ndtri_exp(np.minimum(log_phi, 0.0)) - self.z_gr, 0.0)
             log_t = log_excess - self.log_r_f
-            for _ in range(4):
-                log_int = _log_norm_interval(self.z_gr, w)
-                g = log_int - log_t
-                zw = self.z_gr + w
-                slope = np.exp(-0.5 * zw * zw - _LOG_SQRT_2PI - log_int)
-                step = np.where(np.isfinite(g) & (slope > 0), g / slope, 0.0)
-                w = np.maximum(w - step, 0.0)
+            log_phi_gr = special.log_ndtr(self.z_gr)
+            # Only where t < Φ(z_gr) are digits lost; elsewhere ndtri_exp is already exact.
+            polish = np.broadcast_to((log_t < log_phi_gr) & np.isfinite(log_t)
+                                     & (log_q < -math.log(2.0)), w.shape)
+            if polish.any():
+                w = np.array(w, dtype=float, copy=True)
+                zg = np.broadcast_to(self.z_gr, w.shape)[polish]
+                lt = np.broadcast_to(log_t, w.shape)[polish]
+                wp = w[polish]
+                for _ in range(4):
+                    log_int = _log_norm_interval(zg, wp)
+                    g = log_int - lt
+                    zw = zg + wp
+                    slope = np.exp(-0.5 * zw * zw - _LOG_SQRT_2PI - log_int)
+                    step = np.where(np.isfinite(g) & (slope > 0), g / slope, 0.0)
+                    wp = np.maximum(wp - step, 0.0)
+                w[polish] = wp
             x_lo = self.sigma_gr + self.delta * np.where(log_t == -np.inf, 0.0, w)
             # Upper half: r_f (1 − Φ(z)) = 1 − q.
             z_hi = -special.ndtri_exp(np.minimum(log_p - self.log_r_f, 0.0))
