@@ -6,6 +6,7 @@ through the campaign's raw ``[solver]`` table (the tests load specs with
 ``resolve_sections=False``):
 
 * ``sleep_s``: seconds to sleep (to have tasks in flight when a test kills the campaign);
+* ``slow_realizations``, ``slow_s``: realizations that sleep ``slow_s`` more;
 * ``fail_realizations``: realizations that raise a ConvergenceError;
 * ``fail_while_file``: those realizations fail only while this file exists (retry tests);
 * ``crash_realizations``: realizations whose worker process dies (``os._exit``).
@@ -68,6 +69,8 @@ def fake_task(task, params):
     print(f"stdout line of {task.task_id}")
     if opts.get("sleep_s"):
         time.sleep(float(opts["sleep_s"]))
+    if task.realization in opts.get("slow_realizations", ()):
+        time.sleep(float(opts["slow_s"]))
     if task.realization in opts.get("crash_realizations", ()):
         os._exit(13)
     if task.realization in opts.get("fail_realizations", ()):

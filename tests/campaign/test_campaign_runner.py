@@ -130,3 +130,28 @@ def test_sigkill_mid_campaign_then_rerun_loses_nothing(spec_factory, tmp_path):
     reference = spec_factory(name="uninterrupted", realizations=6)
     run_campaign(reference, workers=0, task_fn=fake_task)
     assert_same_records(record_contents(store), record_contents(reference.store))
+
+
+def test_all_tasks_failing_still_writes_tables(spec_factory):
+    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=2,
+                        solver={"fail_realizations": [0, 1]})
+    report = run_campaign(spec, workers=0, task_fn=fake_task)
+    assert report.failed == 2 and (spec.store / "summary.csv").read_text().count("\n") == 2
+
+
+def test_interrupt_stops_the_workers_and_keeps_records(spec_factory):
+    import multiprocessing
+
+    # Realization 0 is quick; the others would sleep a minute each.
+    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=4,
+                        solver={"slow_realizations": [1, 2, 3], "slow_s": 60})
+
+    def interrupt(outcome):
+        raise KeyboardInterrupt
+
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(spec, workers=2, task_fn=fake_task, on_outcome=interrupt)
+    assert time.monotonic() - start < 30          # the sleeping workers were terminated
+    assert multiprocessing.active_children() == []
+    assert sorted(record_contents(spec.store)) == ["d00-r00-n00000"]

@@ -62,3 +62,10 @@ def test_summarize_groups_cells_and_ignores_failures():
     assert s["mean"][2] == pytest.approx(3.0) and s["std"][2] == pytest.approx(np.std([1, 2, 6], ddof=1))
     with pytest.raises(InputError, match="no column 'x'"):
         summarize(table, value="x")
+
+
+def test_summarize_with_only_failures():
+    table = {"size_m": np.array([1e-4]), "rate_per_s": np.array([1.0]),
+             "status": np.array(["failed"])}
+    s = summarize(table)
+    assert s["count"].tolist() == [0] and s["n_failed"].tolist() == [1]

@@ -98,6 +98,28 @@ def _failed_outcome(task: Task, error: str, tb: str | None = None) -> TaskOutcom
                        started_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
 
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers itself)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Cancel queued tasks and terminate the pool's worker processes (interrupt, error).
+
+    ``shutdown(wait=False)`` alone would leave workers computing their current task, which
+    can take minutes for large specimens.
+    """
+    processes = list(getattr(pool, "_processes", {}).values())  # no public API before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(5)
+
+
 def _run_inline(tasks, params, task_fn) -> Iterator[TaskOutcome]:
     for task in tasks:
         yield execute_task(task, params, task_fn)
@@ -112,7 +134,8 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
     context = multiprocessing.get_context("spawn")
     with _environment(WORKER_ENV):
         while pending:
-            pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context)
+            pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                          initializer=_ignore_sigint)
             futures = {pool.submit(execute_task, t, params, task_fn): t for t in pending}
             finished: set[str] = set()
             broken = False
@@ -131,8 +154,8 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
                                                   traceback.format_exc())
                     finished.add(task.task_id)
                     yield outcome
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
+            except BaseException:  # interrupt, or the driver failed to write
+                _stop_workers(pool)
                 raise
             pool.shutdown(wait=not broken, cancel_futures=True)
             pending = [t for t in pending if t.task_id not in finished]

@@ -97,9 +97,12 @@ def summarize(table: Mapping[str, np.ndarray], value: str = "nominal_strength_pa
     sizes = np.asarray(table["size_m"], dtype=float)
     rates = np.asarray(table["rate_per_s"], dtype=float)
     status = np.asarray(table["status"])
-    if sizes.size and value not in table:
+    if value in table:
+        column = np.asarray(table[value], dtype=float)
+    elif np.any(status == "done"):
         raise InputError(f"table has no column {value!r}; columns: {', '.join(table)}")
-    column = np.asarray(table[value], dtype=float) if value in table else np.zeros(0)
+    else:  # only failures so far: every cell has count 0
+        column = np.full(sizes.shape, np.nan)
     out: dict[str, list] = {"size_m": [], "rate_per_s": [], **{k: [] for k in STAT_KEYS},
                             "n_failed": []}
     for size, rate in sorted(set(zip(sizes.tolist(), rates.tolist()))):
