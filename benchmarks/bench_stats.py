@@ -26,6 +26,10 @@ def main() -> int:
     sizes = np.geomspace(50e-6, 10e-3, 200)
     rows = []
 
+    def point(size, rate):
+        s = model.strength(size, rate)  # a fresh distribution: moments not yet cached
+        return s.mean(), s.std()
+
     def cold(fn):
         def run():
             wl._grafted.cache_clear()
@@ -33,8 +37,8 @@ def main() -> int:
         return run
 
     cases = [
-        ("mean+std one point D=100um rate=1", lambda: model.strength(1e-4, 1.0)._mean_std()),
-        ("mean+std one point D=100um rate=1e4", lambda: model.strength(1e-4, 1e4)._mean_std()),
+        ("mean+std one point D=100um rate=1", lambda: point(1e-4, 1.0)),
+        ("mean+std one point D=100um rate=1e4", lambda: point(1e-4, 1e4)),
         ("mean one point via model.mean", lambda: model.mean(1e-4, 2e4)),
         ("curve 200 sizes rate=1", lambda: model.mean_std(sizes, 1.0)),
         ("curve 200 sizes rate=1e4", lambda: model.mean_std(sizes, 1e4)),

@@ -126,8 +126,8 @@ def test_deep_tail_relative_accuracy(dist):
 
 
 def test_ppf_from_normal_deep_tails(dist):
-    z = np.unique(np.round(np.concatenate([-np.logspace(np.log10(8), np.log10(60), 12),
-                                  np.linspace(-8, 8, 17), np.logspace(np.log10(8), np.log10(60), 12)]), 9))
+    deep = np.logspace(np.log10(8), np.log10(60), 12)
+    z = np.unique(np.round(np.concatenate([-deep, np.linspace(-8, 8, 17), deep]), 9))
     x = dist.ppf_from_normal(z)
     assert np.all(np.isfinite(x)) and np.all(np.diff(x) > 0)
     lo = z < 0

@@ -41,14 +41,6 @@ def _log1mexp(x):
         return np.where(x > -math.log(2.0), np.log(-np.expm1(x)), np.log1p(-np.exp(x)))
 
 
-def _log1mexp_scalar(x: float) -> float:
-    if x == 0.0:
-        return -math.inf
-    if x == -math.inf:
-        return 0.0
-    return math.log(-math.expm1(x)) if x > -math.log(2.0) else math.log1p(-math.exp(x))
-
-
 def _log_norm_sf(z: float) -> float:
     return float(special.log_ndtr(-z))
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy import special
@@ -283,7 +283,6 @@ class WeakestLinkStrength:
     n: float
     n_b: float
     n_f: int
-    _moments_cache: list = field(default_factory=list, repr=False, compare=False)
 
     # parameters of the RVE distribution, with the names of the issue
     @property
@@ -372,19 +371,19 @@ class WeakestLinkStrength:
             raise InputError(f"rng={rng!r} must be a numpy.random.Generator")
         return self.ppf_from_normal(rng.standard_normal(size))
 
-    def _mean_std(self):
-        if not self._moments_cache:
-            mean, std = _moments(GraftedBatch([self.rve]), np.array([self.exponent]))
-            self._moments_cache.append((float(mean[0]), float(std[0])))
-        return self._moments_cache[0]
+    @cached_property
+    def _mean_std(self) -> tuple[float, float]:
+        # cached_property writes to the instance __dict__, which a frozen dataclass allows.
+        mean, std = _moments(GraftedBatch([self.rve]), np.array([self.exponent]))
+        return float(mean[0]), float(std[0])
 
     def mean(self) -> float:
         """Mean strength, Eq. (9), Pa."""
-        return self._mean_std()[0]
+        return self._mean_std[0]
 
     def std(self) -> float:
         """Standard deviation of strength, Eq. (10), Pa."""
-        return self._mean_std()[1]
+        return self._mean_std[1]
 
     def var(self) -> float:
         """Variance of strength, Pa²."""
