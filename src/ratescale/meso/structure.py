@@ -58,6 +58,10 @@ class Mesostructure:
         Bodies whose *nucleus* lies on each face (spec §9 resolution 1); loads act on these.
     cells : dict[str, np.ndarray]
         Cell polyhedra for output (layout documented in ``meso.geometry``).
+    generation : dict
+        How the nuclei were placed (``meso.geometry.generate``): ``l_min`` [m],
+        ``max_rejections``, ``stage_counts`` and ``stage_candidates`` per RSA stage,
+        ``n_bodies``, ``nucleus_density`` [1/m^3]. Empty for given nuclei.
     """
 
     size: np.ndarray
@@ -75,6 +79,7 @@ class Mesostructure:
     boundaries: dict = field(default_factory=dict)
     on_face: dict = field(default_factory=dict)
     cells: dict = field(default_factory=dict)
+    generation: dict = field(default_factory=dict)
 
     @property
     def n_bodies(self) -> int:
