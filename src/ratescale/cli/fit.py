@@ -1,7 +1,129 @@
-"""CLI: `ratescale fit` (placeholder until its issue lands)."""
+"""CLI: ``ratescale fit``, ``ratescale report`` and ``ratescale export-fe``.
+
+::
+
+    ratescale fit STORE [--out model.json] [--no-ml] [--bootstrap 20] [--skip-incomplete]
+    ratescale report STORE [--model model.json] --out DIR
+    ratescale export-fe --model model.json --element-size 1mm --rates 1,1e4,1e5 --out table.csv
+
+Parsing and file writing only; the numbers come from :mod:`ratescale.stats.calibrate`,
+:mod:`ratescale.stats.fe_export` and :mod:`ratescale.report.html`.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from typing import Optional
 
 import typer
 
 
+def _report_paths(out: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
+    stem = out.with_suffix("")
+    return (stem.with_name(stem.name + "_fit_report.md"),
+            stem.with_name(stem.name + "_fit_report.json"))
+
+
+def run_fit(store_path: str, out: str = "model.json", maximum_likelihood: bool = True,
+            bootstrap: int = 20, skip_incomplete: bool = False, min_realizations: int = 5,
+            seed: int = 0):
+    """Fit the model on a store, write the model file and the fit report; return the result.
+
+    Files: ``out`` (``ratescale-model/1`` with a ``fit`` record), ``<stem>_fit_report.md`` and
+    ``<stem>_fit_report.json`` beside it.
+    """
+    import numpy as np
+
+    from ratescale.campaign.store import open_store
+    from ratescale.stats.calibrate import FitOptions, fit_store
+
+    store = open_store(store_path)
+    opts = FitOptions(min_realizations=min_realizations, skip_incomplete=skip_incomplete,
+                      maximum_likelihood=maximum_likelihood, bootstrap=bootstrap)
+    result = fit_store(store, opts, rng=np.random.default_rng(seed))
+    out_path = pathlib.Path(out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    doc = result.model_dict()
+    doc["fit"]["store"] = str(pathlib.Path(store_path).resolve())
+    tmp = out_path.with_name(out_path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(out_path)
+    md, js = _report_paths(out_path)
+    md.write_text(result.report_markdown(), encoding="utf-8")
+    js.write_text(json.dumps(doc["fit"], indent=2) + "\n", encoding="utf-8")
+    return result, out_path, md, js
+
+
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the application."""
+    """Add ``fit``, ``report`` and ``export-fe``."""
+
+    @app.command("fit")
+    def fit_cmd(
+        store: str = typer.Argument(..., help="Campaign store directory."),
+        out: str = typer.Option("model.json", "--out", "-o", help="Model file to write."),
+        no_ml: bool = typer.Option(False, "--no-ml",
+                                   help="Skip the maximum-likelihood fit over all realizations."),
+        bootstrap: int = typer.Option(20, "--bootstrap", min=0,
+                                      help="Bootstrap resamples for the ML intervals."),
+        skip_incomplete: bool = typer.Option(
+            False, "--skip-incomplete",
+            help="Drop (size, rate) cells with too few realizations instead of stopping."),
+        min_realizations: int = typer.Option(5, "--min-realizations", min=2,
+                                             help="Fewest realizations per cell."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
+    ) -> None:
+        """Calibrate the rate-dependent weakest-link model on a campaign store (Eq. 9 fits)."""
+        result, out_path, md, js = run_fit(store, out, not no_ml, bootstrap, skip_incomplete,
+                                           min_realizations, seed)
+        typer.echo(result.report_markdown())
+        typer.echo(f"model: {out_path}\nfit report: {md} and {js}")
+
+    @app.command("report")
+    def report_cmd(
+        store: str = typer.Argument(..., help="Campaign store directory."),
+        out: str = typer.Option(..., "--out", "-o", help="Output directory (created)."),
+        model: Optional[str] = typer.Option(
+            None, "--model", help="Calibrated model file; default: fit the store's means now."),
+    ) -> None:
+        """Figures of the paper (Figs. 5-10 analogues, rate effect, localisation) + index.html."""
+        from ratescale.campaign.store import open_store
+        from ratescale.report.html import write_report
+
+        doc = None
+        if model is not None:
+            from ratescale.stats.model_file import load_document
+
+            doc = load_document(model)
+        index = write_report(open_store(store), doc, out)
+        typer.echo(f"report: {index}")
+
+    @app.command("export-fe")
+    def export_fe_cmd(
+        model: str = typer.Option(..., "--model", help="Calibrated model file."),
+        element_size: str = typer.Option(..., "--element-size",
+                                         help="Element size, e.g. 1mm (area = size^2)."),
+        rates: str = typer.Option(..., "--rates", help="Strain rates, e.g. 1,1e4,1e5 (1/s)."),
+        out: str = typer.Option(..., "--out", "-o", help="CSV file to write."),
+        points: int = typer.Option(121, "--points", min=3, help="Stress points per rate."),
+    ) -> None:
+        """Element strength cdf per strain rate for a stochastic FE model, as CSV."""
+        from ratescale.errors import InputError
+        from ratescale.stats.fe_export import fe_table
+        from ratescale.stats.model_file import load_document, model_from_dict
+        from ratescale.units import parse_rate_list, parse_size
+
+        doc = load_document(model)
+        rate_list = parse_rate_list(rates)
+        if not rate_list:
+            raise InputError(f"--rates {rates!r} names no rate; give e.g. 1,1e4,1e5")
+        table = fe_table(model_from_dict(doc, source=model), parse_size(element_size),
+                         rate_list, points=points, model_doc=doc, source=model)
+        path = pathlib.Path(out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(table.to_csv(), encoding="utf-8")
+        for row in table.per_rate:
+            typer.echo(f"rate {row['rate_per_s']:g}/s: mean {row['mean_pa'] / 1e6:.4g} MPa, "
+                       f"std {row['std_pa'] / 1e6:.3g} MPa, n {row['n']:.4g}, "
+                       f"n_b {row['n_b']:.4g}")
+        typer.echo(f"table: {path}")

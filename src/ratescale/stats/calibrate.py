@@ -126,6 +126,9 @@ def summarise(table: StrengthTable) -> CellSummary:
 def table_from_store(store) -> StrengthTable:
     """Read the finished realizations of a campaign store (``ratescale.campaign.store``)."""
     t = store.table()
+    if len(t.get("size_m", ())) == 0 or "nominal_strength_pa" not in t:
+        raise InputError("the store has no finished realizations with a nominal strength: "
+                         "nothing to fit yet; run the campaign first (ratescale campaign run)")
     if "status" in t:
         status = np.asarray(t["status"]).astype(str)
         keep = np.isin(status, ("ok", "done", "finished", "success"))
@@ -350,7 +353,7 @@ class FitResult:
 
     def report_markdown(self) -> str:
         """A human-readable fit report (Markdown tables)."""
-        return _markdown(self)
+        return markdown_from_report(self.report_dict())
 
 
 def _finite(x: float):
@@ -898,13 +901,13 @@ def _fmt(name: str, v: float) -> str:
     return f"{v:.4g}"
 
 
-def _markdown(res: FitResult) -> str:
+def markdown_from_report(report: dict) -> str:
+    """The Markdown fit report from :meth:`FitResult.report_dict` (or a model file's ``fit``)."""
     lines = ["# Calibration report", "",
              "Mean size-effect curves fitted per strain rate (weighted least squares, weights "
              "1/SE); standard-deviation curves predicted.", ""]
     lines += ["## Parameters", "",
               "| rate (1/s) | parameter | value | rel. SE | status |", "|---|---|---|---|---|"]
-    report = res.report_dict()
     for row in report["rates"]:
         for n, p in row["parameters"].items():
             se = "" if p["relative_se"] is None else f"{p['relative_se']:.2g}"
@@ -931,7 +934,7 @@ def _markdown(res: FitResult) -> str:
     lines.append("")
     lines.append(f"Overall RMS relative error of the predicted std: "
                  f"{report['std_prediction_rms_relative_error']:.1%}.")
-    if res.ml is not None:
+    if "maximum_likelihood" in report:
         ml = report["maximum_likelihood"]
         lines += ["", "## Maximum likelihood (all realizations)", "",
                   f"log-likelihood {ml['log_likelihood']:.6g}; {ml['bootstrap']} bootstrap "
@@ -943,8 +946,8 @@ def _markdown(res: FitResult) -> str:
                 ivs = "" if not iv or iv[0] is None else f"[{_fmt(n, iv[0])}, {_fmt(n, iv[1])}]"
                 lines.append(f"| {row['rate_per_s']:g} | {n} | {_fmt(n, p['value'])} | {ivs} | "
                              f"{p['status']} |")
-    if res.notes:
-        lines += ["", "## Notes", ""] + [f"- {n}" for n in res.notes]
+    if report.get("notes"):
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in report["notes"]]
     return "\n".join(lines) + "\n"
 
 

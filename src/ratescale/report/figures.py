@@ -1,0 +1,337 @@
+"""Figures of the report: analogues of the paper's Figs. 5-10, the rate effect on the mean
+strength and the damage-localisation measures.
+
+Each function takes plain arrays (SI units), writes one PNG and returns its path. Axes are
+labelled with units (MPa, um, 1/s) and use log scales where the paper does (size-effect curves
+log-log, quantities against rate on a log rate axis). Matplotlib is imported inside the
+functions with the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+DPI = 130
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colors(k: int):
+    plt = _plt()
+    cmap = plt.get_cmap("viridis")
+    return [cmap(0.9 * i / max(k - 1, 1)) for i in range(k)]
+
+
+def _rate_label(rate: float) -> str:
+    if rate <= 0:
+        return f"{rate:g}/s"
+    e = int(np.floor(np.log10(rate) + 1e-9))
+    mant = rate / 10**e
+    if abs(mant - 1) < 1e-9:
+        return f"$10^{{{e}}}$/s" if e > 1 else f"{rate:g}/s"
+    return f"${mant:g}\\times10^{{{e}}}$/s"
+
+
+def _save(fig, path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    _plt().close(fig)
+    return path
+
+
+def _log_um_axis(ax, sizes_m):
+    """Log size axis in um with the simulated sizes as ticks."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    ax.set_xscale("log")
+    ticks = np.unique(np.asarray(sizes_m) * 1e6)
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.set_xticklabels([f"{t:g}" for t in ticks])
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("specimen size D (µm)")
+
+
+def stress_strain(curves: dict, path) -> pathlib.Path:
+    """Fig. 5: mean nominal stress-strain curves, one panel per rate, one line per size.
+
+    Parameters
+    ----------
+    curves : dict
+        ``{(size_m, rate_per_s): (strain (k,), mean stress (k,) Pa, count)}``.
+    """
+    plt = _plt()
+    rates = sorted({r for _, r in curves})
+    sizes = sorted({d for d, _ in curves})
+    ncol = min(len(rates), 4)
+    nrow = int(np.ceil(len(rates) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.0 * nrow), squeeze=False,
+                             constrained_layout=True)
+    colors = _colors(len(sizes))
+    for ax, rate in zip(axes.flat, rates):
+        for d, c in zip(sizes, colors):
+            if (d, rate) in curves:
+                e, s, n = curves[(d, rate)]
+                ax.plot(np.asarray(e) * 1e3, np.asarray(s) / 1e6, color=c,
+                        label=f"D = {d * 1e6:g} µm (n={n})")
+        ax.set_title(f"strain rate {_rate_label(rate)}", fontsize=10)
+        ax.set_xlabel("average strain ε_a (10⁻³)")
+        ax.set_ylabel("mean nominal stress σ_a (MPa)")
+        ax.set_ylim(bottom=0)
+        ax.set_xlim(left=0)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(rates):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Mean nominal stress–strain curves (Fig. 5)", fontsize=11)
+    return _save(fig, path)
+
+
+def damage_maps(maps: list, path, threshold: float = 0.0) -> pathlib.Path:
+    """Fig. 6: damage at peak of one specimen size across rates (facet centroids, x1-x2).
+
+    Parameters
+    ----------
+    maps : list of dict
+        Each with ``rate`` (1/s), ``size`` (m), ``centroid`` (m, 3) in m, ``damage`` (m,).
+        The facets of the whole thickness are projected on the x1-x2 plane (the specimens
+        are one or two grains thick), damaged facets drawn last so that they stay visible.
+    """
+    plt = _plt()
+    k = len(maps)
+    ncol = min(k, 4)
+    nrow = int(np.ceil(k / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.3 * ncol + 0.6, 3.3 * nrow), squeeze=False,
+                             constrained_layout=True)
+    sc = None
+    for ax, mp in zip(axes.flat, maps):
+        c = np.asarray(mp["centroid"]) * 1e6
+        dmg = np.asarray(mp["damage"])
+        order = np.argsort(dmg)
+        size_pts = 4.0 * (60.0 / max(np.sqrt(c.shape[0]), 1.0)) ** 2 / 9.0
+        sc = ax.scatter(c[order, 0], c[order, 1], c=dmg[order], s=np.clip(size_pts, 0.3, 12),
+                        cmap="inferno_r", vmin=0, vmax=1, linewidths=0)
+        d_um = mp["size"] * 1e6
+        ax.set_xlim(0, d_um)
+        ax.set_ylim(0, d_um)
+        ax.set_aspect("equal")
+        frac = float(np.mean(dmg > threshold))
+        ax.set_title(f"{_rate_label(mp['rate'])}  (damaged {frac:.0%})", fontsize=10)
+        ax.set_xlabel("x₁ (µm), loading axis")
+        ax.set_ylabel("x₂ (µm)")
+    for ax in list(axes.flat)[k:]:
+        ax.set_visible(False)
+    if sc is not None:
+        fig.colorbar(sc, ax=axes, shrink=0.8, label="facet damage ω at peak (-)")
+    size_txt = f"D = {maps[0]['size'] * 1e6:g} µm" if maps else ""
+    fig.suptitle(f"Damage at peak load, {size_txt} (Fig. 6)", fontsize=11)
+    return _save(fig, path)
+
+
+def mean_size_effect(sizes, rates, mean, se, path, model_sizes=None, model_mean=None
+                     ) -> pathlib.Path:
+    """Fig. 7: simulated mean strength vs size per rate (+- 2 SE) and the fitted model.
+
+    Parameters
+    ----------
+    sizes : (S,) m; rates : (R,) 1/s; mean, se : (R, S) Pa (NaN where missing)
+    model_sizes : (k,) m, optional; model_mean : (R, k) Pa, optional
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
+    colors = _colors(len(rates))
+    for i, (r, c) in enumerate(zip(rates, colors)):
+        ok = np.isfinite(mean[i])
+        ax.errorbar(sizes[ok] * 1e6, mean[i, ok] / 1e6, yerr=2 * np.nan_to_num(se[i, ok]) / 1e6,
+                    fmt="o", color=c, ms=5, capsize=3, label=_rate_label(r))
+        if model_mean is not None:
+            ax.plot(np.asarray(model_sizes) * 1e6, model_mean[i] / 1e6, "-", color=c, lw=1.4)
+    ax.set_yscale("log")
+    _log_um_axis(ax, sizes)
+    ax.set_ylabel("mean nominal strength σ̄_N (MPa)")
+    _log_ticks_y(ax)
+    ax.grid(alpha=0.3, which="major")
+    ax.legend(fontsize=8, title="strain rate", title_fontsize=8, ncol=2)
+    ax.set_title("Mean size effect: simulations (±2 SE) and fitted model (Eq. 9) (Fig. 7)",
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def _log_ticks_y(ax):
+    from matplotlib.ticker import LogLocator, ScalarFormatter
+
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    fmt = ScalarFormatter()
+    fmt.set_scientific(False)
+    ax.yaxis.set_major_formatter(fmt)
+    ax.yaxis.set_minor_formatter(plt_null())
+
+
+def plt_null():
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
+
+
+def rve_size(rates, l0, path, d_max: float, fixed_large=None, log_se=None) -> pathlib.Path:
+    """Fig. 8: RVE size against strain rate; RVEs larger than every specimen as arrows."""
+    plt = _plt()
+    rates = np.asarray(rates, float)
+    l0 = np.asarray(l0, float)
+    big = np.zeros(rates.size, bool) if fixed_large is None else np.asarray(fixed_large)
+    fig, ax = plt.subplots(figsize=(6.0, 4.2), constrained_layout=True)
+    ok = ~big
+    if log_se is not None:
+        se = np.nan_to_num(np.asarray(log_se, float))
+        yerr = np.vstack([l0 * (1 - np.exp(-2 * se)), l0 * (np.exp(2 * se) - 1)]) * 1e6
+        ax.errorbar(rates[ok], l0[ok] * 1e6, yerr=yerr[:, ok], fmt="o-", color="C0",
+                    capsize=3, label="fitted l₀ (±2 SE)")
+    else:
+        ax.plot(rates[ok], l0[ok] * 1e6, "o-", color="C0", label="fitted l₀")
+    top = 2.0 * d_max * 1e6
+    if big.any():
+        ax.scatter(rates[big], np.full(big.sum(), top), marker="^", s=70, color="C3",
+                   label="larger than every specimen (l₀ → ∞)")
+    ax.axhline(d_max * 1e6, color="0.5", ls="--", lw=1, label=f"largest specimen "
+                                                                   f"{d_max * 1e6:g} µm")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    _log_ticks_y(ax)
+    ax.set_xlabel("strain rate ε̇ (1/s)")
+    ax.set_ylabel("RVE size l₀ (µm)")
+    ax.grid(alpha=0.3, which="major")
+    ax.legend(fontsize=8)
+    ax.set_title("RVE size against strain rate (Fig. 8)", fontsize=10)
+    return _save(fig, path)
+
+
+def rve_statistics(rates, m, p_gr, mu, delta, path, held=None) -> pathlib.Path:
+    """Fig. 9: m, P_gr, mu_G, delta_G of the static RVE (fibre) against rate.
+
+    ``held`` maps "m", "p_gr", "mu", "delta" to (R,) bool arrays marking the rates where the
+    value was fixed (held or set by rule), not estimated: drawn as open symbols.
+    """
+    plt = _plt()
+    rates = np.asarray(rates, float)
+    held = held or {}
+    fig, axes = plt.subplots(2, 2, figsize=(8.4, 6.0), constrained_layout=True)
+    panels = [("m", m, "Weibull modulus m₀f (-)", False),
+              ("p_gr", p_gr, "grafting probability P_gr0 g (-)", True),
+              ("mu", np.asarray(mu) / 1e6, "Gaussian mean μ_G0 p (MPa)", False),
+              ("delta", np.asarray(delta) / 1e6, "Gaussian std δ_G0 q (MPa)", False)]
+    for ax, (key, y, label, logy) in zip(axes.flat, panels):
+        y = np.asarray(y, float)
+        h = np.asarray(held.get(key, np.zeros(rates.size, bool)), bool)
+        ax.plot(rates, y, "-", color="0.6", lw=1)
+        ax.plot(rates[~h], y[~h], "o", color="C0", label="fitted")
+        if h.any():
+            ax.plot(rates[h], y[h], "o", mfc="white", color="C0",
+                    label="fixed (not identifiable)")
+            ax.legend(fontsize=7)
+        ax.set_xscale("log")
+        if logy:
+            ax.set_yscale("log")
+        ax.set_xlabel("strain rate ε̇ (1/s)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, which="major")
+    fig.suptitle("Strength statistics of the static RVE against strain rate (Fig. 9)",
+                 fontsize=11)
+    return _save(fig, path)
+
+
+def std_size_effect(sizes, rates, std, path, model_sizes=None, model_std=None,
+                    weibull=None, high_rate=None) -> pathlib.Path:
+    """Fig. 10: simulated std vs size per rate, the predicted curves and the asymptotes.
+
+    Parameters
+    ----------
+    std : (R, S) Pa; model_std : (R, k) Pa (predicted, not fitted)
+    weibull : (k,) Pa, optional -- Eq. (26) asymptote at the lowest rate
+    high_rate : dict rate -> (k,) Pa, optional -- Eq. (27) at rates with l0 -> inf
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
+    colors = _colors(len(rates))
+    ms = np.asarray(model_sizes) * 1e6 if model_sizes is not None else None
+    for i, (r, c) in enumerate(zip(rates, colors)):
+        ok = np.isfinite(std[i])
+        ax.plot(sizes[ok] * 1e6, std[i, ok] / 1e6, "o", color=c, ms=5, label=_rate_label(r))
+        if model_std is not None:
+            ax.plot(ms, model_std[i] / 1e6, "-", color=c, lw=1.4)
+        if high_rate and r in high_rate:
+            ax.plot(ms, high_rate[r] / 1e6, ":", color=c, lw=1.4)
+    if weibull is not None:
+        ax.plot(ms, weibull / 1e6, "--", color="k", lw=1.0, label="Eq. (26) Weibull asymptote")
+    if high_rate:
+        ax.plot([], [], ":", color="k", label="Eq. (27) ∝ 1/D (l₀ → ∞)")
+    ax.set_yscale("log")
+    _log_ticks_y(ax)
+    _log_um_axis(ax, sizes)
+    ax.set_ylabel("std of nominal strength δ_N (MPa)")
+    ax.grid(alpha=0.3, which="major")
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("Std size effect: simulations and PREDICTED curves (Eq. 10) (Fig. 10)",
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def rate_effect(sizes, rates, mean, se, path, model_rates=None, model_mean=None
+                ) -> pathlib.Path:
+    """Rate effect on the mean strength, one line per size (log rate axis).
+
+    ``model_mean`` (S, k) at ``model_rates`` (k,) -- the model at the fitted rates,
+    interpolated as the model file defines it.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
+    colors = _colors(len(sizes))
+    for j, (d, c) in enumerate(zip(sizes, colors)):
+        ok = np.isfinite(mean[:, j])
+        ax.errorbar(rates[ok], mean[ok, j] / 1e6, yerr=2 * np.nan_to_num(se[ok, j]) / 1e6,
+                    fmt="o", color=c, capsize=3, label=f"D = {d * 1e6:g} µm")
+        if model_mean is not None:
+            ax.plot(model_rates, model_mean[j] / 1e6, "x--", color=c, lw=1.0, ms=7)
+    ax.set_xscale("log")
+    ax.set_xlabel("strain rate ε̇ (1/s)")
+    ax.set_ylabel("mean nominal strength σ̄_N (MPa)")
+    ax.grid(alpha=0.3, which="major")
+    ax.legend(fontsize=8)
+    ax.set_title("Rate effect on the mean strength per size (±2 SE; ×: model)",
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def localisation(sizes, rates, fraction, width, path) -> pathlib.Path:
+    """Damaged fraction and relative band width at peak against rate, one line per size.
+
+    ``fraction`` and ``width`` are (R, S) means over realizations (width relative to D).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), constrained_layout=True)
+    colors = _colors(len(sizes))
+    for j, (d, c) in enumerate(zip(sizes, colors)):
+        for ax, y in zip(axes, (fraction, width)):
+            ok = np.isfinite(y[:, j])
+            if ok.any():
+                ax.plot(rates[ok], y[ok, j], "o-", color=c, label=f"D = {d * 1e6:g} µm")
+    axes[0].set_ylabel("damaged fraction of facets at peak (-)")
+    axes[1].set_ylabel("damage band width / D (-)  [80 % of Σω]")
+    axes[1].axhline(0.8, color="0.5", ls="--", lw=1)
+    axes[1].text(rates.min(), 0.81, "uniform damage", fontsize=7, color="0.4")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("strain rate ε̇ (1/s)")
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3, which="major")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Damage localisation at peak load against strain rate and size", fontsize=11)
+    return _save(fig, path)

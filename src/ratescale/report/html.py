@@ -1,0 +1,351 @@
+"""``ratescale report``: figures of a campaign store (and its calibrated model) in one HTML page.
+
+:func:`write_report` reads the store (strengths, curves, facet fields), uses a calibrated
+model (a :class:`~ratescale.stats.calibrate.FitResult`, a ``ratescale-model/1`` document, or
+-- when none is given -- a mean-curve fit made on the spot), draws the figures of
+:mod:`ratescale.report.figures` into ``out_dir`` and writes ``index.html`` linking them, with
+the summary table and the fit report. Every figure that the data allow is drawn; one that
+cannot be (no fields kept, no model) is listed with the reason instead of failing the report.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import pathlib
+import warnings
+
+import numpy as np
+
+from ratescale.errors import InputError
+from ratescale.report import figures
+from ratescale.report.localisation import localisation
+from ratescale.stats import calibrate as cal
+
+#: Fields loaded per (size, rate) cell for the localisation measures (bounded for speed).
+MAX_FIELDS_PER_CELL = 20
+
+
+def mean_curve(curves: list, points: int = 200):
+    """Mean stress-strain curve of several realizations on a common strain grid.
+
+    The grid runs to the median of the realizations' last strains; at each strain the mean is
+    over the realizations whose run reaches it.
+
+    Returns
+    -------
+    strain : (points,) ; stress : (points,) Pa
+    """
+    ends = [float(np.max(c["strain"])) for c in curves if np.size(c["strain"])]
+    if not ends:
+        raise InputError("no curve has any point")
+    grid = np.linspace(0.0, float(np.median(ends)), points)
+    stack = np.full((len(curves), points), np.nan)
+    for i, c in enumerate(curves):
+        e, s = np.asarray(c["strain"], float), np.asarray(c["stress_pa"], float)
+        order = np.argsort(e, kind="stable")
+        stack[i] = np.interp(grid, e[order], s[order], right=np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return grid, np.nanmean(stack, axis=0)
+
+
+def _model_from(model, table):
+    """(document, fit report dict or None, notes) from whatever was given."""
+    notes = []
+    if isinstance(model, cal.FitResult):
+        doc = model.model_dict()
+        return doc, doc.get("fit"), notes
+    if isinstance(model, dict):
+        return model, model.get("fit"), notes
+    if model is not None:
+        raise InputError(f"model must be a FitResult, a model document or None, not "
+                         f"{type(model).__name__}")
+    try:
+        res = cal.fit_table(table, cal.FitOptions(maximum_likelihood=False,
+                                                  skip_incomplete=True))
+    except InputError as err:
+        notes.append(f"no model: the store cannot be fitted yet ({err})")
+        return None, None, notes
+    notes.append("model: mean-curve fit made for this report (no --model given; no "
+                 "maximum-likelihood fit)")
+    doc = res.model_dict()
+    return doc, doc["fit"], notes
+
+
+def _markdown_to_html(text: str) -> str:
+    """The small Markdown subset of the fit report (headers, tables, lists, paragraphs)."""
+    out, table = [], []
+
+    def flush():
+        if table:
+            rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            cells = [[html.escape(c.strip()) for c in r.strip().strip("|").split("|")]
+                     for r in rows]
+            out.append("<table><tr>" + "".join(f"<th>{c}</th>" for c in cells[0]) + "</tr>"
+                       + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>"
+                                 for r in cells[1:]) + "</table>")
+            table.clear()
+
+    for line in text.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        if line.startswith("#"):
+            level = min(len(line) - len(line.lstrip("#")) + 1, 4)
+            out.append(f"<h{level}>{html.escape(line.lstrip('#').strip())}</h{level}>")
+        elif line.startswith("- "):
+            out.append(f"<ul><li>{html.escape(line[2:])}</li></ul>")
+        elif line.strip():
+            out.append(f"<p>{html.escape(line)}</p>")
+    flush()
+    return "\n".join(out)
+
+
+def write_report(store, model=None, out_dir="report") -> pathlib.Path:
+    """Draw every figure and write ``out_dir/index.html``; return its path.
+
+    Parameters
+    ----------
+    store : ratescale.campaign.store.Store
+        An open campaign store.
+    model : FitResult or dict or None
+        The calibrated model (a fit result or a ``ratescale-model/1`` document); None fits
+        the store's mean curves now (no maximum likelihood).
+    out_dir : str or path
+        Created if missing; existing figures are overwritten.
+
+    Raises
+    ------
+    InputError
+        The store has no finished realization.
+    """
+    from ratescale.stats.model_file import model_from_dict
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    table = cal.table_from_store(store)
+    summary = cal.summarise(table)
+    doc, fit_report, notes = _model_from(model, table)
+    sizes, rates = summary.sizes, summary.rates
+    entries: list[tuple[str, str | None, str]] = []     # (title, file or None, caption/reason)
+
+    model_obj = model_from_dict(doc) if doc is not None else None
+    model_sizes = np.geomspace(sizes.min() / 1.5, sizes.max() * 1.5, 80)
+    model_mean = model_std = None
+    if model_obj is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ms = [model_obj.mean_std(model_sizes, r) for r in rates]
+        model_mean = np.array([m for m, _ in ms])
+        model_std = np.array([s for _, s in ms])
+
+    # Fig. 5 -- mean stress-strain curves
+    curves = {}
+    for d in sizes:
+        for r in rates:
+            cs = [c for c in store.curves(float(d), float(r)) if "strain" in c]
+            if cs:
+                e, s = mean_curve(cs)
+                curves[(float(d), float(r))] = (e, s, len(cs))
+    if curves:
+        figures.stress_strain(curves, out / "fig5_stress_strain.png")
+        entries.append(("Mean nominal stress–strain curves (Fig. 5)", "fig5_stress_strain.png",
+                        "Mean of σ_a(ε_a) over the realizations of each size and rate, on a "
+                        "common strain grid up to the median end of the runs."))
+    else:
+        entries.append(("Mean nominal stress–strain curves (Fig. 5)", None,
+                        "no curves in the store"))
+
+    # Fields: localisation per cell and the damage maps of one size (Fig. 6)
+    frac = np.full((rates.size, sizes.size), np.nan)
+    width = np.full((rates.size, sizes.size), np.nan)
+    first_field: dict = {}
+    t = store.table()
+    done = np.asarray(t["status"]).astype(str) == "done"
+    for i, r in enumerate(rates):
+        for j, d in enumerate(sizes):
+            sel = done & np.isclose(t["size_m"], d) & np.isclose(t["rate_per_s"], r)
+            fr, wd = [], []
+            for k in np.asarray(t["realization"])[sel][:MAX_FIELDS_PER_CELL]:
+                f = store.fields(float(d), float(r), int(k))
+                if not f or "damage_at_peak" not in f:
+                    continue
+                loc = localisation(f["facet_centroid"], f["damage_at_peak"], float(d))
+                fr.append(loc.damaged_fraction)
+                wd.append(loc.relative_band_width)
+                first_field.setdefault((i, j), f)
+            if fr:
+                frac[i, j] = np.mean(fr)
+                width[i, j] = np.nanmean(wd) if np.isfinite(wd).any() else np.nan
+    if first_field:
+        counts = np.bincount([j for _, j in first_field], minlength=sizes.size)
+        # The largest size with fields at the most rates (the paper shows D = 400 um).
+        j_map = max(range(sizes.size), key=lambda j: (counts[j], sizes[j]))
+        maps = [{"rate": float(rates[i]), "size": float(sizes[j_map]),
+                 "centroid": first_field[(i, j_map)]["facet_centroid"],
+                 "damage": first_field[(i, j_map)]["damage_at_peak"]}
+                for i in range(rates.size) if (i, j_map) in first_field]
+        figures.damage_maps(maps, out / "fig6_damage_maps.png")
+        entries.append(("Damage at peak load (Fig. 6)", "fig6_damage_maps.png",
+                        f"One realization of D = {sizes[j_map] * 1e6:g} µm per rate; facet "
+                        "centroids of the whole thickness projected on the x₁–x₂ plane, "
+                        "coloured by the damage at peak."))
+        figures.localisation(sizes, rates, frac, width, out / "localisation.png")
+        entries.append(("Damage localisation against rate and size", "localisation.png",
+                        "Left: fraction of facets with any damage at peak. Right: width of "
+                        "the shortest band along the loading axis holding 80 % of the total "
+                        "damage, relative to D (0.8 = uniform damage). Means over up to "
+                        f"{MAX_FIELDS_PER_CELL} realizations per cell."))
+    else:
+        for title in ("Damage at peak load (Fig. 6)", "Damage localisation against rate and "
+                                                      "size"):
+            entries.append((title, None, "no facet fields kept in the store "
+                                         "(campaign option keep_fields)"))
+
+    # Fig. 7 -- mean size effect with the fitted model
+    figures.mean_size_effect(sizes, rates, summary.mean, summary.se, out / "fig7_mean_size_"
+                             "effect.png", model_sizes, model_mean)
+    entries.append(("Mean size effect (Fig. 7)", "fig7_mean_size_effect.png",
+                    "Simulated means (±2 standard errors) and the model's Eq. (9) curves."
+                    + ("" if model_mean is not None else " No model available.")))
+
+    # Figs. 8 and 9 -- fitted parameters against rate
+    if doc is not None:
+        rf = doc["rate_functions"]
+        st = doc["static_rve"]
+        r_tab = np.asarray(rf["rate"], float)
+        l0 = np.asarray(rf["l0"], float)
+        big = l0 >= 0.999 * cal.L_INF
+        log_se, held = None, {}
+        if fit_report and len(fit_report.get("rates", [])) == r_tab.size:
+            rows = fit_report["rates"]
+            params = [list(r["parameters"].values()) for r in rows]   # slot order
+            log_se = [np.nan if p[0].get("relative_se") is None else p[0]["relative_se"]
+                      for p in params]
+            for k, key in enumerate(("l0", "m", "p_gr", "mu", "delta")):
+                held[key] = np.array([p[k].get("status") == "fixed" for p in params])
+        figures.rve_size(r_tab, l0, out / "fig8_rve_size.png", float(sizes.max()), big, log_se)
+        entries.append(("RVE size against strain rate (Fig. 8)", "fig8_rve_size.png",
+                        "Fitted l₀(ε̇); triangles: every specimen is smaller than the RVE, "
+                        "l₀ set very large as in the paper."))
+        figures.rve_statistics(r_tab, st["m"] * np.asarray(rf["f"]),
+                               st["p_gr"] * np.asarray(rf["g"]), st["mu"] * np.asarray(rf["p"]),
+                               st["delta"] * np.asarray(rf["q"]), out / "fig9_rve_statistics.png",
+                               held)
+        entries.append(("Static-RVE statistics against strain rate (Fig. 9)",
+                        "fig9_rve_statistics.png",
+                        "m = m₀f, P_gr = P_gr0 g, μ_G = μ_G0 p, δ_G = δ_G0 q of one fibre; "
+                        "open symbols: fixed, not estimated (e.g. the tail where it is too short to "
+                        "be determined, or q where l₀ → ∞)."))
+    else:
+        for title in ("RVE size against strain rate (Fig. 8)",
+                      "Static-RVE statistics against strain rate (Fig. 9)"):
+            entries.append((title, None, "no model"))
+
+    # Fig. 10 -- std size effect, predicted, with the asymptotes
+    weib = None
+    high = {}
+    if doc is not None:
+        from ratescale.stats import asymptotes
+        from ratescale.stats.grafted import GraftedGaussWeibull
+
+        st = doc["static_rve"]
+        g0 = GraftedGaussWeibull(m=st["m"], p_gr=st["p_gr"], mu=st["mu"], delta=st["delta"])
+        weib = asymptotes.weibull_std(model_sizes, l0=st["l0"], s0=g0.s0, m=st["m"])
+        rf = doc["rate_functions"]
+        for r in rates:
+            k = np.flatnonzero(np.isclose(rf["rate"], r))
+            if k.size and rf["l0"][k[0]] >= 0.999 * cal.L_INF:
+                high[r] = asymptotes.high_rate_std(model_sizes, l0s=st["l0"],
+                                                   delta0=st["delta"], q=rf["q"][k[0]])
+    figures.std_size_effect(sizes, rates, summary.std, out / "fig10_std_size_effect.png",
+                            model_sizes, model_std, weib, high)
+    entries.append(("Standard-deviation size effect (Fig. 10)", "fig10_std_size_effect.png",
+                    "Simulated std of σ_N and the model's Eq. (10) curves, predicted from the "
+                    "mean fits (not fitted); dashed: Eq. (26) Weibull asymptote at the lowest "
+                    "rate; dotted: Eq. (27) ∝ 1/D at rates where l₀ → ∞."))
+
+    # Rate effect on the mean per size
+    model_rates = model_rate_mean = None
+    if model_obj is not None:
+        # The model at the simulated rates only: between table rates the model file
+        # interpolates l0 linearly, which jumps to "very large" right after a finite value.
+        model_rates = rates
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model_rate_mean = np.array([[model_obj.mean(float(d), float(r)) for r in rates]
+                                        for d in sizes])
+    figures.rate_effect(sizes, rates, summary.mean, summary.se, out / "rate_effect.png",
+                        model_rates, model_rate_mean)
+    entries.append(("Rate effect on the mean strength", "rate_effect.png",
+                    "Means (±2 SE) against rate per size; crosses joined by dashed lines: the "
+                    "model at the simulated rates."))
+
+    # Text outputs
+    fit_md = None
+    if fit_report is not None:
+        fit_md = cal.markdown_from_report(fit_report)
+        (out / "fit_report.md").write_text(fit_md, encoding="utf-8")
+        (out / "fit_report.json").write_text(json.dumps(fit_report, indent=2) + "\n",
+                                             encoding="utf-8")
+    if doc is not None:
+        (out / "model.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    index = out / "index.html"
+    index.write_text(_page(store, summary, entries, fit_md, notes, doc is not None),
+                     encoding="utf-8")
+    return index
+
+
+def _page(store, summary, entries, fit_md, notes, has_model) -> str:
+    rows = []
+    for i, r in enumerate(summary.rates):
+        for j, d in enumerate(summary.sizes):
+            n = summary.count[i, j]
+            if n:
+                m, s = summary.mean[i, j], summary.std[i, j]
+                rows.append(f"<tr><td>{d * 1e6:g}</td><td>{r:g}</td><td>{n}</td>"
+                            f"<td>{m / 1e6:.4g}</td><td>{s / 1e6:.3g}</td>"
+                            f"<td>{s / m:.3f}</td></tr>")
+    toc = "".join(f'<li><a href="#fig{k}">{html.escape(t)}</a></li>'
+                  for k, (t, _, _) in enumerate(entries))
+    body = []
+    for k, (title, file, caption) in enumerate(entries):
+        body.append(f'<h2 id="fig{k}">{html.escape(title)}</h2>')
+        if file:
+            body.append(f'<a href="{file}"><img src="{file}" alt="{html.escape(title)}"></a>')
+            body.append(f"<p class=cap>{html.escape(caption)}</p>")
+        else:
+            body.append(f"<p class=missing>Not drawn: {html.escape(caption)}.</p>")
+    links = ""
+    if fit_md is not None:
+        links += '<a href="fit_report.md">fit_report.md</a> · <a href="fit_report.json">' \
+                 'fit_report.json</a>'
+    if has_model:
+        links += ' · <a href="model.json">model.json</a>'
+    notes_html = "".join(f"<li>{html.escape(n)}</li>" for n in notes)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>ratescale report</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; line-height: 1.4; }}
+img {{ max-width: 100%; border: 1px solid #ddd; }}
+table {{ border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0 1.5em; }}
+td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: right; }}
+.cap {{ color: #444; font-size: 0.9em; }} .missing {{ color: #a33; }}
+</style></head><body>
+<h1>ratescale report</h1>
+<p>Store: <code>{html.escape(str(store.path))}</code></p>
+<ul>{notes_html}</ul>
+<h2>Contents</h2><ol>{toc}<li><a href="#summary">Summary table</a></li>
+<li><a href="#fit">Fit report</a></li></ol>
+{''.join(body)}
+<h2 id="summary">Summary of the nominal strength per size and rate</h2>
+<table><tr><th>D (µm)</th><th>rate (1/s)</th><th>n</th><th>mean (MPa)</th><th>std (MPa)</th>
+<th>CoV</th></tr>{''.join(rows)}</table>
+<h2 id="fit">Fit report</h2>
+<p>{links}</p>
+{_markdown_to_html(fit_md) if fit_md else '<p class=missing>No model.</p>'}
+</body></html>
+"""
