@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 import re
+from decimal import Decimal, InvalidOperation
 
 from ratescale.errors import InputError
 
-_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "nm": 1e-9, "cm": 1e-2}
+# Power of ten of each unit: the value is scaled in decimal so that "100um" is exactly 1e-4.
+_LENGTH_UNITS = {"m": 0, "mm": -3, "um": -6, "µm": -6, "μm": -6, "nm": -9, "cm": -2}
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 
 
@@ -26,7 +28,10 @@ def parse_size(text: str | float) -> float:
         unit = match.group(2) or "m"
         if unit not in _LENGTH_UNITS:
             raise InputError(f"size {text!r}: unknown unit {unit!r}; allowed: m, mm, um, nm, cm")
-        value = float(match.group(1)) * _LENGTH_UNITS[unit]
+        try:
+            value = float(Decimal(match.group(1)).scaleb(_LENGTH_UNITS[unit]))
+        except InvalidOperation:
+            raise InputError(f"size {text!r} is not a number") from None
     if not math.isfinite(value) or value <= 0:
         raise InputError(f"size {text!r} must be a positive finite length")
     return value
