@@ -435,6 +435,7 @@ def _window_polygons(x, aug, parent, face_of, on, box, core, W, win, lo_all, hi_
     axis_normal = _AXIS_NORMAL
     normals = np.empty((kidx.size, 3))
     d = aug[other] - aug[orig]
+    d[kint] = x[owner[kint, 1]] - x[owner[kint, 0]]  # facet normal points from i to j > i
     normals[:] = d / np.linalg.norm(d, axis=1)[:, None]
     normals[kb] = axis_normal[bface[kb]]
     # security radius: a vertex is a true Voronoi vertex when its nucleus is nearer than any
