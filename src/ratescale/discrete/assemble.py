@@ -1,0 +1,113 @@
+"""Global matrices and forces of the rigid-body network (spec §2 nodal forces, §5 mass, §8.B).
+
+With the strain operator B of :mod:`ratescale.discrete.kinematics` and facet weights A·l:
+
+* internal forces ``f_int = Bᵀ (A·l·t)`` (t: (m, 3) tractions in the facet frame),
+* secant stiffness ``K = Bᵀ diag(A·l·(1−ω)·D) B`` with D = (E0, αE0, αE0),
+* consistent mass: block diagonal, one 6×6 block per body about its nucleus.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ratescale.meso.structure import Mesostructure
+
+#: Smallest secant factor (1 − ω) put into matrices. Fully broken facets keep a vanishing
+#: stiffness so that the sparsity pattern (and CHOLMOD's symbolic analysis) never changes; the
+#: matrix only drives the iterations, the residual uses the exact tractions.
+MIN_SECANT = 1e-6
+
+
+def mass_matrix(meso: Mesostructure) -> sp.csr_matrix:
+    """Block-diagonal consistent mass matrix (6n × 6n) [kg, kg m, kg m²]."""
+    n = meso.n_bodies
+    return sp.bsr_matrix((meso.mass, np.arange(n), np.arange(n + 1)), shape=(6 * n, 6 * n)).tocsr()
+
+
+def internal_force(B: sp.csr_matrix, meso: Mesostructure, traction: np.ndarray) -> np.ndarray:
+    """Internal force vector (6n,) [N, N m] from facet tractions (m, 3) [Pa]."""
+    w = (meso.facet_area * meso.facet_length)[:, None] * traction
+    return B.T @ w.ravel()
+
+
+def stiffness_weights(meso: Mesostructure, stiffness: np.ndarray, omega: np.ndarray | None = None) -> np.ndarray:
+    """Diagonal weights (3m,) of K = Bᵀ diag(w) B [N/m · m² ...].
+
+    Parameters
+    ----------
+    stiffness : (3,) or (m, 3) float
+        Elastic facet moduli D [Pa].
+    omega : (m,) float, optional
+        Damage; the factor 1 − ω is floored at :data:`MIN_SECANT`.
+    """
+    d = np.broadcast_to(np.asarray(stiffness, float), (meso.n_facets, 3))
+    w = (meso.facet_area * meso.facet_length)[:, None] * d
+    if omega is not None:
+        w = w * np.maximum(1.0 - omega, MIN_SECANT)[:, None]
+    return w.ravel()
+
+
+def stiffness_matrix(B: sp.csr_matrix, weights: np.ndarray) -> sp.csr_matrix:
+    """K = Bᵀ diag(weights) B (6n × 6n, symmetric positive semi-definite)."""
+    return (B.T @ sp.diags(weights) @ B).tocsr()
+
+
+def elastic_energy(meso: Mesostructure, strain: np.ndarray, traction: np.ndarray) -> np.ndarray:
+    """Recoverable energy per facet, ½ A l t·e (m,) [J] (secant unloading to the origin)."""
+    return 0.5 * meso.facet_area * meso.facet_length * np.sum(traction * strain, axis=1)
+
+
+class EffectivePattern:
+    """Fixed-pattern assembly of K_eff = c·M + Bᵀ diag(w) B restricted to the free DOFs.
+
+    scipy's sparse products drop entries that happen to cancel (regular geometries do that), so
+    the pattern of ``Bᵀ diag(w) B`` would depend on the values and CHOLMOD's symbolic analysis
+    could not be reused. Here the pattern is the union of all facet and mass blocks, fixed once;
+    each assembly is one batched 12×12 product per facet and a ``bincount`` into that pattern.
+
+    Parameters
+    ----------
+    meso : Mesostructure
+    free : (k,) int
+        Free global DOFs, increasing.
+    """
+
+    def __init__(self, meso: Mesostructure, free: np.ndarray):
+        from ratescale.discrete.kinematics import strain_blocks
+
+        n_dof = 6 * meso.n_bodies
+        position = np.full(n_dof, -1, dtype=np.int64)
+        position[free] = np.arange(free.size)
+        self.n = int(free.size)
+        self.blocks, dofs = strain_blocks(meso)
+        fr = position[dofs]  # (m, 12)
+        rows = np.broadcast_to(fr[:, :, None], fr.shape + (12,))
+        cols = np.broadcast_to(fr[:, None, :], fr.shape + (12,))
+        self._facet_keep = ((rows >= 0) & (cols >= 0)).ravel()
+        bodies = np.arange(meso.n_bodies)
+        mdofs = position[6 * bodies[:, None] + np.arange(6)]
+        mrows = np.broadcast_to(mdofs[:, :, None], mdofs.shape + (6,))
+        mcols = np.broadcast_to(mdofs[:, None, :], mdofs.shape + (6,))
+        mkeep = ((mrows >= 0) & (mcols >= 0)).ravel()
+        # Column-major keys give CSC order after sorting.
+        fkey = (cols.ravel() * self.n + rows.ravel())[self._facet_keep]
+        mkey = (mcols.ravel() * self.n + mrows.ravel())[mkeep]
+        keys, inverse = np.unique(np.concatenate([fkey, mkey]), return_inverse=True)
+        self._facet_inverse = inverse[: fkey.size]
+        self.nnz = int(keys.size)
+        self.indices = (keys % self.n).astype(np.int32)
+        col = keys // self.n
+        self.indptr = np.searchsorted(col, np.arange(self.n + 1)).astype(np.int32)
+        self._mass_data = np.bincount(inverse[fkey.size:], weights=meso.mass.ravel()[mkeep],
+                                      minlength=self.nnz)
+
+    def matrix(self, weights: np.ndarray, mass_factor: float) -> sp.csc_matrix:
+        """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``."""
+        w = weights.reshape(-1, 3, 1)
+        local = np.matmul(np.transpose(self.blocks * w, (0, 2, 1)), self.blocks)  # (m, 12, 12)
+        data = np.bincount(self._facet_inverse, weights=local.ravel()[self._facet_keep],
+                           minlength=self.nnz)
+        data += mass_factor * self._mass_data
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))

@@ -1,0 +1,120 @@
+"""Facet kinematics of rigid bodies (spec §2, Eqs. 11–12; §8.B) and the fabric stress (§6).
+
+Symbols: body k has DOFs ``U_k = (u_k, θ_k)`` (6 per body, global vector index ``6k + d``); facet
+f joins bodies i < j with frame rows R = (n, l, m), centroid x^c and nucleus distance l_ij. The
+displacement jump is Δ = A_j U_j − A_i U_i with A_k = [I | −[x^c − x_k]_×] (Eq. 12), and the facet
+strains are e = R Δ / l_ij, stored as ``(e_n, e_l, e_m)`` rows of an (m, 3) array. All of that is
+one sparse operator ``B`` (3m × 6n) with ``e.ravel() = B @ U``; by virtual work the internal
+forces are ``f_int = Bᵀ (A·l·t)`` with t the facet tractions in the facet frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ratescale.meso.structure import Mesostructure
+
+
+def strain_blocks(meso: Mesostructure) -> tuple[np.ndarray, np.ndarray]:
+    """Per-facet blocks of the strain operator.
+
+    Returns
+    -------
+    values : (m, 3, 12) float
+        ``e_f = values[f] @ U[dofs[f]]`` [1/m]; row a is frame direction a (n, l, m).
+    dofs : (m, 12) int
+        Global DOFs (6 of body i, then 6 of body j).
+    """
+    i, j = meso.facet_bodies[:, 0], meso.facet_bodies[:, 1]
+    frame = meso.facet_frame  # (m, 3, 3) rows n, l, m
+    inv_l = 1.0 / meso.facet_length
+    c = meso.facet_centroid
+    blocks = []
+    for body, sign in ((i, -1.0), (j, 1.0)):
+        r = c - meso.nuclei[body]  # (m, 3)
+        # R_a · (u + θ × r) = R_a·u + θ·(r × R_a): translation row R_a, rotation row r × R_a.
+        rot = np.cross(r[:, None, :], frame)  # (m, 3, 3)
+        blocks.append(sign * inv_l[:, None, None] * np.concatenate([frame, rot], axis=2))
+    values = np.concatenate(blocks, axis=2)
+    dofs = np.concatenate([6 * i[:, None] + np.arange(6), 6 * j[:, None] + np.arange(6)], axis=1)
+    return values, dofs
+
+
+def strain_operator(meso: Mesostructure) -> sp.csr_matrix:
+    """The sparse strain operator B with ``e = (B @ U).reshape(m, 3)``.
+
+    Parameters
+    ----------
+    meso : Mesostructure
+        Geometry (nuclei, facet bodies, frames, centroids, lengths).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (3m, 6n)
+        12 entries per row [1/m]; rows ``3f + a`` for frame direction a of facet f.
+    """
+    vals, dofs = strain_blocks(meso)
+    m = meso.n_facets
+    rows = np.broadcast_to(3 * np.arange(m)[:, None, None] + np.arange(3)[None, :, None], (m, 3, 12))
+    cols = np.broadcast_to(dofs[:, None, :], (m, 3, 12))
+    shape = (3 * m, 6 * meso.n_bodies)
+    return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=shape)
+
+
+def facet_strains(B: sp.csr_matrix, U: np.ndarray) -> np.ndarray:
+    """Facet strains (m, 3) = (e_n, e_l, e_m) from the DOF vector U (6n,) [m, rad]."""
+    return (B @ U).reshape(-1, 3)
+
+
+def rigid_motion(meso: Mesostructure, translation: np.ndarray, rotation: np.ndarray,
+                 origin: np.ndarray | None = None) -> np.ndarray:
+    """DOF vector (6n,) of an infinitesimal rigid motion u(x) = c + θ × (x − origin)."""
+    origin = np.zeros(3) if origin is None else np.asarray(origin, float)
+    u = np.asarray(translation, float) + np.cross(rotation, meso.nuclei - origin)
+    U = np.zeros((meso.n_bodies, 6))
+    U[:, :3] = u
+    U[:, 3:] = rotation
+    return U.ravel()
+
+
+def uniform_strain_motion(meso: Mesostructure, grad: np.ndarray) -> np.ndarray:
+    """DOF vector (6n,) with u(x_k) = G x_k at the nuclei and the rotation of G's skew part."""
+    grad = np.asarray(grad, float)
+    U = np.zeros((meso.n_bodies, 6))
+    U[:, :3] = meso.nuclei @ grad.T
+    w = 0.5 * (grad - grad.T)
+    U[:, 3:] = np.array([w[2, 1], w[0, 2], w[1, 0]])
+    return U.ravel()
+
+
+def global_traction(meso: Mesostructure, traction: np.ndarray) -> np.ndarray:
+    """Facet tractions in global axes, t_g = t_n n + t_l l + t_m m, (m, 3) [Pa]."""
+    return np.einsum("fa,fai->fi", traction, meso.facet_frame)
+
+
+def body_fabric_stress(meso: Mesostructure, traction: np.ndarray) -> np.ndarray:
+    """Love–Weber fabric stress of every body, Eq. (23), (n, 3, 3) [Pa].
+
+    ``σ^k = (1/V_k) Σ_p A_p t_p ⊗ (x^c_p − x^k)`` with t_p the traction acting on body k: the
+    facet pulls body i along +t_g and body j along −t_g (f_int = Bᵀ(A l t) is the force the
+    bodies exert on the facets).
+    """
+    tg = global_traction(meso, traction) * meso.facet_area[:, None]
+    i, j = meso.facet_bodies[:, 0], meso.facet_bodies[:, 1]
+    c = meso.facet_centroid
+    out = np.zeros((meso.n_bodies, 3, 3))
+    np.add.at(out, i, tg[:, :, None] * (c - meso.nuclei[i])[:, None, :])
+    np.add.at(out, j, -tg[:, :, None] * (c - meso.nuclei[j])[:, None, :])
+    return out / meso.volume[:, None, None]
+
+
+def nominal_stress_weights(meso: Mesostructure) -> np.ndarray:
+    """Weights w (m, 3) with σ_a = Σ_f w_f · t_f (Eq. 24 summed over bodies).
+
+    Σ_k V_k σ^k_11 / V collapses to (1/V) Σ_f A_f l_f t_g,1 n_1, and t_g,1 = Σ_a t_a R_a1, so
+    w_fa = A_f l_f n_1 R_a1 / V with V = Σ_k V_k.
+    """
+    V = float(np.sum(meso.volume))
+    n1 = meso.facet_frame[:, 0, 0]
+    return (meso.facet_area * meso.facet_length * n1 / V)[:, None] * meso.facet_frame[:, :, 0]

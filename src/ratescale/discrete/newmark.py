@@ -1,0 +1,243 @@
+"""Implicit Newmark integration of the rigid-body network (spec §5, §8.E).
+
+Average acceleration (β = 1/4, γ = 1/2, no damping): unconditionally stable and, for a linear
+system, exactly energy conserving. One step from t_n to t_n + Δt:
+
+* predictor ũ = u_n + Δt v_n + Δt²(½ − β) a_n, ṽ = v_n + Δt(1 − γ) a_n;
+* unknown u_{n+1} on the free DOFs; prescribed DOFs follow their (constant) velocity, so their
+  acceleration is zero;
+* a_{n+1} = (u_{n+1} − ũ)/(βΔt²), v_{n+1} = ṽ + γΔt a_{n+1};
+* residual on the free DOFs R = (M a_{n+1} + f_int(u_{n+1}))_f = 0, iterated with
+  ΔU = −K̂⁻¹ R where K̂ is a *stored* factor of K_eff = M/(βΔt²) + K_secant. The factor is kept
+  across iterations and steps: it was assembled with older (smaller) damage, so it is stiffer
+  than the current secant matrix and the modified-Newton iteration contracts. It is rebuilt when
+  Δt changes, or when a step needs more than ``refactor_iterations`` iterations.
+
+Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ and ‖M a‖ over all DOFs
+(prescribed DOFs included, so the reaction sets the scale), and |ΔU·R| ≤ tol·|ΔU₀·R₀|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ratescale.discrete import assemble
+from ratescale.discrete.kinematics import strain_operator
+from ratescale.discrete.linsolve import factorize
+from ratescale.discrete.options import SolverOptions
+from ratescale.meso.structure import Mesostructure
+
+BETA = 0.25
+GAMMA = 0.5
+
+
+@dataclass(frozen=True)
+class State:
+    """Integrator state at one instant (all arrays over all 6n DOFs).
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    u, v, a : (6n,) float
+        Displacements/rotations [m, rad], their rates and second rates.
+    law_state : object
+        Committed facet history (``FacetState`` of the law).
+    strain, traction : (m, 3) float
+        Facet strains [-] and tractions [Pa] at ``u``.
+    f_int : (6n,) float
+        Internal forces at ``u`` [N, N m].
+    """
+
+    t: float
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    law_state: object
+    strain: np.ndarray
+    traction: np.ndarray
+    f_int: np.ndarray
+
+
+@dataclass
+class Statistics:
+    """Counters of the linear and nonlinear solves (mutable, owned by one integrator)."""
+
+    iterations: int = 0
+    factorizations: int = 0
+    solves: int = 0
+    cg_iterations: int = 0
+    factor_seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """Result of one attempted step: ``state`` is None when it did not converge."""
+
+    state: State | None
+    iterations: int
+    residual: float
+    reason: str = ""
+
+
+class Integrator:
+    """Newmark stepping of one mesostructure with prescribed DOFs moving at constant velocity.
+
+    Parameters
+    ----------
+    meso : Mesostructure
+    law : FacetLaw-like
+        ``evaluate(strain (m,3), state) -> (traction (m,3), trial_state)``, ``initial_state()``,
+        ``stiffness`` (3,) [Pa]; ``trial_state.omega`` is the damage.
+    prescribed : (k,) int
+        Global DOF indices (6·body + component) whose motion is imposed.
+    prescribed_velocity : (k,) float
+        Their constant velocity [m/s or rad/s].
+    options : SolverOptions
+    """
+
+    def __init__(self, meso: Mesostructure, law, prescribed: np.ndarray,
+                 prescribed_velocity: np.ndarray, options: SolverOptions = SolverOptions()):
+        self.meso = meso
+        self.law = law
+        self.options = options
+        n_dof = 6 * meso.n_bodies
+        self.n_dof = n_dof
+        self.prescribed = np.asarray(prescribed, dtype=np.int64)
+        self.prescribed_velocity = np.asarray(prescribed_velocity, dtype=float)
+        mask = np.ones(n_dof, bool)
+        mask[self.prescribed] = False
+        self.free = np.flatnonzero(mask)
+        self.B = strain_operator(meso)
+        self.B_free = self.B[:, self.free].tocsr()
+        self.BT_free = self.B_free.T.tocsr()
+        self.M = assemble.mass_matrix(meso)
+        self.M_free = self.M[self.free][:, self.free].tocsr()
+        self.pattern = assemble.EffectivePattern(meso, self.free)
+        self.facet_weight = meso.facet_area * meso.facet_length
+        self.stats = Statistics()
+        self._factor = None
+        self._factor_dt = None
+
+    # -- setup -------------------------------------------------------------------------------
+    def initial_state(self, velocity: np.ndarray | None = None) -> State:
+        """State at t = 0: u = 0, given velocity (default 0), a = 0 (f_int(0) = 0)."""
+        u = np.zeros(self.n_dof)
+        v = np.zeros(self.n_dof) if velocity is None else np.array(velocity, float)
+        v[self.prescribed] = self.prescribed_velocity
+        ls = self.law.initial_state()
+        strain = (self.B @ u).reshape(-1, 3)
+        traction, _ = self.law.evaluate(strain, ls)
+        f_int = assemble.internal_force(self.B, self.meso, traction)
+        return State(0.0, u, v, np.zeros(self.n_dof), ls, strain, traction, f_int)
+
+    def _effective(self, dt: float, omega) -> sp.csr_matrix:
+        w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
+        return self.pattern.matrix(w, 1.0 / (BETA * dt * dt))
+
+    def refactor(self, dt: float, omega) -> None:
+        """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
+        import time
+
+        start = time.perf_counter()
+        A = self._effective(dt, omega)
+        if self._factor is None:
+            self._factor = factorize(A, self.options.backend)
+        else:
+            self._factor.refactor(A)
+        self.stats.factorizations += 1
+        self.stats.factor_seconds += time.perf_counter() - start
+        self._factor_dt = dt
+
+    @property
+    def backend(self) -> str:
+        return self._factor.backend if self._factor is not None else "none"
+
+    # -- one step ----------------------------------------------------------------------------
+    def step(self, state: State, dt: float) -> StepOutcome:
+        """Attempt one Newmark step of size ``dt`` from ``state`` (never modifies it)."""
+        opts = self.options
+        if self._factor is None or self._factor_dt != dt:
+            self.refactor(dt, state.law_state.omega)
+        c = 1.0 / (BETA * dt * dt)
+        u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
+        v_tilde = state.v + (1.0 - GAMMA) * dt * state.a
+        u = u_tilde.copy()
+        p, f = self.prescribed, self.free
+        u[p] = state.u[p] + dt * self.prescribed_velocity
+        energy0 = None
+        refactored = False
+        residual = np.inf
+        previous, growing = np.inf, 0
+        for it in range(opts.max_iterations + 1):
+            strain = (self.B @ u).reshape(-1, 3)
+            traction, trial = self.law.evaluate(strain, state.law_state)
+            f_int = self.B.T @ (self.facet_weight[:, None] * traction).ravel()
+            a = c * (u - u_tilde)
+            a[p] = 0.0
+            Ma = self.M @ a
+            R = Ma[f] + f_int[f]
+            ref = max(np.linalg.norm(f_int), np.linalg.norm(Ma), 1e-300)
+            residual = float(np.linalg.norm(R) / ref)
+            if not np.isfinite(residual) or residual > 1e6:
+                self.stats.iterations += it
+                return StepOutcome(None, it, residual, "diverged")
+            # Growth over three iterations in a row: the stored matrix is softer than the
+            # (softening) tangent needs and the iteration will not contract; give up early.
+            growing = growing + 1 if residual > previous else 0
+            previous = residual
+            if growing >= 3 and refactored:
+                self.stats.iterations += it
+                return StepOutcome(None, it, residual, "diverging")
+            if it == opts.max_iterations:
+                break
+            if it == opts.refactor_iterations and not refactored:
+                # Slow contraction: the stored factor is much stiffer than the current secant.
+                self.refactor(dt, trial.omega)
+                refactored = True
+            du = self._direction(R, dt, trial.omega)
+            energy = abs(float(du @ R))
+            if energy0 is None:
+                energy0 = max(energy, 1e-300)
+            if residual <= opts.tolerance and (it == 0 or energy <= opts.tolerance * energy0):
+                self.stats.iterations += it
+                v = v_tilde + GAMMA * dt * a
+                v[p] = self.prescribed_velocity
+                new = State(state.t + dt, u, v, a, trial, strain, traction, f_int)
+                return StepOutcome(new, it, residual)
+            u[f] += du
+        self.stats.iterations += opts.max_iterations
+        return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
+
+    def _direction(self, R: np.ndarray, dt: float, omega) -> np.ndarray:
+        self.stats.solves += 1
+        if self.options.iteration == "modified_newton":
+            return -self._factor.solve(R)
+        # PCG on the current secant system, preconditioned by the stored (older) factor.
+        w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
+        c = 1.0 / (BETA * dt * dt)
+        B, BT, M = self.B_free, self.BT_free, self.M_free
+        n = len(R)
+        op = spla.LinearOperator((n, n), matvec=lambda x: BT @ (w * (B @ x)) + c * (M @ x))
+        prec = spla.LinearOperator((n, n), matvec=self._factor.solve)
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        x, _info = spla.cg(op, -R, rtol=1e-3, maxiter=50, M=prec, callback=cb)
+        self.stats.cg_iterations += count[0]
+        return x
+
+    # -- observables -------------------------------------------------------------------------
+    def reaction(self, state: State) -> np.ndarray:
+        """Forces the prescribed DOFs need, (M a + f_int)_p (k,) [N, N m]; inertia included."""
+        return (self.M @ state.a + state.f_int)[self.prescribed]
+
+    def kinetic_energy(self, state: State) -> float:
+        """½ vᵀ M v [J]."""
+        return 0.5 * float(state.v @ (self.M @ state.v))

@@ -1,0 +1,131 @@
+"""Solver options of the dynamic fracture simulation (spec §8.E, §9 resolution 4).
+
+All fields are plain scalars so that a campaign TOML ``[solver]`` table maps onto them through
+:meth:`SolverOptions.from_mapping`, which rejects unknown keys.
+
+Time-step rule (documented in ``docs/solver.md``)
+-------------------------------------------------
+The base step is ``dt0 = dt_scale * strain_increment / strain_rate``: the applied strain grows by
+``strain_increment`` per step (default 2e-6, about 1/140 of the elastic strain at the facet
+strength f_t/E0 = 2.8e-4). Steps are then halved (in powers of two) whenever a converged step
+raised the damage of some facet by more than ``damage_increment``, or did not converge, and doubled
+back towards ``dt0`` after ``grow_after`` calm steps (max Δω below a quarter of the target).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from ratescale.errors import InputError
+
+_BACKENDS = ("auto", "cholmod", "splu")
+_ITERATIONS = ("modified_newton", "pcg")
+_INITIAL = ("strain_rate", "rest")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Numerical settings of :func:`ratescale.discrete.simulate.simulate`.
+
+    Attributes
+    ----------
+    tolerance : float
+        Relative residual norm and relative energy norm that end the iterations of a step.
+    max_iterations : int
+        Iterations allowed in one step before it is cut.
+    refactor_iterations : int
+        After this many iterations without convergence the effective matrix is refactorised at
+        the current secant stiffness (the older, stiffer factor converges, but slowly).
+    max_cuts : int
+        How many times the step may be halved below ``dt0``; a step that fails at that size
+        raises :class:`ratescale.errors.ConvergenceError`.
+    dt_scale : float
+        Multiplies the automatic base step (``check_dt`` reruns with half of it).
+    strain_increment : float
+        Applied strain per base step (dimensionless).
+    damage_increment : float
+        Largest damage increase of one facet in one accepted step; larger ones are redone with
+        half the step.
+    grow_after : int
+        Calm steps after which the step is doubled again (never above ``dt0``).
+    dt : float or None
+        Fixed time step [s]; disables the automatic rule and the damage control (tests, studies).
+    max_strain : float
+        Stop when the applied strain ε̇·t reaches this value.
+    max_steps : int
+        Hard limit on accepted steps (stop reason ``"max_steps"``).
+    stop_drop : float
+        Stop when σ_a < ``stop_drop`` · max σ_a ...
+    stop_strain_factor : float
+        ... and ε_a > ``stop_strain_factor`` · (strain at the maximum) (spec §9 resolution 4).
+    backend : str
+        Sparse factorisation: ``"auto"`` (CHOLMOD when importable, else SuperLU), ``"cholmod"``
+        or ``"splu"``.
+    iteration : str
+        ``"modified_newton"`` (reuse the factor of an older, stiffer effective matrix) or
+        ``"pcg"`` (conjugate gradients on the current secant system, preconditioned by it).
+    initial_velocity : str
+        ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
+    """
+
+    tolerance: float = 1e-5
+    max_iterations: int = 30
+    refactor_iterations: int = 8
+    max_cuts: int = 24
+    dt_scale: float = 1.0
+    strain_increment: float = 2e-6
+    damage_increment: float = 0.1
+    grow_after: int = 4
+    dt: float | None = None
+    max_strain: float = 0.02
+    max_steps: int = 100_000
+    stop_drop: float = 0.5
+    stop_strain_factor: float = 1.2
+    backend: str = "auto"
+    iteration: str = "modified_newton"
+    initial_velocity: str = "strain_rate"
+
+    def __post_init__(self) -> None:
+        positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment", "max_strain")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise InputError(f"solver option {name}={value!r} must be a positive number")
+        for name in ("max_iterations", "refactor_iterations", "grow_after", "max_steps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise InputError(f"solver option {name}={value!r} must be an integer >= 1")
+        if not (isinstance(self.max_cuts, int) and 0 <= self.max_cuts <= 60):
+            raise InputError(f"solver option max_cuts={self.max_cuts!r} must be an integer in 0..60")
+        if self.dt is not None and not (isinstance(self.dt, (int, float)) and self.dt > 0):
+            raise InputError(f"solver option dt={self.dt!r} must be a positive time step [s] or None")
+        if not 0 < self.stop_drop < 1:
+            raise InputError(f"solver option stop_drop={self.stop_drop!r} must lie in (0, 1)")
+        if not self.stop_strain_factor >= 1:
+            raise InputError(
+                f"solver option stop_strain_factor={self.stop_strain_factor!r} must be >= 1")
+        for name, allowed in (("backend", _BACKENDS), ("iteration", _ITERATIONS),
+                              ("initial_velocity", _INITIAL)):
+            if getattr(self, name) not in allowed:
+                raise InputError(
+                    f"solver option {name}={getattr(self, name)!r}; allowed: {', '.join(allowed)}")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> "SolverOptions":
+        """Build from a dict (e.g. a TOML table); unknown keys raise :class:`InputError`."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(mapping) - known)
+        if unknown:
+            raise InputError(
+                f"unknown solver option(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
+        return cls(**dict(mapping))
+
+    def replace(self, **changes: Any) -> "SolverOptions":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-ready dict."""
+        return dataclasses.asdict(self)

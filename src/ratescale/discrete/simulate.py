@@ -1,0 +1,241 @@
+"""One specimen pulled at a constant strain rate: loading, step control, observations, stop.
+
+Loading (spec §5, §8.E.4): at t = 0 every nucleus moves with v1 = ε̇·x1; the nuclei on the face
+x1 = 0 (``meso.on_face["x1_min"]``) keep u1 = 0 and those on x1 = D move with u1 = ε̇·D·t; every
+other DOF is free. Observations per accepted step: σ_a (Eq. 24, as Σ_f A l t_g,1 n_1 / V), the
+reaction stresses of both loaded faces (M a + f_int on the prescribed DOFs, over L·b), ε_a = u/D,
+and the energy balance W_ext + T_0 = T + Σ_f W_f, where W_f = ∫ t·de A l is the work done on facet
+f (trapezoidal, the rule under which Newmark's average acceleration balances exactly) and
+dissipation = Σ W_f − elastic energy. Stop (§9 resolution 4) when σ_a < stop_drop·max σ_a and
+ε_a > stop_strain_factor·ε(max), or at ``max_strain``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from ratescale.discrete.kinematics import nominal_stress_weights
+from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.result import Result
+from ratescale.errors import ConvergenceError, InputError
+from ratescale.meso.structure import Mesostructure
+
+Progress = Callable[[float, str], None]
+
+
+def base_time_step(strain_rate: float, options: SolverOptions) -> float:
+    """Δt0 = dt_scale · strain_increment / ε̇ (or ``options.dt`` when fixed) [s]."""
+    if options.dt is not None:
+        return float(options.dt)
+    return options.dt_scale * options.strain_increment / strain_rate
+
+
+def loading(meso: Mesostructure, strain_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed DOFs (u1 of the x1 face nuclei) and their velocities [m/s]."""
+    lo = np.asarray(meso.on_face.get("x1_min", []), dtype=np.int64)
+    hi = np.asarray(meso.on_face.get("x1_max", []), dtype=np.int64)
+    if lo.size == 0 or hi.size == 0:
+        raise InputError("the mesostructure has no nuclei on the faces x1 = 0 and x1 = D "
+                         "(on_face['x1_min'/'x1_max']); the load cannot be applied")
+    D = float(meso.size[0])
+    dofs = np.concatenate([6 * lo, 6 * hi])
+    vel = np.concatenate([np.zeros(lo.size), np.full(hi.size, strain_rate * D)])
+    return dofs, vel
+
+
+def simulate(meso: Mesostructure, law, strain_rate: float,
+             options: SolverOptions = SolverOptions(), progress: Progress | None = None) -> Result:
+    """Simulate one specimen in uniaxial tension at a constant strain rate.
+
+    Parameters
+    ----------
+    meso : Mesostructure
+        The specimen (SI units).
+    law : FacetLaw
+        Facet law built for ``meso``'s facets (``law.n_facets == meso.n_facets``).
+    strain_rate : float
+        ε̇ > 0 [1/s].
+    options : SolverOptions
+    progress : callable(fraction: float, info: str), optional
+        Called after accepted steps.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    InputError
+        Bad rate, or no nuclei on the loaded faces.
+    ConvergenceError
+        A step failed at the smallest allowed Δt; the message gives time, step and residual.
+    """
+    if not (isinstance(strain_rate, (int, float)) and np.isfinite(strain_rate) and strain_rate > 0):
+        raise InputError(f"strain rate {strain_rate!r} must be a positive finite number (1/s)")
+    n_law = getattr(law, "n_facets", meso.n_facets)
+    if n_law != meso.n_facets:
+        raise InputError(f"the law has {n_law} facets but the mesostructure has {meso.n_facets}")
+    wall_start = time.perf_counter()
+    opts = options
+    D, L, b = (float(x) for x in meso.size)
+    dofs, vel = loading(meso, strain_rate)
+    integ = Integrator(meso, law, dofs, vel, opts)
+    v0 = np.zeros(6 * meso.n_bodies)
+    if opts.initial_velocity == "strain_rate":
+        v0[0::6] = strain_rate * meso.nuclei[:, 0]
+    state = integ.initial_state(v0)
+    n_lo = len(meso.on_face["x1_min"])
+    hi_dofs = dofs[n_lo:]
+    area = L * b
+    w_sigma = nominal_stress_weights(meso)
+    weight = meso.facet_area * meso.facet_length
+
+    dt0 = base_time_step(strain_rate, opts)
+    adaptive = opts.dt is None
+    level, calm = 0, 0
+    grow_wait, just_grown = opts.grow_after, False
+    steps = cuts = rejections = 0
+    max_level = 0
+    kinetic0 = integ.kinetic_energy(state)
+    facet_work = np.zeros(meso.n_facets)
+    external_work = 0.0
+    reaction = integ.reaction(state)
+    energy_error_max = 0.0
+
+    rows = []
+
+    def record(st, reac, omega):
+        t_g1 = st.traction
+        sigma = float(np.sum(w_sigma * t_g1))
+        r_lo = -float(np.sum(reac[:n_lo])) / area
+        r_hi = float(np.sum(reac[n_lo:])) / area
+        strain = float(np.mean(st.u[hi_dofs])) / D
+        kin = integ.kinetic_energy(st)
+        elastic = float(np.sum(0.5 * weight * np.sum(st.traction * st.strain, axis=1)))
+        total_work = float(np.sum(facet_work))
+        rows.append((st.t, strain, sigma, r_lo, r_hi, kin, elastic, total_work - elastic,
+                     external_work, float(np.max(omega)) if omega.size else 0.0))
+        return sigma, strain, kin, total_work
+
+    sigma, strain, _, _ = record(state, reaction, state.law_state.omega)
+    peak_sigma, peak_strain = sigma, strain
+    damage_at_peak = np.array(state.law_state.omega, copy=True)
+    stop_reason = "max_strain"
+    while True:
+        dt = dt0 / 2.0**level
+        outcome = integ.step(state, dt)
+        if outcome.state is None:
+            cuts += 1
+            if just_grown:
+                # The larger step failed: wait longer before the next attempt (back-off).
+                grow_wait = min(2 * grow_wait, 1024)
+            just_grown = False
+            if level >= opts.max_cuts or not adaptive and level >= opts.max_cuts:
+                raise ConvergenceError(
+                    f"time step did not converge at t = {state.t:.6g} s (step {steps + 1}, "
+                    f"strain {state.t * strain_rate:.4g}) with dt = {dt:.3g} s after "
+                    f"{level} halvings: {outcome.reason}, relative residual {outcome.residual:.3g}"
+                    f" > tolerance {opts.tolerance:g}; the network is likely snapping "
+                    f"(raise max_cuts or lower strain_increment)")
+            level += 1
+            calm = 0
+            continue
+        new = outcome.state
+        d_omega = float(np.max(new.law_state.omega - state.law_state.omega, initial=0.0))
+        if adaptive and d_omega > opts.damage_increment and level < opts.max_cuts:
+            rejections += 1
+            # Damage grows at least linearly with the step: jump straight to a step that
+            # should meet the target instead of halving one level at a time.
+            jump = max(1, int(np.ceil(np.log2(d_omega / opts.damage_increment))))
+            level = min(level + jump, opts.max_cuts)
+            calm = 0
+            if just_grown:
+                grow_wait = min(2 * grow_wait, 1024)
+            just_grown = False
+            continue
+        if just_grown:
+            grow_wait = max(opts.grow_after, grow_wait // 2)
+        just_grown = False
+        # Accept: energy bookkeeping with the trapezoidal rule.
+        new_reaction = integ.reaction(new)
+        facet_work += weight * np.sum(0.5 * (state.traction + new.traction)
+                                      * (new.strain - state.strain), axis=1)
+        external_work += float(0.5 * (reaction + new_reaction) @ (new.u[dofs] - state.u[dofs]))
+        state, reaction = new, new_reaction
+        steps += 1
+        max_level = max(max_level, level)
+        sigma, strain, kin, total_work = record(state, reaction, state.law_state.omega)
+        scale = max(external_work + kinetic0, 1e-300)
+        energy_error_max = max(energy_error_max,
+                               abs(external_work + kinetic0 - kin - total_work) / scale)
+        if sigma > peak_sigma:
+            peak_sigma, peak_strain = sigma, strain
+            damage_at_peak = np.array(state.law_state.omega, copy=True)
+        if adaptive:
+            calm = calm + 1 if d_omega < 0.25 * opts.damage_increment else 0
+            if calm >= grow_wait and level > 0:
+                level -= 1
+                calm = 0
+                just_grown = True
+        if progress is not None:
+            target = opts.max_strain
+            if peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma:
+                target = min(target, opts.stop_strain_factor * peak_strain)
+            progress(min(1.0, strain / target), f"step {steps} ε={strain:.3g} σ={sigma / 1e6:.4g} MPa")
+        if (peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma
+                and strain > opts.stop_strain_factor * peak_strain):
+            stop_reason = "softened"
+            break
+        if strain >= opts.max_strain:
+            stop_reason = "max_strain"
+            break
+        if steps >= opts.max_steps:
+            stop_reason = "max_steps"
+            break
+
+    arr = np.array(rows)
+    keys = ("time_s", "strain", "stress_pa", "reaction_stress_x1min_pa",
+            "reaction_stress_x1max_pa", "kinetic_energy_j", "elastic_energy_j",
+            "dissipated_energy_j", "external_work_j", "max_damage")
+    curves = {k: arr[:, i].copy() for i, k in enumerate(keys)}
+    last = rows[-1]
+    final_scale = max(external_work + kinetic0, 1e-300)
+    info = dict(
+        n_bodies=meso.n_bodies, n_facets=meso.n_facets, size_m=[D, L, b],
+        strain_rate_per_s=float(strain_rate), steps=steps, iterations=integ.stats.iterations,
+        solves=integ.stats.solves, cg_iterations=integ.stats.cg_iterations,
+        factorizations=integ.stats.factorizations, factor_s=integ.stats.factor_seconds,
+        cuts=cuts, rejections=rejections, dt0_s=dt0, dt_min_s=dt0 / 2.0**max_level,
+        backend=integ.backend, iteration=opts.iteration, stop_reason=stop_reason,
+        energy_error=abs(external_work + kinetic0 - last[5] - float(np.sum(facet_work))) / final_scale,
+        energy_error_max=energy_error_max, initial_kinetic_energy_j=kinetic0,
+        external_work_j=external_work, dissipated_energy_j=last[7],
+        wall_s=time.perf_counter() - wall_start,
+    )
+    fields = dict(facet_centroid=np.array(meso.facet_centroid), damage_at_peak=damage_at_peak,
+                  damage_final=np.array(state.law_state.omega, copy=True))
+    return Result(curves, fields, info)
+
+
+def check_time_step(meso: Mesostructure, law, strain_rate: float,
+                    options: SolverOptions = SolverOptions(),
+                    progress: Progress | None = None) -> tuple[Result, Result, float]:
+    """Run with the given Δt rule and again with Δt halved (the paper's trial runs).
+
+    Returns
+    -------
+    result, result_half, relative_change
+        ``relative_change = |σ_N(Δt/2) − σ_N(Δt)| / σ_N(Δt/2)``; the goal is ≤ 1 %.
+    """
+    first = simulate(meso, law, strain_rate, options, progress)
+    if options.dt is not None:
+        half_opts = options.replace(dt=options.dt / 2)
+    else:
+        half_opts = options.replace(dt_scale=options.dt_scale / 2)
+    second = simulate(meso, law, strain_rate, half_opts, progress)
+    change = abs(second.nominal_strength - first.nominal_strength) / abs(second.nominal_strength)
+    return first, second, float(change)
