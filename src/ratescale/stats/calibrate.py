@@ -495,11 +495,13 @@ def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: n
                   starts: list[np.ndarray], opts: FitOptions) -> RateFit:
     """Fit one rate by forward selection from the paper's simplest model.
 
-    1. Tail fixed (static: the priors; above: held at the previous rate), fit l0, mu, delta
-       from several starts.
+    1. Tail fixed (static: the priors; above: held at the previous rate), fit l0, mu and
+       (static) delta from several starts.
     2. Above the static rate: "every specimen smaller than the RVE" (l0 -> L_INF) is kept
-       unless the data reject it (likelihood-ratio / delta-chi^2 test at 5 %, 1 dof).
-    3. The tail (m, P_gr) is freed only if that improves chi^2 significantly (5 %, 2 dof).
+       unless the data reject it (likelihood-ratio / delta-chi^2 test at 5 %, 1 dof);
+       otherwise l0 is held at the previous rate's value unless the data reject that.
+    3. Above the static rate, q is freed only if that improves chi^2 significantly (5 %,
+       1 dof); then the tail (m, P_gr) likewise (5 %, 2 dof).
     4. Any remaining parameter whose log has a standard error above the threshold is fixed
        by the rules of :func:`_fix_rule`, worst first, refitting after each.
     """
@@ -510,7 +512,8 @@ def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: n
     tail_value = ((math.log(opts.prior_m0), math.log(opts.prior_p_gr0)) if static
                   else (prev[1], prev[2]))
     tail_source = "the prior" if static else "the previous rate's value"
-    free = np.array([True, False, False, True, True])
+    # Static: l0s, mu0, delta0 free. Above: l0 and mu free, q and the tail held (step 3).
+    free = np.array([True, False, False, True, static])
     best = None
     for x_start in starts:
         y = np.asarray(x_start, float).copy()
@@ -532,12 +535,36 @@ def _fit_one_rate(sizes, mean, se, std, count, rate, static: bool, base, prev: n
                            f"set very large ({L_INF:g} m), as the paper does (delta chi2 = "
                            f"{max(dchi2, 0.0):.2f} < {_CHI2_95[1]:.2f}, 5 % test)")
             x, free, jac, chi2 = y, f2, jac2, chi2b
-    # Step 3: does the data need the tail?
+        elif prev[0] < math.log(0.999 * L_INF):
+            # "The RVE size is almost a constant for the relatively low strain rates": keep the
+            # previous rate's l0 unless the data reject it. This also keeps ceil(n_b) = 1
+            # where l0 barely exceeds l0s (a tiny excess would double m through Eq. 5).
+            y = x.copy()
+            y[0] = prev[0]
+            y, jac2, chi2b = _lsq(y, f2, lo, hi, sizes, mean, se, static, l0s, bundle)
+            dchi2 = chi2b - chi2
+            if dchi2 < _CHI2_95[1]:
+                fixed["l0"] = (f"held at the previous rate's value (the paper: nearly constant "
+                               f"at low rates): freeing it improves chi2 by {max(dchi2, 0):.2f}"
+                               f" < {_CHI2_95[1]:.2f} (5 % test)")
+                x, free, jac, chi2 = y, f2, jac2, chi2b
+    if not static:
+        # Step 3a: does the data need q to change from the previous rate?
+        f3 = free.copy()
+        f3[4] = True
+        y, jac3, chi2c = _lsq(x.copy(), f3, lo, hi, sizes, mean, se, static, l0s, bundle)
+        gain = chi2 - chi2c
+        if gain > _CHI2_95[1]:
+            x, free, jac, chi2 = y, f3, jac3, chi2c
+        else:
+            fixed["delta"] = (f"held at the previous rate's value: freeing q improves chi2 by "
+                              f"{max(gain, 0.0):.2f} < {_CHI2_95[1]:.2f} (5 % test)")
+    # Step 3b: does the data need the tail?
     f3 = free.copy()
     f3[1] = f3[2] = True
     y, jac3, chi2c = _lsq(x.copy(), f3, lo, hi, sizes, mean, se, static, l0s, bundle)
     gain = chi2 - chi2c
-    if gain > _CHI2_95[2] and chi2c < chi2:
+    if gain > _CHI2_95[2]:
         x, free, jac, chi2 = y, f3, jac3, chi2c
     else:
         why = ("power-law tail too short to be determined (paper: above 7500/s)" if not static
