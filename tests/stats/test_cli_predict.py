@@ -139,3 +139,15 @@ def test_bad_input_is_one_line_exit_2(args, message, tmp_path, capsys):
     assert len(lines) == 1 and lines[0].startswith("ratescale: error:")
     assert message in lines[0]
     assert "Traceback" not in out.err
+
+
+def test_valid_small_modulus_gives_numbers_not_a_traceback(tmp_path, capsys):
+    """m0 = 1e-3 is allowed (m > 0); its tail scale exceeds the double range (was a crash)."""
+    model = _write(tmp_path, _changed("static_rve", "m", 1e-3))
+    rc = main(["predict", "--model", model, "--size", "100um", "--rate", "1e4", "--json"])
+    out = capsys.readouterr()
+    assert rc == 0 and out.err == ""
+    doc = json.loads(out.out)
+    s = load_model(model).strength(size=1e-4, rate=1e4)
+    assert doc["m"] == pytest.approx(3 * 1e-3 * 1.2, rel=1e-13)
+    assert doc["mean_pa"] == pytest.approx(s.mean(), rel=1e-12) and doc["std_pa"] > 0

@@ -86,6 +86,22 @@ def _log_norm_interval(a, h):
     return out.reshape(shape)
 
 
+def _lower_gamma_series(a: float, x: float) -> float:
+    """x^{−a} e^{x} γ(a, x) = Σ_k x^k / (a (a+1) ⋯ (a+k)), for a ≥ 1, x ≥ 0.
+
+    All terms are positive and their ratio x/(a + k + 1) falls below 1/2 after ~2x terms, so
+    the sum is accurate to rounding; x = −ln(1 − P_gr) is at most ~37 for P_gr < 1.
+    """
+    term = 1.0 / a
+    total = term
+    k = 0
+    while term > 1e-17 * total:
+        k += 1
+        term *= x / (a + k)
+        total += term
+    return total
+
+
 def _log_mills(z: float) -> float:
     """log of the inverse Mills ratio φ(z)/(1 − Φ(z))."""
     return -0.5 * z * z - _LOG_SQRT_2PI - _log_norm_sf(z)
@@ -162,7 +178,8 @@ class GraftedGaussWeibull:
     ----------
     sigma_gr, s0, r_f : float
         Graft point (Pa), tail scale (Pa), core normalisation, solved from continuity of the
-        pdf at σ_gr and P1(∞) = 1.
+        pdf at σ_gr and P1(∞) = 1. ``s0`` is ``inf`` where it exceeds the largest double
+        (m ≲ 1 with tiny P_gr); ``log_s0`` is always exact and is what the methods use.
     log_p_gr : float
         Natural log of P_gr (may be ``-inf``, the Gaussian limit).
     z_gr : float
@@ -222,7 +239,9 @@ class GraftedGaussWeibull:
         set_(self, "sigma_gr", math.exp(u))
         set_(self, "z_gr", z_gr)
         set_(self, "log_s0", log_s0)
-        set_(self, "s0", math.exp(log_s0))
+        # For m ≲ 1 and tiny P_gr the scale s0 = σ_gr P_gr^{-1/m} exceeds the largest double;
+        # every method works with log_s0, so the attribute is then honestly infinite.
+        set_(self, "s0", math.exp(log_s0) if log_s0 < 709.0 else math.inf)
         set_(self, "log_r_f", log_r_f)
         set_(self, "r_f", math.exp(log_r_f))
 
@@ -439,9 +458,13 @@ class GraftedGaussWeibull:
             t1 = m / (m + 1.0) * p * s_gr
             t2 = m / (m + 2.0) * p * s_gr * s_gr
         else:
-            xg = math.exp(self.m * (self.log_sigma_gr - self.log_s0)) if p > 0 else 0.0
-            t1 = self.s0 * math.gamma(1 + 1 / m) * special.gammainc(1 + 1 / m, xg)
-            t2 = self.s0**2 * math.gamma(1 + 2 / m) * special.gammainc(1 + 2 / m, xg)
+            # E[X^k; X ≤ σ_gr] = s0^k γ(1 + k/m, x_g) with x_g = (σ_gr/s0)^m = −ln(1 − P_gr).
+            # Written as σ_gr^k x_g e^{−x_g} S(1 + k/m, x_g) it needs neither s0 nor Γ(1 + k/m),
+            # both of which overflow for small m (m = 0.004: Γ(251) ≈ 1e495).
+            xg = -math.log1p(-p)
+            pre = xg * math.exp(-xg)
+            t1 = s_gr * pre * _lower_gamma_series(1.0 + 1.0 / m, xg)
+            t2 = s_gr * s_gr * pre * _lower_gamma_series(1.0 + 2.0 / m, xg)
         zg = self.z_gr
         sf_g = math.exp(_log_norm_sf(zg))
         phi_g = math.exp(-0.5 * zg * zg - _LOG_SQRT_2PI)
