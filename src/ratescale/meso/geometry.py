@@ -62,9 +62,10 @@ _AREA_TOL = 1e-12
 _AXIS_NORMAL = np.array([[-1.0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
 _GHOST = -2  # polygon kind: ridge with another nucleus's mirror (cutting aid, then dropped)
 
-# Peak bytes per body of `generate`, measured on the 800 um specimen (benchmarks/
-# bench_geometry.py: ~30k bodies) with a margin, for the memory check before any work.
-_BYTES_PER_BODY = 40_000
+# Peak bytes per body of `generate` for the memory check before any work: 13.5 kB measured
+# above the import baseline on the 800 um specimen (benchmarks/bench_geometry.py, 31.5k
+# bodies, 426 MB), doubled as a margin.
+_BYTES_PER_BODY = 30_000
 
 
 def _check_inputs(size, l_min, density, max_rejections) -> np.ndarray:
