@@ -333,6 +333,7 @@ body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; line-heigh
 img {{ max-width: 100%; border: 1px solid #ddd; }}
 table {{ border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0 1.5em; }}
 td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: right; }}
+td:last-child {{ text-align: left; }}
 .cap {{ color: #444; font-size: 0.9em; }} .missing {{ color: #a33; }}
 </style></head><body>
 <h1>ratescale report</h1>

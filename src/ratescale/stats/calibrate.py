@@ -966,13 +966,17 @@ def markdown_from_report(report: dict) -> str:
         lines += ["", "## Maximum likelihood (all realizations)", "",
                   f"log-likelihood {ml['log_likelihood']:.6g}; {ml['bootstrap']} bootstrap "
                   f"resamples, {ml['confidence']:.0%} percentile intervals.", "",
-                  "| rate (1/s) | parameter | value | interval | status |", "|---|---|---|---|---|"]
+                  "| rate (1/s) | parameter | value | interval | bootstrap rel. SD | status |",
+                  "|---|---|---|---|---|---|"]
         for row in ml["rates"]:
             for n, p in row["parameters"].items():
                 iv = p["interval"]
                 ivs = "" if not iv or iv[0] is None else f"[{_fmt(n, iv[0])}, {_fmt(n, iv[1])}]"
+                sd = p.get("log_sd")
+                sds = "" if sd is None or p["status"] == "fixed" else f"{sd:.2g}"
+                status = p["status"] + (f": {p['reason']}" if "reason" in p else "")
                 lines.append(f"| {row['rate_per_s']:g} | {n} | {_fmt(n, p['value'])} | {ivs} | "
-                             f"{p['status']} |")
+                             f"{sds} | {status} |")
     if report.get("notes"):
         lines += ["", "## Notes", ""] + [f"- {n}" for n in report["notes"]]
     return "\n".join(lines) + "\n"
