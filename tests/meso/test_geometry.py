@@ -288,3 +288,21 @@ def test_memory_check_names_the_specimen(monkeypatch):
 def test_rng_is_required():
     with pytest.raises(InputError, match="Generator"):
         generate((50 * UM, 50 * UM, 10 * UM), LMIN, 1)
+
+
+def test_lattice_with_nuclei_on_faces_edges_and_corners():
+    # every nucleus of a 4 x 3 x 2 lattice spanning the box lies on 0-3 faces: cells are
+    # boxes of side 1 cut in half on each face they touch (a maximally degenerate Voronoi)
+    a = 2 * UM
+    g = np.stack(np.meshgrid(np.arange(4), np.arange(3), np.arange(2), indexing="ij"), -1)
+    nuclei = g.reshape(-1, 3) * a
+    size = np.array([3, 2, 1]) * a
+    meso = tessellate(nuclei, size)
+    assert meso.n_facets == 3 * 3 * 2 + 4 * 2 * 2 + 4 * 3 * 1
+    for k, x in enumerate(meso.nuclei):
+        lo = np.maximum(x - a / 2, 0)
+        hi = np.minimum(x + a / 2, size)
+        expected = box_mass(lo, hi, x, geometry.DEFAULT_DENSITY)
+        np.testing.assert_allclose(meso.mass[k], expected, rtol=1e-12,
+                                   atol=1e-12 * np.abs(expected).max())
+    assert meso.on_face["x3_min"].size == 12 and meso.on_face["x1_max"].size == 6
