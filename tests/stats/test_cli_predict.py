@@ -151,3 +151,14 @@ def test_valid_small_modulus_gives_numbers_not_a_traceback(tmp_path, capsys):
     s = load_model(model).strength(size=1e-4, rate=1e4)
     assert doc["m"] == pytest.approx(3 * 1e-3 * 1.2, rel=1e-13)
     assert doc["mean_pa"] == pytest.approx(s.mean(), rel=1e-12) and doc["std_pa"] > 0
+
+
+@pytest.mark.parametrize("plot", ["curves.txt", "no/such/folder/curves.png"])
+def test_bad_plot_path_is_the_only_stderr_line_even_with_the_default_model(plot, tmp_path,
+                                                                           capsys):
+    rc = main(["predict", "--sizes", "50um:1mm:3", "--rates", "1", "--plot",
+               str(tmp_path / plot)])
+    out = capsys.readouterr()
+    assert rc == 2 and out.out == ""
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ratescale: error: --plot")

@@ -182,6 +182,11 @@ def predict(
         raise InputError("--sizes and --rates need at least one value each")
     d = np.array(size_list)
     r = np.array(rate_list)
+    if plot is not None:
+        # Before loading and computing: a bad path must be the only line on stderr.
+        from ratescale.report.figures_model import check_figure_path
+
+        check_figure_path(plot)
     m, source = _load(model)
     means, stds = _with_warnings(lambda: m.mean_std(d[:, None], r[None, :]))
     if plot is not None:

@@ -10,7 +10,7 @@ import pathlib
 
 import numpy as np
 
-__all__ = ["plot_size_effect", "size_effect_figure"]
+__all__ = ["check_figure_path", "plot_size_effect", "size_effect_figure"]
 
 
 def size_effect_figure(sizes_m, rates_per_s, mean_pa, std_pa, title: str | None = None):
@@ -55,16 +55,22 @@ def size_effect_figure(sizes_m, rates_per_s, mean_pa, std_pa, title: str | None 
     return fig
 
 
-def plot_size_effect(sizes_m, rates_per_s, mean_pa, std_pa, path, title: str | None = None,
-                     dpi: int = 150) -> pathlib.Path:
-    """Write :func:`size_effect_figure` to ``path`` (format from the suffix); returns it."""
+def check_figure_path(path) -> pathlib.Path:
+    """Validate a figure path (suffix .png/.pdf/.svg, existing folder) before any work."""
     from ratescale.errors import InputError
 
     path = pathlib.Path(path)
     if path.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError(f"--plot {str(path)!r}: the figure format must be .png, .pdf or .svg")
-    if not path.parent.exists():
+    if not path.parent.is_dir():
         raise InputError(f"--plot {str(path)!r}: the folder {str(path.parent)!r} does not exist")
+    return path
+
+
+def plot_size_effect(sizes_m, rates_per_s, mean_pa, std_pa, path, title: str | None = None,
+                     dpi: int = 150) -> pathlib.Path:
+    """Write :func:`size_effect_figure` to ``path`` (format from the suffix); returns it."""
+    path = check_figure_path(path)
     fig = size_effect_figure(sizes_m, rates_per_s, mean_pa, std_pa, title=title)
     fig.savefig(path, dpi=dpi)
     return path
