@@ -167,19 +167,14 @@ def mean_size_effect(sizes, rates, mean, se, path, model_sizes=None, model_mean=
 
 
 def _log_ticks_y(ax):
-    from matplotlib.ticker import LogLocator, ScalarFormatter
+    """Plain numbers (100, 200, 500) on a log y axis instead of 10^k labels."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     fmt = ScalarFormatter()
     fmt.set_scientific(False)
     ax.yaxis.set_major_formatter(fmt)
-    ax.yaxis.set_minor_formatter(plt_null())
-
-
-def plt_null():
-    from matplotlib.ticker import NullFormatter
-
-    return NullFormatter()
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def rve_size(rates, l0, path, d_max: float, fixed_large=None, log_se=None) -> pathlib.Path:

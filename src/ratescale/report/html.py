@@ -237,8 +237,8 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         entries.append(("Static-RVE statistics against strain rate (Fig. 9)",
                         "fig9_rve_statistics.png",
                         "m = m₀f, P_gr = P_gr0 g, μ_G = μ_G0 p, δ_G = δ_G0 q of one fibre; "
-                        "open symbols: fixed, not estimated (e.g. the tail where it is too short to "
-                        "be determined, or q where l₀ → ∞)."))
+                        "open symbols: fixed, not estimated (e.g. the tail where it is too "
+                        "short to be determined, or q where l₀ → ∞)."))
     else:
         for title in ("RVE size against strain rate (Fig. 8)",
                       "Static-RVE statistics against strain rate (Fig. 9)"):
