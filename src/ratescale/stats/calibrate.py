@@ -600,7 +600,7 @@ def _rate_starts(prev: np.ndarray, sizes, mean) -> list[np.ndarray]:
     x[3] = math.log(float(mean[0]))
     out = []
     l0_prev = min(math.exp(prev[0]), d_max)
-    for l0 in {l0_prev, math.sqrt(l0_prev * d_max), 2.0 * d_max}:
+    for l0 in dict.fromkeys((l0_prev, math.sqrt(l0_prev * d_max), 2.0 * d_max)):
         y = x.copy()
         y[0] = math.log(l0)
         out.append(y)
@@ -636,8 +636,9 @@ def _select_cells(summary: CellSummary, opts: FitOptions) -> tuple[list, list[st
                          f"{opts.min_realizations} realizations")
             continue
         if (~use & (summary.count[r] > 0)).any():
-            notes.append(f"rate {rate:g}/s: sizes {summary.sizes[~use & (summary.count[r] > 0)]}"
-                         " m dropped (too few realizations)")
+            gone = summary.sizes[~use & (summary.count[r] > 0)]
+            notes.append(f"rate {rate:g}/s: size(s) {', '.join(f'{d * 1e6:g}' for d in gone)}"
+                         " um dropped (too few realizations)")
         se = summary.se[r, use].copy()
         floor = 1e-6 * summary.mean[r, use]
         if (se < floor).any():
