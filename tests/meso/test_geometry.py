@@ -257,7 +257,19 @@ def test_same_seed_same_specimen_and_tiles_do_not_matter(monkeypatch):
     np.testing.assert_array_equal(a.facet_bodies, b.facet_bodies)
     np.testing.assert_array_equal(a.mass, b.mass)
     monkeypatch.setattr(geometry, "_TILE_POINTS", 300)
+    # a window margin far too small: the security-radius check must reject it and grow it
+    monkeypatch.setattr(geometry, "_TILE_MARGIN", 0.25)
+    calls = []
+    window = geometry._window_polygons
+
+    def counting(*args):
+        result = window(*args)
+        calls.append(result is None)
+        return result
+
+    monkeypatch.setattr(geometry, "_window_polygons", counting)
     c = generate(size, LMIN, np.random.default_rng(11))
+    assert any(calls) and not all(calls)
     np.testing.assert_array_equal(a.facet_bodies, c.facet_bodies)
     np.testing.assert_allclose(c.facet_area, a.facet_area, rtol=1e-10)
     np.testing.assert_allclose(c.mass, a.mass, rtol=1e-10, atol=1e-10 * np.abs(a.mass).max())

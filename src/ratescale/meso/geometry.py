@@ -62,6 +62,11 @@ _AREA_TOL = 1e-12
 _AXIS_NORMAL = np.array([[-1.0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
 _GHOST = -2  # polygon kind: ridge with another nucleus's mirror (cutting aid, then dropped)
 
+# Qhull tiles: mirrored points per tile core, and the initial window margin [l_min] (grown
+# until the security-radius check passes)
+_TILE_POINTS = 12_000
+_TILE_MARGIN = 3.0
+
 # Peak bytes per body of `generate` for the memory check before any work: 13.5 kB measured
 # above the import baseline on the 800 um specimen (benchmarks/bench_geometry.py, 31.5k
 # bodies, 426 MB), doubled as a margin.
@@ -183,8 +188,9 @@ def tessellate(nuclei: np.ndarray, size, density: float = DEFAULT_DENSITY) -> Me
     Parameters
     ----------
     nuclei : (n, 3) float
-        Distinct nucleus positions inside the closed box [m]. A coordinate within 1e-9 of the
-        smallest nucleus distance of a face is put exactly on it (the nucleus is then "on" it).
+        Distinct nucleus positions inside the closed box [m]. A coordinate closer to a face
+        than 1e-9 times the smallest nucleus distance is put exactly on it (the nucleus is then
+        "on" that face).
     size : (3,) float
         Box dimensions [m].
     density : float
@@ -336,10 +342,6 @@ def _tessellate_scaled(x, box, scale, density) -> Mesostructure:
     )
 
 
-_TILE_POINTS = 12_000  # augmented points per tile core
-_TILE_MARGIN = 3.0  # initial window margin around a tile core [l_min]
-
-
 def _tiles(x, aug, box):
     """Yield (core, window): originals whose cells a tile computes, and its window in (x1, x2).
 
@@ -368,7 +370,6 @@ def _tile_polygons(x, aug, parent, face_of, on, box, core, rect):
     internal facets whose lower body is in the core, and the boundary faces of core cells.
     Raises RuntimeError if no window up to 64 l_min proves the core cells exact.
     """
-    n = x.shape[0]
     tol = _PLANE_TOL
     margin = _TILE_MARGIN
     lo_all = aug[:, :2].min(axis=0)
@@ -387,6 +388,7 @@ def _tile_polygons(x, aug, parent, face_of, on, box, core, rect):
 
 
 def _window_polygons(x, aug, parent, face_of, on, box, core, W, win, lo_all, hi_all, tol):
+    """One tile: Voronoi of the window points ``W``; None when the window is too small."""
     n = x.shape[0]
     vor = Voronoi(aug[W])
     V = vor.vertices.copy()
