@@ -238,17 +238,20 @@ def test_property_graft_and_round_trip(m, log10_p, cov, tail):
 
 
 @pytest.mark.parametrize("tail", ["power", "weibull"])
-@pytest.mark.parametrize("m, p_gr", [(0.004, 1e-3), (0.5, 1e-300), (0.05, 0.3)])
-def test_small_modulus_scale_beyond_double_range(m, p_gr, tail):
-    """m ≪ 1: s0 = σ_gr P_gr^{-1/m} may exceed 1.8e308 and Γ(1 + 1/m) overflows; no error,
-    no warning (filterwarnings=error), and the moments still equal ∫ sf and ∫ 2x sf."""
-    d = GraftedGaussWeibull(m=m, p_gr=p_gr, mu=1.0, delta=0.2, tail=tail)
-    assert d.log_s0 > 0 and (d.s0 == math.inf) == (d.log_s0 > 709)
+@pytest.mark.parametrize("m, p_gr, delta", [(0.004, 1e-3, 0.2), (0.5, 1e-300, 0.2),
+                                            (0.05, 0.3, 0.2), (485.0, 0.75, 1.0)])
+def test_constants_beyond_double_range(m, p_gr, delta, tail):
+    """m ≪ 1: s0 = σ_gr P_gr^{-1/m} may exceed 1.8e308 and Γ(1 + 1/m) overflows; large m·P_gr
+    puts σ_gr ≈ μ + 38δ, where r_f = (1 − P_gr)/(1 − Φ(z_gr)) overflows. No error, no warning
+    (filterwarnings=error), and the moments still equal ∫ sf and ∫ 2x sf."""
+    d = GraftedGaussWeibull(m=m, p_gr=p_gr, mu=1.0, delta=delta, tail=tail)
+    assert (d.s0 == math.inf) == (d.log_s0 > 709)
+    assert (d.r_f == math.inf) == (d.log_r_f > 709)
     q = np.array([1e-12, 1e-6, 1e-3, 0.2, 0.5, 0.9])
     # Tail quantiles σ_gr (q/P_gr)^{1/m} below the smallest double (m = 0.004: 1e-2250) are 0.
     q = q[(d.ppf(q) > 0.0) | (q >= p_gr)]
     np.testing.assert_allclose(d.cdf(d.ppf(q)), q, rtol=1e-10)
-    hi = d.mu + 15 * d.delta
+    hi = max(d.mu, d.sigma_gr) + 15 * d.delta
     pts = (d.sigma_gr, hi)
     e1 = sum(integrate.quad(d.sf, a, b, epsabs=0, epsrel=1e-12, limit=200)[0]
              for a, b in ((0, pts[0]), pts))

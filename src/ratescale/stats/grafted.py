@@ -179,7 +179,9 @@ class GraftedGaussWeibull:
     sigma_gr, s0, r_f : float
         Graft point (Pa), tail scale (Pa), core normalisation, solved from continuity of the
         pdf at σ_gr and P1(∞) = 1. ``s0`` is ``inf`` where it exceeds the largest double
-        (m ≲ 1 with tiny P_gr); ``log_s0`` is always exact and is what the methods use.
+        (m ≲ 1 with tiny P_gr); likewise ``r_f`` for a graft point far above μ (z_gr ≳ 37,
+        large m·P_gr). ``log_s0`` and ``log_r_f`` are always exact and are what the methods
+        use.
     log_p_gr : float
         Natural log of P_gr (may be ``-inf``, the Gaussian limit).
     z_gr : float
@@ -243,7 +245,7 @@ class GraftedGaussWeibull:
         # every method works with log_s0, so the attribute is then honestly infinite.
         set_(self, "s0", math.exp(log_s0) if log_s0 < 709.0 else math.inf)
         set_(self, "log_r_f", log_r_f)
-        set_(self, "r_f", math.exp(log_r_f))
+        set_(self, "r_f", math.exp(log_r_f) if log_r_f < 709.0 else math.inf)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -466,11 +468,12 @@ class GraftedGaussWeibull:
             t1 = s_gr * pre * _lower_gamma_series(1.0 + 1.0 / m, xg)
             t2 = s_gr * s_gr * pre * _lower_gamma_series(1.0 + 2.0 / m, xg)
         zg = self.z_gr
-        sf_g = math.exp(_log_norm_sf(zg))
-        phi_g = math.exp(-0.5 * zg * zg - _LOG_SQRT_2PI)
-        r = self.r_f
-        c1 = r * (self.mu * sf_g + self.delta * phi_g)
-        c2 = r * ((self.mu**2 + self.delta**2) * sf_g + self.delta * phi_g * (self.mu + s_gr))
+        # r_f·(1 − Φ(z_gr)) and r_f·φ(z_gr) formed in logs: for a graft point far above μ
+        # (large m·P_gr) r_f itself exceeds the double range while the products are ≤ 1.
+        sf_g = math.exp(self.log_r_f + _log_norm_sf(zg))
+        phi_g = math.exp(self.log_r_f - 0.5 * zg * zg - _LOG_SQRT_2PI)
+        c1 = self.mu * sf_g + self.delta * phi_g
+        c2 = (self.mu**2 + self.delta**2) * sf_g + self.delta * phi_g * (self.mu + s_gr)
         return t1 + c1, t2 + c2
 
     def mean(self) -> float:
