@@ -149,6 +149,23 @@ def test_report_text_and_dict_are_consistent(mc_fit):
                 (pt["predicted_std_pa"] - pt["std_pa"]) / pt["std_pa"])
 
 
+def test_model_from_ml_parameters(mc_fit):
+    doc = mc_fit.model_dict("ml")
+    assert doc["fit"]["model_parameters_from"] == "ml"
+    model = model_from_dict(json.loads(json.dumps(doc)))
+    for rf, agree in zip(mc_fit.rate_fits, doc["fit"]["maximum_likelihood"]["agreement"]):
+        np.testing.assert_allclose(model.std(rf.sizes, rf.rate), agree["predicted_std_pa"],
+                                   rtol=1e-4)
+    assert doc["static_rve"]["mu"] == pytest.approx(mc_fit.ml.params[0].mu)
+
+
+def test_model_from_ml_needs_the_ml_fit(exact_fit):
+    with pytest.raises(InputError, match="maximum-likelihood"):
+        exact_fit.model_dict("ml")
+    with pytest.raises(InputError, match="allowed"):
+        exact_fit.model_dict("median")
+
+
 # ---------------------------------------------------------------------------- bad input
 def test_empty_table_says_what_to_do():
     with pytest.raises(InputError, match="empty.*campaign run"):

@@ -3,6 +3,7 @@
 ::
 
     ratescale fit STORE [--out model.json] [--no-ml] [--bootstrap 20] [--skip-incomplete]
+                        [--parameters mean|ml]
     ratescale report STORE [--model model.json] --out DIR
     ratescale export-fe --model model.json --element-size 1mm --rates 1,1e4,1e5 --out table.csv
 
@@ -27,11 +28,12 @@ def _report_paths(out: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
 
 def run_fit(store_path: str, out: str = "model.json", maximum_likelihood: bool = True,
             bootstrap: int = 20, skip_incomplete: bool = False, min_realizations: int = 5,
-            seed: int = 0):
+            seed: int = 0, parameters: str = "mean"):
     """Fit the model on a store, write the model file and the fit report; return the result.
 
     Files: ``out`` (``ratescale-model/1`` with a ``fit`` record), ``<stem>_fit_report.md`` and
-    ``<stem>_fit_report.json`` beside it.
+    ``<stem>_fit_report.json`` beside it. ``parameters``: "mean" (the paper's mean-curve
+    fit) or "ml" (maximum likelihood) for the model's parameters; the report holds both.
     """
     import numpy as np
 
@@ -44,7 +46,7 @@ def run_fit(store_path: str, out: str = "model.json", maximum_likelihood: bool =
     result = fit_store(store, opts, rng=np.random.default_rng(seed))
     out_path = pathlib.Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    doc = result.model_dict()
+    doc = result.model_dict(parameters)
     doc["fit"]["store"] = str(pathlib.Path(store_path).resolve())
     tmp = out_path.with_name(out_path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
@@ -72,10 +74,14 @@ def register(app: typer.Typer) -> None:
         min_realizations: int = typer.Option(5, "--min-realizations", min=2,
                                              help="Fewest realizations per cell."),
         seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
+        parameters: str = typer.Option(
+            "mean", "--parameters",
+            help="Model parameters from the paper's mean-curve fit (mean) or from the "
+                 "maximum-likelihood fit (ml)."),
     ) -> None:
         """Calibrate the rate-dependent weakest-link model on a campaign store (Eq. 9 fits)."""
         result, out_path, md, js = run_fit(store, out, not no_ml, bootstrap, skip_incomplete,
-                                           min_realizations, seed)
+                                           min_realizations, seed, parameters)
         typer.echo(result.report_markdown())
         typer.echo(f"model: {out_path}\nfit report: {md} and {js}")
 

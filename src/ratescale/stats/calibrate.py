@@ -291,26 +291,43 @@ class FitResult:
         """The static RVE set (l0 = l0s)."""
         return self.rate_fits[0].params
 
-    def rate_functions(self) -> dict:
-        """Rate-function table of the model file: l0 (m), f, g, p, q per rate."""
-        s = self.static
-        ps = [rf.params for rf in self.rate_fits]
-        return {"rate": [float(r) for r in self.rates],
-                "l0": [p.l0 for p in ps],
-                "f": [p.m / s.m for p in ps],
-                "g": [p.p_gr / s.p_gr for p in ps],
-                "p": [p.mu / s.mu for p in ps],
-                "q": [p.delta / s.delta for p in ps]}
+    def _param_sets(self, source: str) -> list:
+        if source == "mean":
+            return [rf.params for rf in self.rate_fits]
+        if source == "ml":
+            if self.ml is None:
+                raise InputError("source='ml' needs the maximum-likelihood fit; it was not run "
+                                 "(maximum_likelihood=False / --no-ml)")
+            return list(self.ml.params)
+        raise InputError(f"source={source!r}: allowed 'mean' (the paper's mean-curve fit) or "
+                         "'ml' (maximum likelihood)")
 
-    def model_dict(self) -> dict:
-        """The calibrated model in the ``ratescale-model/1`` format, with a ``fit`` record."""
-        s = self.static
+    def rate_functions(self, source: str = "mean") -> dict:
+        """Rate-function table of the model file: l0 (m), f, g, p, q per rate."""
+        ps = self._param_sets(source)
+        s = ps[0]
+        return {"rate": [float(r) for r in self.rates],
+                "l0": [float(p.l0) for p in ps],
+                "f": [float(p.m / s.m) for p in ps],
+                "g": [float(p.p_gr / s.p_gr) for p in ps],
+                "p": [float(p.mu / s.mu) for p in ps],
+                "q": [float(p.delta / s.delta) for p in ps]}
+
+    def model_dict(self, source: str = "mean") -> dict:
+        """The calibrated model in the ``ratescale-model/1`` format, with a ``fit`` record.
+
+        ``source="mean"`` (default): the parameters of the paper's mean-curve fit;
+        ``source="ml"``: those of the maximum-likelihood fit. The ``fit`` record holds both.
+        """
+        s = self._param_sets(source)[0]
+        fit = self.report_dict()
+        fit["model_parameters_from"] = source
         return {"format": "ratescale-model/1",
-                "static_rve": {"l0": s.l0, "m": s.m, "p_gr": s.p_gr, "mu": s.mu,
-                               "delta": s.delta},
-                "rate_functions": self.rate_functions(),
+                "static_rve": {"l0": float(s.l0), "m": float(s.m), "p_gr": float(s.p_gr),
+                               "mu": float(s.mu), "delta": float(s.delta)},
+                "rate_functions": self.rate_functions(source),
                 "options": {"bundle_count": self.options.bundle_count, "tail": "power"},
-                "fit": self.report_dict()}
+                "fit": fit}
 
     def report_dict(self) -> dict:
         """Parameters, their uncertainty and status, residuals, R^2, std agreement (JSON-able)."""
@@ -330,7 +347,10 @@ class FitResult:
                             "se_pa": float(e), "model_mean_pa": float(mm),
                             "weighted_residual": float((mm - m) / e),
                             "std_pa": float(sd), "predicted_std_pa": float(ms),
-                            "std_relative_error": float((ms - sd) / sd)}
+                            "std_relative_error": float((ms - sd) / sd),
+                            # normal-theory sampling error of a sample std, sd/sqrt(2(n-1))
+                            "std_se_pa": float(sd / np.sqrt(2.0 * (c - 1))),
+                            "std_error_over_se": float((ms - sd) / (sd / np.sqrt(2.0 * (c - 1))))}
                            for d, c, m, e, mm, sd, ms in zip(rf.sizes, rf.count, rf.mean, rf.se,
                                                              rf.model_mean, rf.std,
                                                              rf.model_std)],
@@ -338,6 +358,8 @@ class FitResult:
                 "mean_rms_relative_error": float(np.sqrt(np.mean(
                     ((rf.model_mean - rf.mean) / rf.mean) ** 2))),
                 "std_rms_relative_error": float(np.sqrt(np.mean(rf.std_relative_error ** 2))),
+                "std_within_2se_fraction": float(np.mean(
+                    np.abs(rf.model_std - rf.std) <= 2.0 * rf.std / np.sqrt(2.0 * (rf.count - 1)))),
             })
         all_std = np.concatenate([rf.std_relative_error for rf in self.rate_fits])
         out = {"method": "weighted least squares of the mean size-effect curve (Eq. 9) per "
@@ -349,6 +371,19 @@ class FitResult:
                "notes": list(self.notes)}
         if self.ml is not None:
             out["maximum_likelihood"] = _ml_dict(self.ml)
+            # The ML parameters' predictions of the same simulated means and stds.
+            agree = []
+            for i, rf in enumerate(self.rate_fits):
+                p = self.ml.params[i]
+                m, sd = lk.moments(rf.sizes, p, self.ml.params[0].l0, self.options.bundle_count)
+                agree.append({"rate_per_s": rf.rate,
+                              "model_mean_pa": [float(v) for v in m],
+                              "predicted_std_pa": [float(v) for v in sd],
+                              "mean_rms_relative_error": float(np.sqrt(np.mean(
+                                  ((m - rf.mean) / rf.mean) ** 2))),
+                              "std_rms_relative_error": float(np.sqrt(np.mean(
+                                  ((sd - rf.std) / rf.std) ** 2)))})
+            out["maximum_likelihood"]["agreement"] = agree
         return out
 
     def report_markdown(self) -> str:
@@ -944,24 +979,27 @@ def markdown_from_report(report: dict) -> str:
                          f"{status} |")
     lines += ["", "## Agreement", "",
               "| rate (1/s) | D (um) | n | mean (MPa) | model (MPa) | resid/SE | std (MPa) | "
-              "predicted std (MPa) | std rel. err |", "|---|---|---|---|---|---|---|---|---|"]
+              "predicted std (MPa) | std rel. err | err/SE(std) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for row in report["rates"]:
         for pt in row["points"]:
             lines.append(f"| {row['rate_per_s']:g} | {pt['size_m'] * 1e6:.4g} | {pt['count']} | "
                          f"{pt['mean_pa'] / 1e6:.4g} | {pt['model_mean_pa'] / 1e6:.4g} | "
                          f"{pt['weighted_residual']:+.2f} | {pt['std_pa'] / 1e6:.3g} | "
                          f"{pt['predicted_std_pa'] / 1e6:.3g} | "
-                         f"{pt['std_relative_error']:+.1%} |")
+                         f"{pt['std_relative_error']:+.1%} | {pt['std_error_over_se']:+.1f} |")
     lines += ["", "| rate (1/s) | chi2 | dof | R^2 (mean) | RMS rel. err. mean | "
-              "RMS rel. err. std (predicted) |", "|---|---|---|---|---|---|"]
+              "RMS rel. err. std (predicted) | std within 2 SE |", "|---|---|---|---|---|---|---|"]
     for row in report["rates"]:
         r2 = "n/a" if row["r_squared"] is None else f"{row['r_squared']:.4f}"
         lines.append(f"| {row['rate_per_s']:g} | {row['chi2']:.3g} | {row['dof']} | {r2} | "
                      f"{row['mean_rms_relative_error']:.2%} | "
-                     f"{row['std_rms_relative_error']:.1%} |")
+                     f"{row['std_rms_relative_error']:.1%} | "
+                     f"{row['std_within_2se_fraction']:.0%} |")
     lines.append("")
     lines.append(f"Overall RMS relative error of the predicted std: "
-                 f"{report['std_prediction_rms_relative_error']:.1%}.")
+                 f"{report['std_prediction_rms_relative_error']:.1%}. SE(std) is the "
+                 "normal-theory sampling error of a sample std, std/sqrt(2(n-1)).")
     if "maximum_likelihood" in report:
         ml = report["maximum_likelihood"]
         lines += ["", "## Maximum likelihood (all realizations)", "",
@@ -978,6 +1016,12 @@ def markdown_from_report(report: dict) -> str:
                 status = p["status"] + (f": {p['reason']}" if "reason" in p else "")
                 lines.append(f"| {row['rate_per_s']:g} | {n} | {_fmt(n, p['value'])} | {ivs} | "
                              f"{sds} | {status} |")
+        if "agreement" in ml:
+            lines += ["", "| rate (1/s) | RMS rel. err. mean (ML) | RMS rel. err. std (ML) |",
+                      "|---|---|---|"]
+            for row in ml["agreement"]:
+                lines.append(f"| {row['rate_per_s']:g} | {row['mean_rms_relative_error']:.2%} | "
+                             f"{row['std_rms_relative_error']:.1%} |")
     if report.get("notes"):
         lines += ["", "## Notes", ""] + [f"- {n}" for n in report["notes"]]
     return "\n".join(lines) + "\n"
