@@ -259,3 +259,24 @@ def test_constants_beyond_double_range(m, p_gr, delta, tail):
                             limit=200)[0] for a, b in ((0, pts[0]), pts))
     assert d.mean() == pytest.approx(e1, rel=1e-10)
     assert d.var() == pytest.approx(e2 - e1 * e1, rel=1e-8)
+
+
+@pytest.mark.parametrize("tail", ["power", "weibull"])
+@pytest.mark.parametrize("m", [5.0, 30.0, 100.0])
+@pytest.mark.parametrize("p_gr", [1e-6, 5e-4, 0.01])
+@pytest.mark.parametrize("cov", [0.05, 0.2, 0.3])
+def test_from_moments_over_a_parameter_grid(cov, p_gr, m, tail):
+    """The solve succeeds wherever the residual does: it must not hinge on hybr's flag."""
+    d = GraftedGaussWeibull.from_moments(mean=2.0, cov=cov, m=m, p_gr=p_gr, tail=tail)
+    assert d.mean() == pytest.approx(2.0, rel=1e-11)
+    assert d.std() == pytest.approx(2.0 * cov, rel=1e-10)
+
+
+def test_from_moments_infeasible_names_the_request():
+    """m = 100, P_gr = 0.05 caps the CoV near 0.13 (a scan over μ, δ); asking 0.2 must fail
+    with the user's values in the message, not an internal iterate such as mu=-0.37."""
+    with pytest.raises(InputError, match=r"no grafted Gauss–Weibull has mean=1.0, cov=0.2 "
+                                         r"with m=100.0, p_gr=0.05"):
+        GraftedGaussWeibull.from_moments(mean=1.0, cov=0.2, m=100.0, p_gr=0.05)
+    with pytest.raises(InputError, match="p_gr=1.5"):
+        GraftedGaussWeibull.from_moments(mean=1.0, cov=0.2, m=10.0, p_gr=1.5)

@@ -281,11 +281,19 @@ class GraftedGaussWeibull:
             d = cls(m=m, p_gr=p_gr, mu=x[0], delta=x[1], tail=tail)
             return [d.mean() - 1.0, d.std() - cov]
 
-        sol = optimize.root(resid, [1.0, cov], method="hybr", tol=1e-14)
-        if not sol.success or max(abs(r) for r in resid(sol.x)) > 1e-11:
-            raise InputError(
-                f"no grafted Gauss–Weibull with mean={mean}, cov={cov}, m={m}, p_gr={p_gr}: "
-                f"{sol.message}")
+        cls(m=m, p_gr=p_gr, mu=1.0, delta=cov, tail=tail)  # names a bad m, p_gr or tail
+        failure = (f"no grafted Gauss–Weibull has mean={mean}, cov={cov} with m={m}, "
+                   f"p_gr={p_gr}, tail={tail!r}")
+        try:
+            sol = optimize.root(resid, [1.0, cov], method="hybr", tol=1e-14)
+        except InputError:
+            # The iteration left μ, δ > 0: where a large tail mass m·P_gr caps the CoV.
+            raise InputError(f"{failure}: the solve left the region mu, delta > 0 (a tail "
+                             "with this m and p_gr limits the CoV)") from None
+        # Judge by the residual, not sol.success: tol=1e-14 sits at the rounding floor, where
+        # hybr may report "not making good progress" after reaching residuals of 1e-17.
+        if max(abs(r) for r in resid(sol.x)) > 1e-11:
+            raise InputError(f"{failure}: {sol.message}")
         return cls(m=m, p_gr=p_gr, mu=sol.x[0] * mean, delta=sol.x[1] * mean, tail=tail)
 
     # ------------------------------------------------------------------ log-probabilities
