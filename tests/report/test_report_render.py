@@ -92,3 +92,13 @@ def test_mean_curve_of_identical_curves_is_that_curve():
     s = 3e11 * e * np.exp(-e / 5e-4)
     grid, mean = mean_curve([{"strain": e, "stress_pa": s}] * 3, points=40)
     np.testing.assert_allclose(mean, np.interp(grid, e, s), rtol=1e-12)
+
+
+def test_report_of_an_unfittable_store_draws_the_data_and_says_why(tmp_path):
+    store = build_store(tmp_path / "s", sizes=("50um",), rates=(1.0, 1e4), realizations=4)
+    page = write_report(store, None, tmp_path / "out").read_text()
+    assert page.count("Not drawn: no model.") == 2          # Figs. 8 and 9
+    assert "no model: the store cannot be fitted yet (only one specimen size" in page
+    for name in ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig7_mean_size_effect.png",
+                 "fig10_std_size_effect.png", "rate_effect.png", "localisation.png"):
+        assert f'src="{name}"' in page and (tmp_path / "out" / name).stat().st_size > 5000
