@@ -302,3 +302,18 @@ def test_high_rate_asymptote_eq27(model):
     assert np.all(err <= 1 / (8 * n_b) + 1e-9)
     # Integer n_b = 25 and 1e4 (D = 5 and 100 l0s): Eq. (8) equals δ/√n_b exactly.
     assert err[0] < 1e-9 and err[1] < 1e-9
+
+
+@pytest.mark.parametrize("tail", ["power", "weibull"])
+@pytest.mark.parametrize("m0", [0.05, 0.3, 0.9, 3.0, 30.0])
+@pytest.mark.parametrize("p_gr", [1e-2, 0.1, 0.5])
+def test_single_rve_moments_equal_the_closed_form(p_gr, m0, tail):
+    """D < l0s: n < 1 and n_b = 1, so P_f = P1 and the panel quadrature of Eqs. (9), (10) must
+    give the closed-form grafted moments (checked against quad in test_grafted). For m < 1
+    the tail panels span decades in σ unless refined (was 3e-5 wrong at m = 0.1)."""
+    st = StaticRVE(l0=1e-5, m=m0, p_gr=p_gr, mu=1e8, delta=2e7)
+    s = RateDependentWeakestLink(static_rve=st, rate_functions=RateFunctions.constant(1e-5),
+                                 tail=tail).strength(size=5e-6, rate=1.0)
+    assert s.n < 1 and s.n_b == 1.0
+    assert s.mean() == pytest.approx(s.rve.mean(), rel=1e-8)
+    assert s.std() == pytest.approx(s.rve.std(), rel=1e-8)

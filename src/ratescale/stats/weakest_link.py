@@ -239,8 +239,18 @@ def _moments(batch: GraftedBatch, k: np.ndarray):
     E[(X − c)²] = 2∫_c (x − c)(1 − P_f) + 2∫^c (c − x) P_f, with the ∫^c terms ≤ 1e-14 c.
     """
     k = k[:, None]
-    lq = np.concatenate([np.log(_BREAK_CDF), np.log1p(-_BREAK_SF)])[None, :]
-    lp = np.concatenate([np.log1p(-_BREAK_CDF), np.log(_BREAK_SF)])[None, :]
+    cdf_breaks = _BREAK_CDF
+    m_min = float(np.min(batch.m))
+    if m_min < 1.0:
+        # In the power tail x ∝ q^{1/m}: probabilities a factor 10 apart are a factor 10^{1/m}
+        # apart in x, and across such a panel the x^m singularity at 0 spoils GL16 (m = 0.1:
+        # 3e-5 error in the std). Steps of 10^m in probability keep every tail panel within a
+        # factor 10 in x (GL16 error ~1e-9 of the panel's share). Only for m < 1.
+        decades = math.log10(_BREAK_CDF[-1] / _BREAK_CDF[0])
+        count = int(math.ceil(decades / m_min)) + 1
+        cdf_breaks = np.union1d(_BREAK_CDF, np.geomspace(_BREAK_CDF[0], _BREAK_CDF[-1], count))
+    lq = np.concatenate([np.log(cdf_breaks), np.log1p(-_BREAK_SF)])[None, :]
+    lp = np.concatenate([np.log1p(-cdf_breaks), np.log(_BREAK_SF)])[None, :]
     lc1, ls1 = _chain_rve_logs(lq, lp, k)
     breaks = batch._ppf_log(lc1, ls1)  # (P, B), increasing along axis 1
     c = breaks[:, :1]
