@@ -64,7 +64,7 @@ _GHOST = -2  # polygon kind: ridge with another nucleus's mirror (cutting aid, t
 
 # Qhull tiles: mirrored points per tile core, and the initial window margin [l_min] (grown
 # until the security-radius check passes)
-_TILE_POINTS = 12_000
+_TILE_POINTS = 3_000
 _TILE_MARGIN = 3.0
 
 # Peak bytes per body of `generate` for the memory check before any work: 13.5 kB measured
@@ -348,7 +348,12 @@ def _tiles(x, aug, box):
     The window is the core rectangle grown by a margin; ``_tile_polygons`` checks that it was
     wide enough and grows it otherwise.
     """
-    n_tiles = max(1, int(math.ceil(aug.shape[0] / _TILE_POINTS)))
+    # count only the mirrored points a window can hold: the mirrors across the x1 and x2
+    # faces of nuclei far from those faces never enter any window
+    m = _TILE_MARGIN
+    relevant = np.count_nonzero((aug[:, 0] >= -m) & (aug[:, 0] <= box[0] + m) &
+                                (aug[:, 1] >= -m) & (aug[:, 1] <= box[1] + m))
+    n_tiles = max(1, int(math.ceil(relevant / _TILE_POINTS)))
     tx = max(1, min(n_tiles, int(round(math.sqrt(n_tiles * box[0] / box[1])))))
     ty = max(1, int(math.ceil(n_tiles / tx)))
     ix = np.minimum((x[:, 0] / (box[0] / tx)).astype(np.int64), tx - 1)
