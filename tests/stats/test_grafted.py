@@ -184,6 +184,7 @@ def test_limit_is_continuous_in_p_gr():
 def test_scipy_interface():
     d = GraftedGaussWeibull(**CASES[2])
     X = d.to_scipy()
+    assert repr(X).startswith("GraftedGaussWeibull(")  # scipy names it after the adapter
     x = d.ppf(np.linspace(0.001, 0.999, 11))
     np.testing.assert_allclose(X.cdf(x), d.cdf(x), rtol=1e-14)
     np.testing.assert_allclose(X.logccdf(x), d.logsf(x), rtol=1e-14)

@@ -574,7 +574,10 @@ def scipy_class(tail: str = "power"):
     if tail not in _SCIPY_CLASSES:
         from scipy import stats
 
-        _SCIPY_CLASSES[tail] = stats.make_distribution(_ScipyAdapter(tail))
+        # scipy names the distribution (repr, str) after the adapter's class.
+        name = "GraftedGaussWeibull" if tail == "power" else "GraftedGaussWeibullExpTail"
+        adapter = type(name, (_ScipyAdapter,), {})(tail)
+        _SCIPY_CLASSES[tail] = stats.make_distribution(adapter)
     return _SCIPY_CLASSES[tail]
 
 
