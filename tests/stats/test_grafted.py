@@ -273,6 +273,18 @@ def test_from_moments_over_a_parameter_grid(cov, p_gr, m, tail):
     assert d.std() == pytest.approx(2.0 * cov, rel=1e-10)
 
 
+def test_from_moments_takes_numpy_scalars_and_rejects_bad_targets():
+    a = GraftedGaussWeibull.from_moments(mean=np.int64(2), cov=np.float32(0.25), m=30,
+                                         p_gr=5e-4)
+    assert a.mean() == pytest.approx(2.0, rel=1e-11)
+    assert a.std() == pytest.approx(2.0 * float(np.float32(0.25)), rel=1e-10)
+    for kwargs, word in ((dict(mean=-1.0), "mean=-1.0"), (dict(cov=0.0), "cov=0.0"),
+                         (dict(mean="big"), "mean='big'"), (dict(cov=math.nan), "cov=nan")):
+        with pytest.raises(InputError, match=word):
+            GraftedGaussWeibull.from_moments(**{"mean": 1.0, "cov": 0.2, **kwargs}, m=30,
+                                             p_gr=5e-4)
+
+
 def test_from_moments_infeasible_names_the_request():
     """m = 100, P_gr = 0.05 caps the CoV near 0.13 (a scan over μ, δ); asking 0.2 must fail
     with the user's values in the message, not an internal iterate such as mu=-0.37."""

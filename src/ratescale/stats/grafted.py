@@ -273,9 +273,16 @@ class GraftedGaussWeibull:
         The family is closed under scaling (a·X has μ → aμ, δ → aδ), so the 2×2 system is
         solved once for mean 1 and the result scaled.
         """
+        checked = {}
         for name, value in (("mean", mean), ("cov", cov)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            try:
+                v = float(value)  # numpy scalars too (np.int64, np.float32)
+            except (TypeError, ValueError):
+                raise InputError(f"{name}={value!r} must be a positive number") from None
+            if isinstance(value, bool) or not (math.isfinite(v) and v > 0):
                 raise InputError(f"{name}={value!r} must be positive and finite")
+            checked[name] = v
+        mean, cov = checked["mean"], checked["cov"]
 
         def resid(x):
             d = cls(m=m, p_gr=p_gr, mu=x[0], delta=x[1], tail=tail)
