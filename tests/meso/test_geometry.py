@@ -131,6 +131,9 @@ def test_minimum_distance_and_counts(meso):
     assert g["stage_counts"]["corners"] == 8
     assert sum(g["stage_counts"].values()) == meso.n_bodies
     assert g["nucleus_density"] == pytest.approx(meso.n_bodies / meso.specimen_volume)
+    # the memory check's estimate is an overestimate, but not a wild one
+    est = geometry.estimated_bodies(meso.size, LMIN)
+    assert meso.n_bodies <= est <= 2 * meso.n_bodies
 
 
 def test_each_internal_facet_has_exactly_two_bodies(meso):

@@ -69,8 +69,8 @@ _TILE_MARGIN = 3.0
 
 # Peak bytes per body of `generate` for the memory check before any work: 13.5 kB measured
 # above the import baseline on the 800 um specimen (benchmarks/bench_geometry.py, 31.5k
-# bodies, 426 MB), doubled as a margin.
-_BYTES_PER_BODY = 30_000
+# bodies, 426 MB), times 1.5 as a margin.
+_BYTES_PER_BODY = 20_000
 
 
 def _check_inputs(size, l_min, density, max_rejections) -> np.ndarray:
@@ -97,11 +97,13 @@ def _check_inputs(size, l_min, density, max_rejections) -> np.ndarray:
 def estimated_bodies(size, l_min) -> float:
     """Rough nucleus count of a near-saturated RSA specimen (used for the memory check).
 
-    Volume term 1.1/l_min^3 (interior RSA saturation), face term 0.8/l_min^2 (2-D RSA on the
-    faces), edge term 0.6/l_min; the coefficients are the measured densities rounded up.
+    Saturation densities of RSA with exclusion distance l_min: 0.75/l_min^3 in 3-D (jamming
+    fraction 0.38 of spheres of diameter l_min), 0.70/l_min^2 on the faces (0.547 of discs),
+    0.75/l_min on the edges (Renyi's 0.7476). The volume term ignores the exclusion by face
+    nuclei, so this overestimates thin specimens (48.5k against 31.5k at 800 x 800 x 10 um).
     """
     D, L, b = np.asarray(size, float) / l_min
-    return 1.1 * D * L * b + 0.8 * 2 * (D * L + D * b + L * b) + 0.6 * 4 * (D + L + b) + 8
+    return 0.75 * D * L * b + 0.70 * 2 * (D * L + D * b + L * b) + 0.75 * 4 * (D + L + b) + 8
 
 
 def _available_memory() -> int | None:
