@@ -305,7 +305,7 @@ def test_high_rate_asymptote_eq27(model):
 
 
 @pytest.mark.parametrize("tail", ["power", "weibull"])
-@pytest.mark.parametrize("m0", [0.05, 0.3, 0.9, 3.0, 30.0])
+@pytest.mark.parametrize("m0", [1e-6, 0.05, 0.3, 0.9, 3.0, 30.0])
 @pytest.mark.parametrize("p_gr", [1e-2, 0.1, 0.5])
 def test_single_rve_moments_equal_the_closed_form(p_gr, m0, tail):
     """D < l0s: n < 1 and n_b = 1, so P_f = P1 and the panel quadrature of Eqs. (9), (10) must

@@ -245,9 +245,10 @@ def _moments(batch: GraftedBatch, k: np.ndarray):
         # In the power tail x ∝ q^{1/m}: probabilities a factor 10 apart are a factor 10^{1/m}
         # apart in x, and across such a panel the x^m singularity at 0 spoils GL16 (m = 0.1:
         # 3e-5 error in the std). Steps of 10^m in probability keep every tail panel within a
-        # factor 10 in x (GL16 error ~1e-9 of the panel's share). Only for m < 1.
+        # factor 10 in x (GL16 error ~1e-9 of the panel's share). Only for m < 1; capped at
+        # 1000 breaks (full refinement down to m = 0.015) so memory stays bounded.
         decades = math.log10(_BREAK_CDF[-1] / _BREAK_CDF[0])
-        count = int(math.ceil(decades / m_min)) + 1
+        count = min(int(math.ceil(decades / m_min)) + 1, 1000)
         cdf_breaks = np.union1d(_BREAK_CDF, np.geomspace(_BREAK_CDF[0], _BREAK_CDF[-1], count))
     lq = np.concatenate([np.log(cdf_breaks), np.log1p(-_BREAK_SF)])[None, :]
     lp = np.concatenate([np.log1p(-cdf_breaks), np.log(_BREAK_SF)])[None, :]
