@@ -34,12 +34,15 @@ def test_one_and_two_workers_and_inline_give_identical_records(spec_factory):
     assert_same_records(records[1], records[2])
 
 
-def test_dask_local_cluster_gives_the_local_pool_records(spec_factory):
+@pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
+def test_dask_local_cluster_gives_the_local_pool_records(spec_factory, processes):
     distributed = pytest.importorskip("distributed")
     pool_spec = spec_factory(name="pool", solver={"fail_realizations": [1]})
     run_campaign(pool_spec, workers=2, task_fn=fake_task)
     dask_spec = spec_factory(name="dask", solver={"fail_realizations": [1]})
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+    # threads: one worker with two threads in this process; processes: two worker processes.
+    with distributed.LocalCluster(n_workers=2 if processes else 1,
+                                  threads_per_worker=1 if processes else 2, processes=processes,
                                   dashboard_address=None) as cluster:
         report = run_campaign(dask_spec, scheduler=cluster.scheduler_address, task_fn=fake_task)
     assert report.backend.startswith("dask:") and (report.succeeded, report.failed) == (8, 4)
