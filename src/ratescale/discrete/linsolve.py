@@ -39,24 +39,36 @@ class Factor:
         self.refactor(A, reuse=False)
 
     def refactor(self, A: sp.spmatrix, reuse: bool = True) -> None:
-        """Factorise ``A`` (same sparsity pattern as before when ``reuse``)."""
+        """Factorise ``A`` (same sparsity pattern as before when ``reuse``).
+
+        The matrix is first scaled symmetrically to unit diagonal: translations (N/m) and
+        rotations (N m) differ by ~1e10 in these matrices, which costs SuperLU its accuracy.
+        """
         A = sp.csc_matrix(A)
+        d = A.diagonal()
+        if np.any(d <= 0):
+            raise np.linalg.LinAlgError("matrix has a non-positive diagonal entry")
+        self._scale = 1.0 / np.sqrt(d)
+        S = sp.diags(self._scale)
+        As = sp.csc_matrix(S @ A @ S)
         if self.backend == "cholmod":
             from sksparse.cholmod import cholesky
 
             if reuse and self._chol is not None:
-                self._chol.cholesky_inplace(A)
+                self._chol.cholesky_inplace(As)
             else:
-                self._chol = cholesky(A)
+                self._chol = cholesky(As)
         else:
-            self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A",
-                                 options={"SymmetricMode": True})
+            self._lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A",
+                                 options={"SymmetricMode": True}, diag_pivot_thresh=0.1)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve A x = b."""
+        b = np.asarray(b, dtype=float)
+        s = self._scale if b.ndim == 1 else self._scale[:, None]
         if self.backend == "cholmod":
-            return self._chol(b)
-        return self._lu.solve(np.asarray(b, dtype=float))
+            return s * self._chol(s * b)
+        return s * self._lu.solve(s * b)
 
 
 def factorize(A: sp.spmatrix, backend: str = "auto") -> Factor:

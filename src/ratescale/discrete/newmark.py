@@ -161,7 +161,8 @@ class Integrator:
     def step(self, state: State, dt: float) -> StepOutcome:
         """Attempt one Newmark step of size ``dt`` from ``state`` (never modifies it)."""
         opts = self.options
-        if self._factor is None or self._factor_dt != dt:
+        if self._factor is None or not (
+                1.0 / opts.refactor_dt_ratio <= dt / self._factor_dt <= opts.refactor_dt_ratio):
             self.refactor(dt, state.law_state.omega)
         c = 1.0 / (BETA * dt * dt)
         u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
@@ -170,9 +171,8 @@ class Integrator:
         p, f = self.prescribed, self.free
         u[p] = state.u[p] + dt * self.prescribed_velocity
         energy0 = None
-        refactored = False
         residual = np.inf
-        previous, growing = np.inf, 0
+        anderson = _Anderson(opts.anderson_depth)
         for it in range(opts.max_iterations + 1):
             strain = (self.B @ u).reshape(-1, 3)
             traction, trial = self.law.evaluate(strain, state.law_state)
@@ -186,19 +186,12 @@ class Integrator:
             if not np.isfinite(residual) or residual > 1e6:
                 self.stats.iterations += it
                 return StepOutcome(None, it, residual, "diverged")
-            # Growth over three iterations in a row: the stored matrix is softer than the
-            # (softening) tangent needs and the iteration will not contract; give up early.
-            growing = growing + 1 if residual > previous else 0
-            previous = residual
-            if growing >= 3 and refactored:
-                self.stats.iterations += it
-                return StepOutcome(None, it, residual, "diverging")
             if it == opts.max_iterations:
                 break
-            if it == opts.refactor_iterations and not refactored:
-                # Slow contraction: the stored factor is much stiffer than the current secant.
+            if it == opts.refactor_iterations:
+                # Slow contraction: rebuild the preconditioner at the current secant and Δt.
                 self.refactor(dt, trial.omega)
-                refactored = True
+                anderson = _Anderson(opts.anderson_depth)
             du = self._direction(R, dt, trial.omega)
             energy = abs(float(du @ R))
             if energy0 is None:
@@ -209,7 +202,7 @@ class Integrator:
                 v[p] = self.prescribed_velocity
                 new = State(state.t + dt, u, v, a, trial, strain, traction, f_int)
                 return StepOutcome(new, it, residual)
-            u[f] += du
+            u[f] = anderson.update(u[f], du)
         self.stats.iterations += opts.max_iterations
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
 
@@ -241,3 +234,37 @@ class Integrator:
     def kinetic_energy(self, state: State) -> float:
         """½ vᵀ M v [J]."""
         return 0.5 * float(state.v @ (self.M @ state.v))
+
+
+class _Anderson:
+    """Anderson acceleration (type II) of the fixed-point map x ↦ x + d(x), d = −K̂⁻¹R(x).
+
+    For a linear residual this is GMRES preconditioned by K̂, so it converges where the plain
+    modified-Newton iteration contracts slowly (a softened secant) or not at all (facets whose
+    softening tangent makes K_eff − K̂ indefinite), without refactorising. ``depth = 0`` gives
+    plain modified Newton.
+    """
+
+    def __init__(self, depth: int):
+        self.depth = depth
+        self.x_prev = None
+        self.d_prev = None
+        self.dX: list[np.ndarray] = []
+        self.dD: list[np.ndarray] = []
+
+    def update(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        if self.depth == 0:
+            return x + d
+        if self.x_prev is not None:
+            self.dX.append(x - self.x_prev)
+            self.dD.append(d - self.d_prev)
+            if len(self.dX) > self.depth:
+                self.dX.pop(0)
+                self.dD.pop(0)
+        self.x_prev, self.d_prev = x.copy(), d.copy()
+        if not self.dX:
+            return x + d
+        F = np.stack(self.dD, axis=1)
+        gamma, *_ = np.linalg.lstsq(F, d, rcond=1e-12)
+        X = np.stack(self.dX, axis=1)
+        return x + d - (X + F) @ gamma

@@ -37,7 +37,12 @@ class SolverOptions:
         Iterations allowed in one step before it is cut.
     refactor_iterations : int
         After this many iterations without convergence the effective matrix is refactorised at
-        the current secant stiffness (the older, stiffer factor converges, but slowly).
+        the current secant stiffness and Δt.
+    refactor_dt_ratio : float
+        The stored factor is reused while Δt stays within this factor of the Δt it was built
+        for (Anderson acceleration absorbs the mismatch of the mass term).
+    anderson_depth : int
+        Memory of the Anderson acceleration of the modified-Newton iteration (0: plain).
     max_cuts : int
         How many times the step may be halved below ``dt0``; a step that fails at that size
         raises :class:`ratescale.errors.ConvergenceError`.
@@ -72,7 +77,9 @@ class SolverOptions:
 
     tolerance: float = 1e-5
     max_iterations: int = 30
-    refactor_iterations: int = 8
+    refactor_iterations: int = 15
+    refactor_dt_ratio: float = 4.0
+    anderson_depth: int = 8
     max_cuts: int = 24
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
@@ -97,6 +104,12 @@ class SolverOptions:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise InputError(f"solver option {name}={value!r} must be an integer >= 1")
+        if not (isinstance(self.anderson_depth, int) and 0 <= self.anderson_depth <= 50):
+            raise InputError(
+                f"solver option anderson_depth={self.anderson_depth!r} must be an integer in 0..50")
+        if not (isinstance(self.refactor_dt_ratio, (int, float)) and self.refactor_dt_ratio >= 1):
+            raise InputError(
+                f"solver option refactor_dt_ratio={self.refactor_dt_ratio!r} must be >= 1")
         if not (isinstance(self.max_cuts, int) and 0 <= self.max_cuts <= 60):
             raise InputError(f"solver option max_cuts={self.max_cuts!r} must be an integer in 0..60")
         if self.dt is not None and not (isinstance(self.dt, (int, float)) and self.dt > 0):

@@ -1,0 +1,84 @@
+"""One realization end to end: seed → geometry → random field → facet law → simulation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.result import Result
+from ratescale.discrete.simulate import Progress, simulate
+from ratescale.errors import InputError
+
+
+def _size(size: Any, thickness: float) -> tuple[float, float, float]:
+    if isinstance(size, (int, float)):
+        dims = (float(size), float(size), float(thickness))
+    else:
+        dims = tuple(float(x) for x in size)
+        if len(dims) != 3:
+            raise InputError(f"size {size!r} must be D (metres) or a triple (D, L, b)")
+    if not all(np.isfinite(d) and d > 0 for d in dims):
+        raise InputError(f"specimen size {dims!r} must be positive finite lengths [m]")
+    return dims
+
+
+def simulate_realization(*, size, strain_rate: float, seed, thickness: float = 10e-6,
+                         l_min: float = 6e-6, material=None, field=None,
+                         options: SolverOptions | None = None,
+                         progress: Progress | None = None, uniform_field: bool = False) -> Result:
+    """Generate and simulate one specimen.
+
+    Parameters
+    ----------
+    size : float or (3,) float
+        D (a D × D × ``thickness`` slab) or (D, L, b) [m].
+    strain_rate : float
+        ε̇ > 0 [1/s].
+    seed : int or numpy.random.SeedSequence
+        ``rng = np.random.default_rng(seed)`` drives the nuclei and then the field, in that order.
+    thickness, l_min : float
+        [m].
+    material : Material, optional
+        Default :func:`ratescale.discrete.material.default_material`.
+    field : FieldSpec, optional
+        Default ``FieldSpec()`` (spec §8.D).
+    options : SolverOptions, optional
+    progress : callable(fraction, info), optional
+    uniform_field : bool
+        Use h = 1 on every facet (no random field; the field is still not sampled).
+
+    Returns
+    -------
+    Result
+        ``info`` also holds the seed entropy, field modes and geometry counts.
+    """
+    from ratescale.discrete.law import FacetLaw
+    from ratescale.discrete.material import default_material
+    from ratescale.meso import fields as meso_fields
+    from ratescale.meso.geometry import generate
+
+    dims = _size(size, thickness)
+    rng = np.random.default_rng(seed)
+    meso = generate(dims, l_min, rng)
+    info: dict = {"l_min_m": float(l_min)}
+    if uniform_field:
+        h = np.ones(meso.n_facets)
+        info["field"] = "uniform"
+    else:
+        spec = meso_fields.FieldSpec() if field is None else field
+        sample = meso_fields.sample(meso.facet_centroid, meso.size, spec, rng)
+        h = sample.h
+        info.update(field="random", field_modes=int(sample.n_modes))
+    law = FacetLaw.build(default_material() if material is None else material,
+                         meso.facet_length, h)
+    result = simulate(meso, law, strain_rate, options or SolverOptions(), progress)
+    if isinstance(seed, np.random.SeedSequence):
+        info["seed_entropy"] = str(seed.entropy)
+        info["seed_spawn_key"] = list(seed.spawn_key)
+    else:
+        info["seed"] = int(seed)
+    info["h_mean"] = float(np.mean(h))
+    result.info.update(info)
+    return result
