@@ -1,0 +1,111 @@
+"""Elastic dynamics of the Newmark integrator: energy, wave speed, order of accuracy."""
+
+import numpy as np
+import pytest
+
+from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.simulate import simulate
+from ratescale.meso.lattice import cubic_lattice
+
+from _discrete_elastic import ElasticLaw
+
+E0, RHO = 530e9, 3260.0
+
+
+def _free_vibration(meso, dt, t_end, options=SolverOptions()):
+    law = ElasticLaw(meso.n_facets)
+    integ = Integrator(meso, law, np.array([], dtype=np.int64), np.array([]), options)
+    v0 = np.zeros(6 * meso.n_bodies)
+    x = meso.nuclei / meso.size
+    # Smooth initial velocity exciting stretching, shear and rotation of the bodies.
+    v0[0::6] = np.sin(np.pi * x[:, 0]) * np.cos(np.pi * x[:, 1])
+    v0[1::6] = 0.5 * np.sin(np.pi * x[:, 1]) * x[:, 0]
+    v0[5::6] = 1e4 * np.cos(np.pi * x[:, 0])
+    state = integ.initial_state(v0)
+    states = [state]
+    for _ in range(int(round(t_end / dt))):
+        out = integ.step(state, dt)
+        assert out.state is not None
+        state = out.state
+        states.append(state)
+    return integ, states
+
+
+def _energy(integ, st):
+    m = integ.meso
+    elastic = 0.5 * np.sum(m.facet_area * m.facet_length * np.sum(st.traction * st.strain, axis=1))
+    return integ.kinetic_energy(st) + elastic
+
+
+def test_elastic_energy_conserved_over_long_run():
+    meso = cubic_lattice((6, 5, 3), 5e-6)
+    period = 2 * 25e-6 / np.sqrt(E0 / RHO)  # two transits of the longest dimension
+    dt = period / 40
+    integ, states = _free_vibration(meso, dt, 20 * period)
+    energies = np.array([_energy(integ, s) for s in states])
+    # Average acceleration conserves the energy of a linear system exactly; what is left is the
+    # iteration tolerance (1e-5 relative residual). The issue asks for <= 0.1 %.
+    drift = np.max(np.abs(energies - energies[0])) / energies[0]
+    assert drift <= 1e-3
+    assert drift <= 1e-6  # the scheme's own prediction, much tighter than the requirement
+
+
+def test_time_step_halving_converges_at_second_order():
+    meso = cubic_lattice((5, 4, 3), 5e-6)
+    t_end = 20e-6 / np.sqrt(E0 / RHO)
+    dts = t_end / np.array([10, 20, 40, 80])
+    finals = [_free_vibration(meso, dt, t_end)[1][-1].u for dt in dts]
+    ref = _free_vibration(meso, t_end / 640, t_end)[1][-1].u
+    err = np.array([np.linalg.norm(u - ref) for u in finals])
+    slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
+    assert slope == pytest.approx(2.0, abs=0.15)
+
+
+def test_wave_arrival_matches_elastic_wave_speed():
+    a = 5e-6
+    meso = cubic_lattice((81, 2, 2), a)
+    c = np.sqrt(E0 / RHO)  # longitudinal waves along a chain of cubes: modulus E0
+    D = meso.size[0]
+    v0 = 0.1
+    # Only u1 is free: a longitudinal chain (the face nuclei of this 2x2 cross-section sit
+    # off the facet centroids, so free rotations would add eccentric-spring bending).
+    n = meso.n_bodies
+    x1 = np.rint(meso.nuclei[:, 0] / a).astype(int)
+    hi = np.flatnonzero(x1 == 80)
+    lo = np.flatnonzero(x1 == 0)
+    others = np.setdiff1d(np.arange(6 * n), 6 * np.arange(n))
+    prescribed = np.concatenate([6 * lo, 6 * hi, others])
+    vel = np.concatenate([np.zeros(lo.size), np.full(hi.size, v0), np.zeros(others.size)])
+    integ = Integrator(meso, ElasticLaw(meso.n_facets), prescribed, vel)
+    state = integ.initial_state()
+    dt = 0.05 * a / c
+    times, reaction = [0.0], [0.0]
+    area = meso.size[1] * meso.size[2]
+    while state.t < 1.6 * D / c:
+        state = integ.step(state, dt).state
+        times.append(state.t)
+        reaction.append(-np.sum(integ.reaction(state)[: lo.size]) / area)
+    times, reaction = np.array(times), np.array(reaction)
+    sigma = RHO * c * v0
+    # The step velocity launches σ = ρ c v0; the fixed end doubles it, so the front reaches
+    # x1 = 0 (half of the doubled plateau) at t = D/c.
+    t_arrival = times[np.flatnonzero(reaction >= sigma)[0]]
+    assert t_arrival == pytest.approx(D / c, rel=0.05)
+    assert np.max(np.abs(reaction[times < 0.8 * D / c])) < 0.02 * sigma
+    late = (times > 1.2 * D / c)
+    assert np.mean(reaction[late]) == pytest.approx(2 * sigma, rel=0.1)
+
+
+def test_quasi_static_elastic_lattice_modulus_and_reactions():
+    meso = cubic_lattice((5, 4, 3), 5e-6)
+    law = ElasticLaw(meso.n_facets)
+    res = simulate(meso, law, 1.0, SolverOptions(max_strain=2e-5))
+    cur = res.curves()
+    # Uniform strain is the exact solution: σ = E0 ε on the fabric and at both faces.
+    np.testing.assert_allclose(cur["stress_pa"][1:], E0 * cur["strain"][1:], rtol=1e-9)
+    np.testing.assert_allclose(cur["reaction_stress_x1min_pa"][1:], E0 * cur["strain"][1:], rtol=1e-9)
+    np.testing.assert_allclose(cur["reaction_stress_x1max_pa"][1:], E0 * cur["strain"][1:], rtol=1e-9)
+    s = res.summary()
+    assert s["stop_reason"] == "max_strain"
+    assert s["energy_error"] < 1e-9
