@@ -169,21 +169,19 @@ def _static_moduli(D, seed):
     return E_nom, E_nom * eps / e11, -e22 / e11
 
 
-@pytest.mark.slow
 def test_voronoi_elastic_constants():
     bound = 530e9 * (2 + 3 * 0.17) / (4 + 0.17)  # uniform-strain estimate, 319 GPa
     rows = [_static_moduli(D, s) for D in (100e-6, 200e-6) for s in (1, 2, 3)]
     E_nom, E_gauge, nu = (np.array(r) for r in zip(*rows))
     print("E_nom GPa", E_nom / 1e9, "E_gauge GPa", E_gauge / 1e9, "nu", nu)
     assert np.all(E_gauge < bound) and np.all(E_nom < bound)
-    # Measured with this geometry (docs/decisions/solver.md): interior gauge 262-275 GPa,
-    # nominal 229-245 GPa, ν 0.17-0.22; the §9 prototype's relaxed network gave 290 GPa / 0.245.
+    # Measured with this geometry (docs/decisions/solver.md): interior gauge 263-289 GPa,
+    # nominal 234-253 GPa, ν 0.16-0.24; the §9 prototype's relaxed network gave 290 GPa / 0.245.
     assert np.all((E_gauge > 250e9) & (E_gauge < 300e9))
     assert np.all((nu > 0.12) & (nu < 0.28))
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="nominal modulus is 8-13 % below the interior gauge "
+@pytest.mark.xfail(strict=True, reason="nominal modulus is 10-17 % below the interior gauge "
                    "with this geometry's face cells (docs/decisions/solver.md)")
 def test_voronoi_nominal_and_gauge_modulus_agree():
     E_nom, E_gauge, _ = _static_moduli(100e-6, 1)

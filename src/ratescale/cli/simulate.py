@@ -1,7 +1,124 @@
-"""CLI: `ratescale simulate` (placeholder until its issue lands)."""
+"""CLI: ``ratescale simulate`` — one specimen pulled at a constant strain rate.
+
+::
+
+    ratescale simulate --size 100um --rate 1e4 --seed 7 [--material FILE] [--out DIR]
+                       [--json] [--check-dt] [--uniform-field]
+
+Prints σ_N, strain at peak, modulus, bodies, facets, steps, wall time (or one JSON object with
+``--json``). ``--out DIR`` writes ``curve.csv``, ``stress_strain.png``, ``damage_midplane.png``,
+``facets.vtu`` (facet polygons with damage at peak and at the end) and ``result.npz``
+(:func:`ratescale.report.result_file.load_result`).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
 
 import typer
 
 
+def simulate_cmd(
+    size: str = typer.Option("100um", "--size", help="Specimen size D (= width L): 100um."),
+    rate: str = typer.Option("1e4", "--rate", help="Strain rate, 1/s: 1, 1e4, 1e4/s."),
+    seed: int = typer.Option(7, "--seed", help="Seed of the realization (>= 0)."),
+    thickness: str = typer.Option("10um", "--thickness", help="Thickness b."),
+    lmin: str = typer.Option("6um", "--lmin", help="Minimum nucleus distance l_min."),
+    material: Optional[str] = typer.Option(None, "--material", help="Material TOML file."),
+    out: Optional[str] = typer.Option(None, "--out", help="Output directory."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    check_dt: bool = typer.Option(False, "--check-dt",
+                                  help="Rerun with half the time step; report the change of σ_N."),
+    uniform_field: bool = typer.Option(False, "--uniform-field", help="h = 1 on every facet."),
+    dt_scale: float = typer.Option(1.0, "--dt-scale", help="Multiplies the automatic time step."),
+) -> None:
+    """Simulate one specimen in uniaxial tension (discrete model, implicit dynamics)."""
+    import json
+    import pathlib
+
+    from ratescale.discrete.options import SolverOptions
+    from ratescale.discrete.realization import build_realization
+    from ratescale.discrete.simulate import simulate
+    from ratescale.errors import InputError
+    from ratescale.units import parse_rate, parse_size
+
+    if seed < 0:
+        raise InputError(f"--seed {seed} must be a non-negative integer")
+    D = parse_size(size)
+    strain_rate = parse_rate(rate)
+    mat = None
+    if material is not None:
+        from ratescale.discrete.material import load_material
+
+        mat = load_material(material)
+    options = SolverOptions(dt_scale=dt_scale)
+    meso, law, info = build_realization(size=(D, D, parse_size(thickness)), seed=seed,
+                                        l_min=parse_size(lmin), material=mat,
+                                        uniform_field=uniform_field)
+
+    def run(opts, label):
+        if as_json:
+            return simulate(meso, law, strain_rate, opts)
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(TextColumn(label), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task(label, total=1.0, info="")
+            return simulate(meso, law, strain_rate, opts,
+                            progress=lambda f, i: bar.update(task, completed=f, info=i))
+
+    result = run(options, "simulate")
+    result.info.update(info)
+    summary = result.summary()
+    if check_dt:
+        half = run(options.replace(dt_scale=options.dt_scale / 2), "Δt/2")
+        change = abs(half.nominal_strength - result.nominal_strength) / half.nominal_strength
+        summary["check_dt_nominal_strength_half_pa"] = half.nominal_strength
+        summary["check_dt_relative_change"] = change
+    if out is not None:
+        from ratescale.report.figures_meso import plot_midplane
+        from ratescale.report.figures_sim import plot_stress_strain, write_curve_csv
+        from ratescale.report.result_file import save_result
+        from ratescale.report.vtk import write_facets_vtu
+
+        outdir = pathlib.Path(out)
+        outdir.mkdir(parents=True, exist_ok=True)
+        title = f"D = {D * 1e6:g} µm, ε̇ = {strain_rate:g}/s, seed {seed}"
+        write_curve_csv(result, outdir / "curve.csv")
+        plot_stress_strain(result, outdir / "stress_strain.png", title)
+        f = result.fields()
+        plot_midplane(meso, f["damage_at_peak"], outdir / "damage_midplane.png",
+                      title=f"damage at peak, {title}", cmap="magma_r", label="ω",
+                      vmin=0.0, vmax=1.0)
+        write_facets_vtu(outdir / "facets.vtu", meso,
+                         {"damage_at_peak": f["damage_at_peak"], "damage_final": f["damage_final"],
+                          "h": law.h})
+        save_result(outdir / "result.npz", result)
+        summary["out"] = str(outdir)
+    if as_json:
+        typer.echo(json.dumps(summary, default=float))
+        return
+    lines = [
+        f"nominal strength σ_N   {summary['nominal_strength_pa'] / 1e6:.2f} MPa",
+        f"strain at peak         {summary['strain_at_peak']:.4e}",
+        f"initial modulus        {summary['initial_modulus_pa'] / 1e9:.1f} GPa",
+        f"reaction strength      {summary['reaction_strength_x1min_pa'] / 1e6:.2f} / "
+        f"{summary['reaction_strength_x1max_pa'] / 1e6:.2f} MPa (x1 = 0 / D)",
+        f"bodies / facets        {summary['n_bodies']} / {summary['n_facets']}",
+        f"steps / iterations     {summary['steps']} / {summary['iterations']} "
+        f"({summary['factorizations']} factorisations, {summary['cuts']} cuts)",
+        f"energy balance error   {summary['energy_error']:.2e}",
+        f"wall time              {summary['wall_s']:.2f} s",
+    ]
+    if check_dt:
+        lines.append(f"σ_N with Δt/2          {summary['check_dt_nominal_strength_half_pa'] / 1e6:.2f}"
+                     f" MPa (change {100 * summary['check_dt_relative_change']:.2f} %)")
+    if out is not None:
+        lines.append(f"written to             {summary['out']}")
+    typer.echo("\n".join(lines))
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the application."""
+    app.command("simulate")(simulate_cmd)

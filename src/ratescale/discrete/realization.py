@@ -24,6 +24,45 @@ def _size(size: Any, thickness: float) -> tuple[float, float, float]:
     return dims
 
 
+def build_realization(*, size, seed, thickness: float = 10e-6, l_min: float = 6e-6,
+                      material=None, field=None, uniform_field: bool = False):
+    """Geometry, field and law of one realization (what :func:`simulate_realization` runs).
+
+    Returns
+    -------
+    meso : Mesostructure
+    law : FacetLaw
+    info : dict
+        JSON scalars (seed, field description, mean of h).
+    """
+    from ratescale.discrete.law import FacetLaw
+    from ratescale.discrete.material import default_material
+    from ratescale.meso import fields as meso_fields
+    from ratescale.meso.geometry import generate
+
+    dims = _size(size, thickness)
+    rng = np.random.default_rng(seed)
+    meso = generate(dims, l_min, rng)
+    info: dict = {"l_min_m": float(l_min)}
+    if uniform_field:
+        h = np.ones(meso.n_facets)
+        info["field"] = "uniform"
+    else:
+        spec = meso_fields.FieldSpec() if field is None else field
+        sample = meso_fields.sample(meso.facet_centroid, meso.size, spec, rng)
+        h = sample.h
+        info.update(field="random", field_modes=int(sample.n_modes))
+    law = FacetLaw.build(default_material() if material is None else material,
+                         meso.facet_length, h)
+    if isinstance(seed, np.random.SeedSequence):
+        info["seed_entropy"] = str(seed.entropy)
+        info["seed_spawn_key"] = [int(k) for k in seed.spawn_key]
+    else:
+        info["seed"] = int(seed)
+    info["h_mean"] = float(np.mean(h))
+    return meso, law, info
+
+
 def simulate_realization(*, size, strain_rate: float, seed, thickness: float = 10e-6,
                          l_min: float = 6e-6, material=None, field=None,
                          options: SolverOptions | None = None,
@@ -47,38 +86,16 @@ def simulate_realization(*, size, strain_rate: float, seed, thickness: float = 1
     options : SolverOptions, optional
     progress : callable(fraction, info), optional
     uniform_field : bool
-        Use h = 1 on every facet (no random field; the field is still not sampled).
+        Use h = 1 on every facet (the field is then not sampled).
 
     Returns
     -------
     Result
-        ``info`` also holds the seed entropy, field modes and geometry counts.
+        ``info`` also holds the seed, the field description and the mean of h.
     """
-    from ratescale.discrete.law import FacetLaw
-    from ratescale.discrete.material import default_material
-    from ratescale.meso import fields as meso_fields
-    from ratescale.meso.geometry import generate
-
-    dims = _size(size, thickness)
-    rng = np.random.default_rng(seed)
-    meso = generate(dims, l_min, rng)
-    info: dict = {"l_min_m": float(l_min)}
-    if uniform_field:
-        h = np.ones(meso.n_facets)
-        info["field"] = "uniform"
-    else:
-        spec = meso_fields.FieldSpec() if field is None else field
-        sample = meso_fields.sample(meso.facet_centroid, meso.size, spec, rng)
-        h = sample.h
-        info.update(field="random", field_modes=int(sample.n_modes))
-    law = FacetLaw.build(default_material() if material is None else material,
-                         meso.facet_length, h)
+    meso, law, info = build_realization(size=size, seed=seed, thickness=thickness, l_min=l_min,
+                                        material=material, field=field,
+                                        uniform_field=uniform_field)
     result = simulate(meso, law, strain_rate, options or SolverOptions(), progress)
-    if isinstance(seed, np.random.SeedSequence):
-        info["seed_entropy"] = str(seed.entropy)
-        info["seed_spawn_key"] = list(seed.spawn_key)
-    else:
-        info["seed"] = int(seed)
-    info["h_mean"] = float(np.mean(h))
     result.info.update(info)
     return result

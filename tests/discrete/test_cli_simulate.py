@@ -1,0 +1,46 @@
+"""`ratescale simulate` end to end, and the result file round trip."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ratescale.cli.main import main
+
+
+def test_simulate_json_and_out(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["simulate", "--size", "40um", "--rate", "1e4", "--seed", "3", "--json",
+               "--out", str(out)])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    for key in ("nominal_strength_pa", "strain_at_peak", "initial_modulus_pa", "n_bodies",
+                "n_facets", "steps", "wall_s", "energy_error"):
+        assert key in summary
+    for name in ("curve.csv", "stress_strain.png", "damage_midplane.png", "facets.vtu",
+                 "result.npz"):
+        assert (out / name).stat().st_size > 0, name
+    from ratescale.report.result_file import load_result
+
+    back = load_result(out / "result.npz")
+    assert back.nominal_strength == summary["nominal_strength_pa"]
+    csv = np.loadtxt(out / "curve.csv", delimiter=",", skiprows=1)
+    assert csv.shape[0] == summary["steps"] + 1
+    assert np.max(csv[:, 2]) == pytest.approx(summary["nominal_strength_pa"], rel=1e-9)
+
+
+def test_simulate_bad_rate_is_one_line_exit_2(capsys):
+    rc = main(["simulate", "--size", "40um", "--rate", "0"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "strain rate" in err[0]
+
+
+def test_load_result_rejects_other_files(tmp_path):
+    from ratescale.errors import ModelFileError
+    from ratescale.report.result_file import load_result
+
+    bad = tmp_path / "x.npz"
+    np.savez(bad, a=np.zeros(2))
+    with pytest.raises(ModelFileError, match="not a ratescale result"):
+        load_result(bad)
