@@ -40,6 +40,7 @@ class FakeResult:
         self.centroids = rng.uniform(0.0, task.size_m, size=(n_facets, 3))
         self.damage = rng.uniform(0.0, 1.0, n_facets)
         self.size_m = task.size_m
+        self.task = task
 
     def summary(self) -> dict:
         return {
@@ -52,6 +53,7 @@ class FakeResult:
             "wall_s": time.perf_counter() % 1.0,  # not reproducible, like the real one
             "energy_error": float("nan"),
             "stop_reason": "peak_passed",
+            "seed": self.task.seed,     # the real solver reports its seed too
             "options": {"tolerance": 1e-5, "dt": None},   # nested, like the solver's info
         }
 

@@ -41,7 +41,7 @@ def test_reading_api(spec_factory):
     # Values are those of the task function for the recorded seed.
     tasks = {t.task_id: t for t in make_tasks(spec)}
     t0 = tasks[table["task_id"][0]]
-    assert table["seed"][0] == t0.seed
+    assert table["seed"].dtype == np.int64 and table["seed"][0] == t0.seed
     expected = fake_task(t0, simulation_parameters(spec)).summary()["nominal_strength_pa"]
     assert table["nominal_strength_pa"][0] == expected
 

@@ -336,6 +336,10 @@ class Store:
             "task_wall_s": np.array([r["task_wall_s"] for r in rows], dtype=float),
         }
         for k in keys:
+            if k in table:
+                # e.g. the solver's own "seed": the store's exact int64 column is kept (a float
+                # column would round a 63-bit seed and break reproduction from the table).
+                continue
             values = [(r.get("summary") or {}).get(k) for r in rows]
             if any(isinstance(v, (dict, list)) for v in values):
                 continue  # nested entries (e.g. solver options) stay in the sidecar only
