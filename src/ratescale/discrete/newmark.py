@@ -51,6 +51,9 @@ class State:
         Facet strains [-] and tractions [Pa] at ``u``.
     f_int : (6n,) float
         Internal forces at ``u`` [N, N m].
+    increment : (6n,) float or None
+        u − u_previous of the step that led here, and ``dt`` its size [s] (start of the next
+        step's iterations; the scheme itself does not depend on them).
     """
 
     t: float
@@ -61,6 +64,8 @@ class State:
     strain: np.ndarray
     traction: np.ndarray
     f_int: np.ndarray
+    increment: np.ndarray | None = None
+    dt: float = 0.0
 
 
 @dataclass
@@ -113,6 +118,7 @@ class Integrator:
         mask[self.prescribed] = False
         self.free = np.flatnonzero(mask)
         self.B = strain_operator(meso)
+        self.BT = self.B.T.tocsr()
         self.B_free = self.B[:, self.free].tocsr()
         self.BT_free = self.B_free.T.tocsr()
         self.M = assemble.mass_matrix(meso)
@@ -167,8 +173,14 @@ class Integrator:
         c = 1.0 / (BETA * dt * dt)
         u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
         v_tilde = state.v + (1.0 - GAMMA) * dt * state.a
-        u = u_tilde.copy()
         p, f = self.prescribed, self.free
+        if opts.start == "extrapolate" and state.increment is not None:
+            # Linear extrapolation of the last increment: in slow (quasi-static) loading the
+            # undamped Newmark velocity alternates step to step, the predictor ũ carries that
+            # noise, and the iteration would have to remove it first.
+            u = state.u + (dt / state.dt) * state.increment
+        else:
+            u = u_tilde.copy()
         u[p] = state.u[p] + dt * self.prescribed_velocity
         energy0 = None
         residual = np.inf
@@ -176,7 +188,7 @@ class Integrator:
         for it in range(opts.max_iterations + 1):
             strain = (self.B @ u).reshape(-1, 3)
             traction, trial = self.law.evaluate(strain, state.law_state)
-            f_int = self.B.T @ (self.facet_weight[:, None] * traction).ravel()
+            f_int = self.BT @ (self.facet_weight[:, None] * traction).ravel()
             a = c * (u - u_tilde)
             a[p] = 0.0
             Ma = self.M @ a
@@ -196,11 +208,17 @@ class Integrator:
             energy = abs(float(du @ R))
             if energy0 is None:
                 energy0 = max(energy, 1e-300)
-            if residual <= opts.tolerance and (it == 0 or energy <= opts.tolerance * energy0):
+            # Energy norm relative to the larger of the first correction's energy and the work
+            # scale of the step (force scale × step increment): when the predictor is already
+            # good, demanding 1e-5 of a tiny first energy would only burn iterations.
+            work_scale = ref * float(np.linalg.norm(u[f] - state.u[f]))
+            energy_ref = max(energy0, work_scale) if opts.energy_reference == "step" else energy0
+            if residual <= opts.tolerance and (it == 0 or energy <= opts.tolerance * energy_ref):
                 self.stats.iterations += it
                 v = v_tilde + GAMMA * dt * a
                 v[p] = self.prescribed_velocity
-                new = State(state.t + dt, u, v, a, trial, strain, traction, f_int)
+                new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
+                            u - state.u, dt)
                 return StepOutcome(new, it, residual)
             u[f] = anderson.update(u[f], du)
         self.stats.iterations += opts.max_iterations
@@ -265,6 +283,13 @@ class _Anderson:
         if not self.dX:
             return x + d
         F = np.stack(self.dD, axis=1)
-        gamma, *_ = np.linalg.lstsq(F, d, rcond=1e-12)
+        # Small least-squares problem min ‖d − F γ‖ by its (column-scaled, lightly regularised)
+        # normal equations: numpy's SVD-based lstsq costs more than the rest of the iteration.
+        scale = np.linalg.norm(F, axis=0)
+        scale[scale == 0] = 1.0
+        Fs = F / scale
+        G = Fs.T @ Fs
+        G[np.diag_indices_from(G)] += 1e-10
+        gamma = np.linalg.solve(G, Fs.T @ d) / scale
         X = np.stack(self.dX, axis=1)
         return x + d - (X + F) @ gamma

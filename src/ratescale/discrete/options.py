@@ -23,6 +23,8 @@ from ratescale.errors import InputError
 _BACKENDS = ("auto", "cholmod", "splu")
 _ITERATIONS = ("modified_newton", "pcg")
 _INITIAL = ("strain_rate", "rest")
+_ENERGY = ("step", "first")
+_START = ("extrapolate", "predictor")
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,13 @@ class SolverOptions:
         for (Anderson acceleration absorbs the mismatch of the mass term).
     anderson_depth : int
         Memory of the Anderson acceleration of the modified-Newton iteration (0: plain).
+    energy_reference : str
+        What the energy norm |ΔU·R| is compared with: ``"step"`` (the larger of the first
+        iteration's value and ‖f‖·‖u_{n+1} − u_n‖) or ``"first"`` (the first iteration's only,
+        the OAS convention).
+    start : str
+        Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
+        scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).
     max_cuts : int
         How many times the step may be halved below ``dt0``; a step that fails at that size
         raises :class:`ratescale.errors.ConvergenceError`.
@@ -80,6 +89,8 @@ class SolverOptions:
     refactor_iterations: int = 15
     refactor_dt_ratio: float = 4.0
     anderson_depth: int = 8
+    energy_reference: str = "step"
+    start: str = "extrapolate"
     max_cuts: int = 24
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
@@ -120,7 +131,7 @@ class SolverOptions:
             raise InputError(
                 f"solver option stop_strain_factor={self.stop_strain_factor!r} must be >= 1")
         for name, allowed in (("backend", _BACKENDS), ("iteration", _ITERATIONS),
-                              ("initial_velocity", _INITIAL)):
+                              ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START)):
             if getattr(self, name) not in allowed:
                 raise InputError(
                     f"solver option {name}={getattr(self, name)!r}; allowed: {', '.join(allowed)}")
