@@ -1,0 +1,99 @@
+"""Wall time and peak memory of one simulated realization versus specimen size and rate.
+
+Each case runs in its own subprocess (so that the peak resident memory, CHOLMOD's included, is
+that case's alone) with the default solver options; cases that exceed ``--timeout`` seconds are
+reported as such. Prints a table, fits the exponent of wall time against the number of bodies
+per rate, writes ``benchmarks/results/simulate.json``.
+
+    python benchmarks/bench_simulate.py [--sizes 50,100,200,400,800] [--rates 1,1e4]
+                                        [--seed 1] [--timeout 900] [--max-strain X]
+
+``--max-strain`` truncates the runs (for a partial measurement of the largest sizes); the table
+then says so. Timings come from a 2-core machine shared with other work: noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from _common import save
+
+CHILD = r"""
+import json, resource, sys, time
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.realization import build_realization
+from ratescale.discrete.simulate import simulate
+D, rate, seed, max_strain = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+t0 = time.perf_counter()
+meso, law, info = build_realization(size=D, seed=seed)
+t_geo = time.perf_counter() - t0
+opts = SolverOptions() if max_strain == "none" else SolverOptions(max_strain=float(max_strain))
+r = simulate(meso, law, rate, opts)
+s = r.summary()
+s.update(geometry_s=t_geo, peak_rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)
+print("RESULT " + json.dumps(s, default=float))
+"""
+
+
+def run_case(D, rate, seed, timeout, max_strain):
+    try:
+        out = subprocess.run([sys.executable, "-c", CHILD, str(D), str(rate), str(seed),
+                              "none" if max_strain is None else str(max_strain)],
+                             capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"timed_out": True}
+    for line in out.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    return {"error": out.stderr.strip().splitlines()[-1] if out.stderr else "no result"}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="50,100,200,400,800", help="D in µm, comma separated")
+    ap.add_argument("--rates", default="1,1e4")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--timeout", type=float, default=900.0)
+    ap.add_argument("--max-strain", type=float, default=None)
+    ap.add_argument("--name", default="simulate")
+    args = ap.parse_args()
+    sizes = [float(s) * 1e-6 for s in args.sizes.split(",")]
+    rates = [float(r) for r in args.rates.split(",")]
+    rows = []
+    print(f"{'D um':>6} {'rate':>7} {'bodies':>7} {'facets':>7} {'steps':>6} {'iters':>7} "
+          f"{'facts':>5} {'wall s':>8} {'RSS GB':>6} {'sigma_N MPa':>11}  note")
+    for rate in rates:
+        for D in sizes:
+            res = run_case(D, rate, args.seed, args.timeout, args.max_strain)
+            res.update(size_m=D, rate=rate)
+            rows.append(res)
+            if "nominal_strength_pa" in res:
+                note = res["stop_reason"] + (f" (max_strain {args.max_strain})"
+                                             if args.max_strain else "")
+                print(f"{D * 1e6:6.0f} {rate:7.0e} {res['n_bodies']:7d} {res['n_facets']:7d} "
+                      f"{res['steps']:6d} {res['iterations']:7d} {res['factorizations']:5d} "
+                      f"{res['wall_s']:8.1f} {res['peak_rss_gb']:6.2f} "
+                      f"{res['nominal_strength_pa'] / 1e6:11.2f}  {note}", flush=True)
+            else:
+                print(f"{D * 1e6:6.0f} {rate:7.0e}  {'timed out' if res.get('timed_out') else res}",
+                      flush=True)
+    fits = {}
+    for rate in rates:
+        ok = [r for r in rows if r["rate"] == rate and "wall_s" in r]
+        if len(ok) >= 2:
+            slope = np.polyfit(np.log([r["n_bodies"] for r in ok]), np.log([r["wall_s"] for r in ok]), 1)[0]
+            fits[str(rate)] = float(slope)
+            print(f"rate {rate:g}/s: wall time ~ bodies^{slope:.2f}")
+    path = save(args.name, {"cases": rows, "time_exponent_vs_bodies": fits,
+                            "seed": args.seed, "max_strain": args.max_strain,
+                            "note": "2-core machine shared with other engineers' tests"})
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
