@@ -160,7 +160,8 @@ def _static_moduli(D, seed):
     u[free] = factorize(sp.csc_matrix(A)).solve(-(K @ up)[free])
     f = K @ u
     area = meso.size[1] * meso.size[2]
-    E_nom = np.sum(f[dofs[len(meso.on_face["x1_min"]):]]) / area / eps
+    n_lo, n_hi = len(meso.on_face["x1_min"]), len(meso.on_face["x1_max"])
+    E_nom = np.sum(f[dofs[n_lo:n_lo + n_hi]]) / area / eps  # u1 reactions of the x1 = D face
     U = u.reshape(-1, 6)
     x = meso.nuclei
     inner = np.all((x[:, :2] > 0.25 * D) & (x[:, :2] < 0.75 * D), axis=1)
@@ -175,14 +176,32 @@ def test_voronoi_elastic_constants():
     E_nom, E_gauge, nu = (np.array(r) for r in zip(*rows))
     print("E_nom GPa", E_nom / 1e9, "E_gauge GPa", E_gauge / 1e9, "nu", nu)
     assert np.all(E_gauge < bound) and np.all(E_nom < bound)
-    # Measured with this geometry (docs/decisions/solver.md): interior gauge 263-289 GPa,
-    # nominal 234-253 GPa, ν 0.16-0.24; the §9 prototype's relaxed network gave 290 GPa / 0.245.
+    # Measured with this geometry and clamped grips (docs/decisions/solver.md, "Grips"):
+    # nominal 270-273 GPa, interior gauge 268-275 GPa, ν 0.19-0.22 (D = 100, 200 µm, seeds
+    # 1-3); the §9 prototype's relaxed network gave 290 GPa / 0.245. The band is ±20 GPa
+    # about the measured values, the ν band ±0.07.
     assert np.all((E_gauge > 250e9) & (E_gauge < 300e9))
     assert np.all((nu > 0.12) & (nu < 0.28))
 
 
-@pytest.mark.xfail(strict=True, reason="nominal modulus is 10-17 % below the interior gauge "
-                   "with this geometry's face cells (docs/decisions/solver.md)")
 def test_voronoi_nominal_and_gauge_modulus_agree():
-    E_nom, E_gauge, _ = _static_moduli(100e-6, 1)
-    assert E_nom == pytest.approx(E_gauge, rel=0.03)
+    # With nuclei on the faces and clamped grips, ε_a = u/D is the strain of the whole specimen:
+    # the nominal modulus equals the interior-gauge one (measured within 1.2 %).
+    for D, seed in ((100e-6, 1), (200e-6, 3)):
+        E_nom, E_gauge, _ = _static_moduli(D, seed)
+        assert E_nom == pytest.approx(E_gauge, rel=0.03)
+
+
+def test_clamped_grip_adds_the_rotations_of_the_loaded_nuclei():
+    # "free" is the spec's literal reading (only u1 prescribed); "clamped" (default) also holds
+    # θ1..θ3 of the same nuclei at zero, after the u1 entries that the reactions are read from.
+    from ratescale.discrete.simulate import loading
+    from ratescale.meso.lattice import cubic_lattice
+
+    meso = cubic_lattice((4, 3, 2), 5e-6, 3260.0)
+    free_dofs, _ = loading(meso, 1.0, "free")
+    clamped_dofs, clamped_vel = loading(meso, 1.0, "clamped")
+    n_grip = len(meso.on_face["x1_min"]) + len(meso.on_face["x1_max"])
+    assert free_dofs.size == n_grip and clamped_dofs.size == 4 * n_grip
+    np.testing.assert_array_equal(clamped_dofs[:n_grip], free_dofs)
+    assert np.all(clamped_dofs[n_grip:] % 6 >= 3) and np.all(clamped_vel[n_grip:] == 0)

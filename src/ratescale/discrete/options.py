@@ -25,6 +25,7 @@ _ITERATIONS = ("modified_newton", "pcg")
 _INITIAL = ("strain_rate", "rest")
 _ENERGY = ("step", "first")
 _START = ("extrapolate", "predictor")
+_GRIPS = ("clamped", "free")
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,13 @@ class SolverOptions:
         ``"pcg"`` (conjugate gradients on the current secant system, preconditioned by it).
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
+    grip : str
+        Rotations of the loaded nuclei (those on the faces x1 = 0 and x1 = D):
+        ``"clamped"`` holds them at zero (default), ``"free"`` leaves them free as spec §5 reads
+        literally. With free grips the half- and quarter-cells on the loaded edges rotate and
+        concentrate strain: nominal modulus ≈ 220 GPa instead of ≈ 280 and a quasi-static
+        strength of ≈ 80 MPa instead of the paper's ≈ 120 at 50 µm
+        (``docs/decisions/solver.md``, "Grips").
     """
 
     tolerance: float = 1e-5
@@ -104,6 +112,7 @@ class SolverOptions:
     backend: str = "auto"
     iteration: str = "modified_newton"
     initial_velocity: str = "strain_rate"
+    grip: str = "clamped"
 
     def __post_init__(self) -> None:
         positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment", "max_strain")
@@ -131,7 +140,8 @@ class SolverOptions:
             raise InputError(
                 f"solver option stop_strain_factor={self.stop_strain_factor!r} must be >= 1")
         for name, allowed in (("backend", _BACKENDS), ("iteration", _ITERATIONS),
-                              ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START)):
+                              ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START),
+                              ("grip", _GRIPS)):
             if getattr(self, name) not in allowed:
                 raise InputError(
                     f"solver option {name}={getattr(self, name)!r}; allowed: {', '.join(allowed)}")

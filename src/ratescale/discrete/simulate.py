@@ -34,17 +34,30 @@ def base_time_step(strain_rate: float, options: SolverOptions) -> float:
     return options.dt_scale * options.strain_increment / strain_rate
 
 
-def loading(meso: Mesostructure, strain_rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """Prescribed DOFs (u1 of the x1 face nuclei) and their velocities [m/s]."""
+def loading(meso: Mesostructure, strain_rate: float,
+            grip: str = "clamped") -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed DOFs and their velocities [m/s].
+
+    The first ``len(on_face["x1_min"])`` entries are u1 of the x1 = 0 nuclei, the next
+    ``len(on_face["x1_max"])`` u1 of the x1 = D nuclei; with ``grip="clamped"`` the rotations
+    θ1, θ2, θ3 of both sets follow, held at zero (see ``SolverOptions.grip``).
+    """
     lo = np.asarray(meso.on_face.get("x1_min", []), dtype=np.int64)
     hi = np.asarray(meso.on_face.get("x1_max", []), dtype=np.int64)
     if lo.size == 0 or hi.size == 0:
         raise InputError("the mesostructure has no nuclei on the faces x1 = 0 and x1 = D "
                          "(on_face['x1_min'/'x1_max']); the load cannot be applied")
     D = float(meso.size[0])
-    dofs = np.concatenate([6 * lo, 6 * hi])
-    vel = np.concatenate([np.zeros(lo.size), np.full(hi.size, strain_rate * D)])
-    return dofs, vel
+    dofs = [6 * lo, 6 * hi]
+    vel = [np.zeros(lo.size), np.full(hi.size, strain_rate * D)]
+    if grip == "clamped":
+        gripped = np.concatenate([lo, hi])
+        rotations = (6 * gripped[:, None] + np.arange(3, 6)[None, :]).ravel()
+        dofs.append(rotations)
+        vel.append(np.zeros(rotations.size))
+    elif grip != "free":
+        raise InputError(f"grip {grip!r}; allowed: clamped, free")
+    return np.concatenate(dofs), np.concatenate(vel)
 
 
 def simulate(meso: Mesostructure, law, strain_rate: float,
@@ -82,14 +95,15 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
     wall_start = time.perf_counter()
     opts = options
     D, L, b = (float(x) for x in meso.size)
-    dofs, vel = loading(meso, strain_rate)
+    dofs, vel = loading(meso, strain_rate, opts.grip)
     integ = Integrator(meso, law, dofs, vel, opts)
     v0 = np.zeros(6 * meso.n_bodies)
     if opts.initial_velocity == "strain_rate":
         v0[0::6] = strain_rate * meso.nuclei[:, 0]
     state = integ.initial_state(v0)
     n_lo = len(meso.on_face["x1_min"])
-    hi_dofs = dofs[n_lo:]
+    n_u1 = n_lo + len(meso.on_face["x1_max"])  # u1 entries of `dofs` (rotations follow)
+    hi_dofs = dofs[n_lo:n_u1]
     area = L * b
     w_sigma = nominal_stress_weights(meso)
     weight = meso.facet_area * meso.facet_length
@@ -112,7 +126,7 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
         t_g1 = st.traction
         sigma = float(np.sum(w_sigma * t_g1))
         r_lo = -float(np.sum(reac[:n_lo])) / area
-        r_hi = float(np.sum(reac[n_lo:])) / area
+        r_hi = float(np.sum(reac[n_lo:n_u1])) / area
         strain = float(np.mean(st.u[hi_dofs])) / D
         kin = integ.kinetic_energy(st)
         elastic = float(np.sum(0.5 * weight * np.sum(st.traction * st.strain, axis=1)))
