@@ -154,5 +154,5 @@ def test_shipped_campaign_files():
     assert paper.thickness == pytest.approx(10e-6) and paper.l_min == pytest.approx(6e-6)
     demo = load_spec(ROOT / "campaigns" / "demo.toml")
     assert demo.rates == pytest.approx((1, 1e4, 1e5))
-    assert set(demo.sizes) <= set(paper.sizes) and demo.realizations >= 2
+    assert len(demo.sizes) == 3 and demo.sizes[0] == paper.sizes[0] and demo.realizations >= 10
     assert demo.material == paper.material and demo.field == paper.field

@@ -94,7 +94,7 @@ def _environment(values: dict[str, str]) -> Iterator[None]:
 
 def _failed_outcome(task: Task, error: str, tb: str | None = None) -> TaskOutcome:
     return TaskOutcome(task=task, ok=False, summary=None, curves=None, fields=None, error=error,
-                       traceback=tb or "", log="", wall_s=0.0, host="", pid=0,
+                       traceback=tb or "", log="", wall_s=0.0, cpu_s=0.0, host="", pid=0,
                        started_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
 

@@ -182,7 +182,7 @@ class Store:
         header = (f"# task {t.task_id}: size {t.size_m:.6g} m, rate {t.rate_per_s:.6g} /s, "
                   f"realization {t.realization}, seed {t.seed}\n"
                   f"# host {outcome.host} pid {outcome.pid} started {outcome.started_utc} "
-                  f"wall {outcome.wall_s:.3f} s\n")
+                  f"wall {outcome.wall_s:.3f} s cpu {outcome.cpu_s:.3f} s\n")
         tail = ("# done\n" if outcome.ok else f"# FAILED: {outcome.error}\n{outcome.traceback}")
         atomic_write_bytes(self.path / "logs" / f"{t.task_id}.log",
                            (header + outcome.log + tail).encode())
@@ -214,7 +214,7 @@ class Store:
             "size_m": t.size_m, "rate_per_s": t.rate_per_s, "seed": t.seed,
             "spec_digest": self.digest, "package_version": __version__,
             "host": outcome.host, "pid": outcome.pid, "started_utc": outcome.started_utc,
-            "task_wall_s": outcome.wall_s,
+            "task_wall_s": outcome.wall_s, "task_cpu_s": outcome.cpu_s,
         }
 
     def _write_record(self, t: Task, outcome: TaskOutcome, base: dict) -> None:
@@ -308,7 +308,8 @@ class Store:
 
         Columns: ``task_id`` (str), ``size_index``, ``rate_index``, ``realization``, ``seed``
         (int64), ``size_m`` (m), ``rate_per_s`` (1/s), ``status`` (``"done"``/``"failed"``),
-        ``task_wall_s`` (s, the worker's time for the task), then every scalar of the
+        ``task_wall_s`` and ``task_cpu_s`` (s, the worker's wall and CPU time for the task),
+        then every scalar of the
         solver's summary: numbers as float64 (NaN where missing or failed), e.g.
         ``nominal_strength_pa``, ``strain_at_peak``, ``initial_modulus_pa``, ``n_bodies``,
         ``n_facets``, ``steps``, ``wall_s``; strings (e.g. a stop reason) as str ("" where
@@ -334,6 +335,7 @@ class Store:
             "seed": np.array([r["seed"] for r in rows], dtype=np.int64),
             "status": np.array([r["status"] for r in rows], dtype=str),
             "task_wall_s": np.array([r["task_wall_s"] for r in rows], dtype=float),
+            "task_cpu_s": np.array([r.get("task_cpu_s", math.nan) for r in rows], dtype=float),
         }
         for k in keys:
             if k in table:

@@ -158,6 +158,9 @@ class TaskOutcome:
         Log lines captured while the task ran.
     wall_s : float
         Wall time of the task in the worker, s.
+    cpu_s : float
+        CPU time of the worker process during the task, s (less sensitive than ``wall_s`` to
+        other load on the machine).
     host : str
     pid : int
     started_utc : str
@@ -173,6 +176,7 @@ class TaskOutcome:
     traceback: str | None
     log: str
     wall_s: float
+    cpu_s: float
     host: str
     pid: int
     started_utc: str
@@ -246,6 +250,7 @@ def execute_task(task: Task, params: Mapping[str, Any],
         root.setLevel(logging.INFO)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     start = time.perf_counter()
+    cpu_start = time.process_time()
     summary = curves = fields = None
     error = tb = None
     # stdout of the task goes to its log only where no other task shares the process.
@@ -269,5 +274,6 @@ def execute_task(task: Task, params: Mapping[str, Any],
     return TaskOutcome(
         task=task, ok=error is None, summary=summary, curves=curves, fields=fields,
         error=error, traceback=tb, log=buffer.getvalue(), wall_s=time.perf_counter() - start,
+        cpu_s=time.process_time() - cpu_start,
         host=socket.gethostname(), pid=os.getpid(), started_utc=started,
     )
