@@ -52,7 +52,7 @@ def build_store(path, sizes=("50um", "100um", "200um"), rates=(1.0, 1e4, 1e5),
                               summary={"nominal_strength_pa": sigma, "strain_at_peak": e_peak},
                               curves=curves, fields=_fields(t.size_m, t.rate_per_s, rng)
                               if t.keep_fields else None,
-                              error=None, traceback=None, log="", wall_s=0.01, host="test",
+                              error=None, traceback=None, log="", wall_s=0.01, cpu_s=0.01, host="test",
                               pid=1, started_utc="2026-12-12T00:00:00+00:00")
         store.write_outcome(outcome)
     return store
