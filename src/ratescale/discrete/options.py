@@ -50,6 +50,10 @@ class SolverOptions:
         What the energy norm |ΔU·R| is compared with: ``"step"`` (the larger of the first
         iteration's value and ‖f‖·‖u_{n+1} − u_n‖) or ``"first"`` (the first iteration's only,
         the OAS convention).
+    blas_threads : int
+        Threads for BLAS/OpenMP inside the run (threadpoolctl); 0 leaves them as they are. One
+        thread is 5x faster on a loaded 2-core machine (busy-waiting OpenBLAS threads), and
+        campaigns run one realization per core anyway.
     start : str
         Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
         scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).
@@ -99,6 +103,7 @@ class SolverOptions:
     anderson_depth: int = 8
     energy_reference: str = "step"
     start: str = "extrapolate"
+    blas_threads: int = 1
     max_cuts: int = 24
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
@@ -124,6 +129,9 @@ class SolverOptions:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise InputError(f"solver option {name}={value!r} must be an integer >= 1")
+        if not (isinstance(self.blas_threads, int) and self.blas_threads >= 0):
+            raise InputError(
+                f"solver option blas_threads={self.blas_threads!r} must be an integer >= 0")
         if not (isinstance(self.anderson_depth, int) and 0 <= self.anderson_depth <= 50):
             raise InputError(
                 f"solver option anderson_depth={self.anderson_depth!r} must be an integer in 0..50")

@@ -64,6 +64,23 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
              options: SolverOptions = SolverOptions(), progress: Progress | None = None) -> Result:
     """Simulate one specimen in uniaxial tension at a constant strain rate.
 
+    See :func:`_simulate` for the parameters; this wrapper only limits the BLAS/OpenMP thread
+    pools to ``options.blas_threads`` for the duration of the run.
+    """
+    if options.blas_threads:
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # optional: without it the pools keep their defaults
+            return _simulate(meso, law, strain_rate, options, progress)
+        with threadpool_limits(limits=options.blas_threads):
+            return _simulate(meso, law, strain_rate, options, progress)
+    return _simulate(meso, law, strain_rate, options, progress)
+
+
+def _simulate(meso: Mesostructure, law, strain_rate: float,
+              options: SolverOptions = SolverOptions(), progress: Progress | None = None) -> Result:
+    """Simulate one specimen in uniaxial tension at a constant strain rate.
+
     Parameters
     ----------
     meso : Mesostructure
