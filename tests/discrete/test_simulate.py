@@ -205,3 +205,25 @@ def test_clamped_grip_adds_the_rotations_of_the_loaded_nuclei():
     assert free_dofs.size == n_grip and clamped_dofs.size == 4 * n_grip
     np.testing.assert_array_equal(clamped_dofs[:n_grip], free_dofs)
     assert np.all(clamped_dofs[n_grip:] % 6 >= 3) and np.all(clamped_vel[n_grip:] == 0)
+
+
+def test_quasi_static_strength_h1_matches_prototype():
+    # §9 prototype: 122 ± 3 MPa at 50 µm with h = 1; validate_strength.py measured 123.0 MPa,
+    # std 2.7 MPa over seeds 0–9. One seed must lie within ±4 std of that.
+    r = simulate_realization(size=50e-6, strain_rate=1.0, seed=2, uniform_field=True)
+    assert 111e6 < r.nominal_strength < 134e6
+    s = r.summary()
+    # Quasi-static: fabric and reaction strengths agree (no inertia).
+    assert s["reaction_strength_x1max_pa"] == pytest.approx(s["nominal_strength_pa"], rel=1e-3)
+
+
+@pytest.mark.slow
+def test_quasi_static_mean_strength_over_seeds():
+    # Mean over 10 realizations with h = 1 (prototype 122 ± 3) and with the field (106–109).
+    h1 = [simulate_realization(size=50e-6, strain_rate=1.0, seed=s, uniform_field=True)
+          .nominal_strength for s in range(10)]
+    field = [simulate_realization(size=50e-6, strain_rate=1.0, seed=s).nominal_strength
+             for s in range(10)]
+    assert np.mean(h1) == pytest.approx(122e6, abs=3 * np.std(h1, ddof=1) / np.sqrt(10) + 2e6)
+    se = np.std(field, ddof=1) / np.sqrt(10)
+    assert 106e6 - 3 * se < np.mean(field) < 109e6 + 3 * se
