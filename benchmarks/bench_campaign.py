@@ -17,9 +17,10 @@ What is measured
   real 50 µm tasks, which also carries the worker start-up (spawn, imports, numba cache load).
 * ``speedup_2_workers``: wall(1 worker) / wall(2 workers) for the same real 50 µm tasks.
 * ``demo_wall_s``: ``campaigns/demo.toml`` with 2 workers, from an empty store.
-* ``paper_core_hours``: Σ over the paper grid of 70 × the per-(size, rate) median task time,
-  measured at 50–200 µm (demo store) and extrapolated to 400 and 800 µm with a power law in
-  the number of bodies per rate; rates between the measured ones interpolated in log–log.
+* ``paper_core_hours``: Σ over the paper grid of 70 × the per-(size, rate) median task CPU
+  time, measured on the demo sizes (demo store) and extrapolated to the larger sizes with a
+  power law in the number of bodies per rate (bodies ∝ D² beyond the measured sizes); rates
+  between the measured ones interpolated in log–log, rates beyond them held at the end value.
 """
 
 from __future__ import annotations
@@ -100,6 +101,7 @@ def measure_real_50um(tmp: pathlib.Path, n_tasks: int) -> dict:
         task_sum = float(np.sum(table["task_wall_s"][ok]))
         out[workers] = {"wall_s": report.wall_s, "task_sum_s": task_sum,
                         "task_median_s": float(np.median(table["task_wall_s"][ok])),
+                        "task_cpu_median_s": float(np.median(table["task_cpu_s"][ok])),
                         "failed": report.failed}
         print(f"  real 50 µm × {n_tasks}, {workers} worker(s): wall {report.wall_s:.1f} s, "
               f"Σ task {task_sum:.1f} s, median task {out[workers]['task_median_s']:.2f} s",
@@ -132,7 +134,8 @@ def paper_cost(store_path: pathlib.Path) -> dict:
     for s in sizes:
         for r in rates:
             sel = ok & (table["size_m"] == s) & (table["rate_per_s"] == r)
-            median[s, r] = float(np.median(table["task_wall_s"][sel]))
+            # CPU time: what a core-hour estimate needs, and robust to other load.
+            median[s, r] = float(np.median(table["task_cpu_s"][sel]))
         sel = ok & (table["size_m"] == s)
         bodies[s] = float(np.median(table["n_bodies"][sel])) if "n_bodies" in table else s**2
     # Cost at each measured rate as a power law in the number of bodies (fit on the sizes).
@@ -153,7 +156,7 @@ def paper_cost(store_path: pathlib.Path) -> dict:
         per_size[f"{s * 1e6:g}um"] = {"mean_task_s": float(np.mean(row)),
                                      "core_hours": paper.realizations * sum(row) / 3600}
         total_s += paper.realizations * sum(row)
-    return {"measured_median_task_s": {f"{s * 1e6:g}um@{r:g}": v for (s, r), v in median.items()},
+    return {"measured_median_task_cpu_s": {f"{s * 1e6:g}um@{r:g}": v for (s, r), v in median.items()},
             "bodies": {f"{s * 1e6:g}um": b for s, b in bodies.items()},
             "cost_exponent_in_bodies": {f"{r:g}": e for r, e in exponents.items()},
             "per_size": per_size, "core_hours": total_s / 3600}
@@ -196,13 +199,22 @@ def main(argv: list[str]) -> int:
         if not args.no_demo:
             demo = load_spec(ROOT / "campaigns" / "demo.toml").with_store(tmp / "demo")
             start = time.perf_counter()
-            report = run_campaign(demo, workers=2, progress=True)
+            report = run_campaign(demo, workers=2, progress=False)
             wall = time.perf_counter() - start
             cost = paper_cost(tmp / "demo")
             results.update({"demo_wall_s": wall, "demo_tasks": report.ran,
                             "demo_failed": report.failed, "paper_cost": cost})
             print(f"| campaigns/demo.toml, 2 workers ({report.ran} tasks, {report.failed} "
                   f"failed) | {wall:.0f} s |")
+            table = open_store(tmp / "demo").table()
+            cpu = float(np.nansum(table["task_cpu_s"]))
+            results["demo_cpu_s"] = cpu
+            print(f"| demo: Σ worker CPU time → ideal 2-core wall | {cpu:.0f} core-s → "
+                  f"{cpu / 2:.0f} s |")
+            for key, value in cost["measured_median_task_cpu_s"].items():
+                print(f"| median task CPU, {key} /s | {value:.1f} s |")
+            for r, e in cost["cost_exponent_in_bodies"].items():
+                print(f"| cost ∝ bodies^k at {r} /s: k | {e:.2f} |")
             for size, row in cost["per_size"].items():
                 print(f"| paper grid, {size}: mean task {row['mean_task_s']:.1f} s | "
                       f"{row['core_hours']:.1f} core-h |")

@@ -68,11 +68,13 @@ def _fsync_dir(directory: pathlib.Path) -> None:
         os.close(fd)
 
 
-def atomic_write_bytes(path: pathlib.Path, data: bytes) -> None:
+def atomic_write_bytes(path: pathlib.Path, data: bytes, *, durable: bool = True) -> None:
     """Write ``data`` to ``path`` so that readers see the old file, or all of the new one.
 
     The temporary file lives in the same directory (``os.replace`` is atomic only within one
-    file system) and is fsynced before the rename; the directory is fsynced after it.
+    file system). ``durable``: fsync the file before the rename and the directory after it, so
+    that the new file also survives a power loss (a killed process needs neither: the page
+    cache outlives it).
     """
     path = pathlib.Path(path)
     tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
@@ -80,12 +82,14 @@ def atomic_write_bytes(path: pathlib.Path, data: bytes) -> None:
         with open(tmp, "wb") as fh:
             fh.write(data)
             fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    _fsync_dir(path.parent)
+    if durable:
+        _fsync_dir(path.parent)
 
 
 def _json_bytes(content: dict) -> bytes:
@@ -184,8 +188,9 @@ class Store:
                   f"# host {outcome.host} pid {outcome.pid} started {outcome.started_utc} "
                   f"wall {outcome.wall_s:.3f} s cpu {outcome.cpu_s:.3f} s\n")
         tail = ("# done\n" if outcome.ok else f"# FAILED: {outcome.error}\n{outcome.traceback}")
+        # A log is advice, not data: no fsync (one less disk flush per task).
         atomic_write_bytes(self.path / "logs" / f"{t.task_id}.log",
-                           (header + outcome.log + tail).encode())
+                           (header + outcome.log + tail).encode(), durable=False)
         base = self._base_content(t, outcome)
         if outcome.ok:
             self._write_record(t, outcome, base)
