@@ -15,7 +15,10 @@ What is measured
 * ``overhead_fraction``: driver_overhead_s / task_s_50um (the issue asks ≤ 2 %), and the
   end-to-end fraction (campaign wall − Σ task time) / Σ task time of a 1-worker campaign of
   real 50 µm tasks, which also carries the worker start-up (spawn, imports, numba cache load).
-* ``speedup_2_workers``: wall(1 worker) / wall(2 workers) for the same real 50 µm tasks.
+* ``speedup_2_workers``: wall(1 worker) / wall(2 workers) for the same real 50 µm tasks; next
+  to it the same ratio for pure-CPU tasks through the pool, and for two plain processes
+  started by hand (``raw_two_process_ratio``): on a machine shared with other work the last one
+  is the ceiling, and the pool's ratio is judged against it.
 * ``demo_wall_s``: ``campaigns/demo.toml`` with 2 workers, from an empty store.
 * ``paper_core_hours``: Σ over the paper grid of 70 × the per-(size, rate) median task CPU
   time, measured on the demo sizes (demo store) and extrapolated to the larger sizes with a
@@ -72,6 +75,52 @@ def null_task(task, params):
     summary = {"nominal_strength_pa": float(curves[shapes["curve_names"][0]].max()),
                "n_facets": n_facets, "wall_s": 0.0}
     return _Arrays(summary, curves, fields)
+
+
+class _Empty:
+    def summary(self):
+        return {"nominal_strength_pa": 1.0}
+
+    def curves(self):
+        return {"strain": np.zeros(1)}
+
+    def fields(self):
+        return {}
+
+
+def busy_task(task, params):
+    """Pure-Python CPU work of ``params["solver"]["cpu_s"]`` seconds (no BLAS, no I/O)."""
+    start = time.process_time()
+    while time.process_time() - start < params["solver"]["cpu_s"]:
+        sum(range(1000))
+    return _Empty()
+
+
+_BUSY = "import time\nc=time.process_time()\nwhile time.process_time()-c<{}: sum(range(1000))\n"
+
+
+def raw_parallel_ratio(cpu_s: float = 3.0) -> float:
+    """Throughput of 2 concurrent plain processes / 1 process: what the machine offers now."""
+    import subprocess
+
+    def wall(n: int) -> float:
+        start = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-c", _BUSY.format(cpu_s)]) for _ in range(n)]
+        for proc in procs:
+            proc.wait()
+        return time.perf_counter() - start
+
+    return 2 * wall(1) / wall(2)
+
+
+def pool_busy_ratio(tmp: pathlib.Path, n_tasks: int = 16, cpu_s: float = 0.5) -> float:
+    """Same ratio for the campaign pool (2 workers vs 1) with pure CPU tasks."""
+    walls = {}
+    for workers in (1, 2):
+        spec = _spec(tmp / f"busy-{workers}", sizes=["50um"], rates=[1.0], realizations=n_tasks,
+                     solver={"cpu_s": cpu_s}, raw=True)
+        walls[workers] = run_campaign(spec, workers=workers, task_fn=busy_task).wall_s
+    return walls[1] / walls[2]
 
 
 def _spec(store, *, sizes, rates, realizations, solver=None, raw=False, root_seed=1):
@@ -183,11 +232,14 @@ def main(argv: list[str]) -> int:
         task_s = real[1]["task_median_s"]
         end_to_end = (real[1]["wall_s"] - real[1]["task_sum_s"]) / real[1]["task_sum_s"]
         speedup = real[1]["wall_s"] / real[2]["wall_s"]
+        raw_ratio = raw_parallel_ratio()
+        busy_ratio = pool_busy_ratio(tmp)
         results.update({
             "n_real_tasks": args.tasks, "result_shapes": shapes, "real_50um": real,
             "driver_overhead_s": overhead, "task_s_50um": task_s,
             "overhead_fraction": overhead / task_s, "end_to_end_overhead_fraction": end_to_end,
-            "speedup_2_workers": speedup,
+            "speedup_2_workers": speedup, "raw_two_process_ratio": raw_ratio,
+            "pool_busy_ratio": busy_ratio,
         })
         print("\n| quantity | value |\n|---|---|")
         print(f"| median real task, 50 µm, 1e4 /s | {task_s:.2f} s |")
@@ -195,7 +247,10 @@ def main(argv: list[str]) -> int:
               f"= {100 * overhead / task_s:.2f} % of the task |")
         print(f"| end-to-end overhead, {args.tasks} real tasks, 1 worker (incl. start-up) | "
               f"{100 * end_to_end:.1f} % |")
-        print(f"| throughput 2 workers / 1 worker | {speedup:.2f}× |", flush=True)
+        print(f"| throughput 2 workers / 1 worker, real 50 µm tasks | {speedup:.2f}× |")
+        print(f"| same, pure-CPU tasks through the pool | {busy_ratio:.2f}× |")
+        print(f"| same, two plain processes (what the machine offers now) | {raw_ratio:.2f}× |",
+              flush=True)
         if not args.no_demo:
             demo = load_spec(ROOT / "campaigns" / "demo.toml").with_store(tmp / "demo")
             start = time.perf_counter()
@@ -219,6 +274,20 @@ def main(argv: list[str]) -> int:
                 print(f"| paper grid, {size}: mean task {row['mean_task_s']:.1f} s | "
                       f"{row['core_hours']:.1f} core-h |")
             print(f"| paper grid (3500 tasks), estimate | {cost['core_hours']:.0f} core-hours |")
+    if args.no_demo:
+        # Keep the demo and cost numbers of an earlier full run, marked as such.
+        import json
+
+        from _common import RESULTS
+
+        try:
+            old = json.loads((RESULTS / "campaign.json").read_text())
+        except (OSError, ValueError):
+            old = {}
+        for key in ("demo_wall_s", "demo_tasks", "demo_failed", "demo_cpu_s", "paper_cost"):
+            if key in old:
+                results[key] = old[key]
+                results.setdefault("carried_over_from_earlier_full_run", []).append(key)
     path = save("campaign", results)
     print(f"\nwrote {path}")
     return 0

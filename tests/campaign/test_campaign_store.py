@@ -170,3 +170,25 @@ def test_not_a_store_and_locked_store(tmp_path, spec_factory):
             run_inline(spec)
     finally:
         store.unlock()
+
+
+class _NoStrength:
+    def summary(self):
+        return {"x": 1.0}
+
+    def curves(self):
+        return {"a": np.zeros(2)}
+
+    def fields(self):
+        return {}
+
+
+def no_strength_task(task, params):
+    return _NoStrength()
+
+
+def test_task_without_nominal_strength_does_not_break_the_end_of_a_run(spec_factory):
+    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=2)
+    report = run_campaign(spec, workers=0, task_fn=no_strength_task)
+    assert report.succeeded == 2 and (spec.store / "table.csv").exists()
+    assert open_store(spec.store).table()["x"].tolist() == [1.0, 1.0]

@@ -433,7 +433,11 @@ class Store:
 
         table = self.table()
         atomic_write_bytes(self.path / "table.csv", table_to_csv(table).encode())
-        atomic_write_bytes(self.path / "summary.csv", table_to_csv(summarize(table)).encode())
+        if "nominal_strength_pa" in table or not np.any(table["status"] == "done"):
+            atomic_write_bytes(self.path / "summary.csv",
+                               table_to_csv(summarize(table)).encode())
+        # else: a task function without sigma_N (``--task-fn``); no summary, and no failure
+        # at the end of a finished campaign.
 
 
 def table_to_csv(table: dict[str, np.ndarray]) -> str:
