@@ -80,14 +80,22 @@ def test_failures_are_recorded_and_retried(spec_factory, tmp_path):
     assert_same_records(record_contents(spec.store), record_contents(reference.store))
 
 
-def test_a_crashing_worker_process_does_not_stop_the_campaign(spec_factory):
-    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=4,
-                        solver={"crash_realizations": [3]})
+@pytest.mark.parametrize("crasher", [1, 5])
+def test_a_crashing_worker_process_fails_only_its_task(spec_factory, crasher):
+    # One realization kills its worker process every time; the others are healthy and some
+    # of them are in flight or queued when the pool breaks.
+    spec = spec_factory(sizes=("50um",), rates=(1,), realizations=7,
+                        solver={"crash_realizations": [crasher], "sleep_s": 0.05})
     report = run_campaign(spec, workers=2, task_fn=fake_task)
     store = open_store(spec.store)
-    assert report.succeeded == 3 and report.failed == 1
+    assert report.succeeded == 6 and report.failed == 1
     [failure] = store.failures()
-    assert failure["realization"] == 3 and "BrokenProcessPool" in failure["error"]
+    assert failure["realization"] == crasher and "BrokenProcessPool" in failure["error"]
+    reference = spec_factory(name="ref", sizes=("50um",), rates=(1,), realizations=7)
+    run_campaign(reference, workers=0, task_fn=fake_task)
+    expected = {k: v for k, v in record_contents(reference.store).items()
+                if not k.endswith(f"-n{crasher:05d}")}
+    assert_same_records(record_contents(spec.store), expected)
 
 
 DRIVER = textwrap.dedent("""

@@ -31,8 +31,6 @@ WORKER_ENV = {
     "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
     "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1",
 }
-#: How many times a local pool may lose a worker process before the rest are marked failed.
-MAX_POOL_RESTARTS = 3
 
 TaskFunction = Callable[[Task, Any], Any]
 
@@ -125,10 +123,45 @@ def _run_inline(tasks, params, task_fn) -> Iterator[TaskOutcome]:
         yield execute_task(task, params, task_fn)
 
 
+def _run_isolated(tasks, params, task_fn, context) -> Iterator[TaskOutcome]:
+    """Each task in its own one-process pool, concurrently: a crash blames only its task."""
+    pools = {}
+    try:
+        for task in tasks:
+            pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=context,
+                                          initializer=_ignore_sigint)
+            pools[pool.submit(execute_task, task, params, task_fn)] = (task, pool)
+        for future in cf.as_completed(pools):
+            task, pool = pools[future]
+            try:
+                outcome = future.result()
+            except cf.process.BrokenProcessPool:
+                outcome = _failed_outcome(
+                    task, "BrokenProcessPool: the worker process died while running this task "
+                          "alone (killed, out of memory, or a crash in compiled code)")
+            except Exception as err:
+                import traceback
+
+                outcome = _failed_outcome(task, f"{type(err).__name__}: {err}",
+                                          traceback.format_exc())
+            pool.shutdown(wait=True)
+            yield outcome
+    except BaseException:
+        for _, pool in pools.values():
+            _stop_workers(pool)
+        raise
+
+
 def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
-    """Local process pool; a pool that loses a worker (crash, OOM kill) is restarted."""
+    """Local process pool that survives a dying worker (crash, OOM kill).
+
+    When a worker dies, the pool breaks and every unfinished task with it. The pool hands
+    tasks out in submission order, at most ``2 workers + 1`` ahead (running + its call queue),
+    so the task that killed the worker is among the first ``2 workers + 1`` unfinished ones:
+    those are re-run each in its own process (a crash there blames that task alone), the rest
+    in a new pool.
+    """
     pending = list(tasks)
-    restarts = 0
     # spawn: workers start clean (no copied locks or threads of the driver, e.g. the progress
     # bar) and read the one-thread environment when they import numpy.
     context = multiprocessing.get_context("spawn")
@@ -145,8 +178,10 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
                     try:
                         outcome = future.result()
                     except cf.process.BrokenProcessPool:
+                        # Every unfinished future now fails this way; keep harvesting those
+                        # that finished before the break.
                         broken = True
-                        break
+                        continue
                     except Exception as err:  # e.g. an unpicklable result
                         import traceback
 
@@ -158,17 +193,14 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
                 _stop_workers(pool)
                 raise
             pool.shutdown(wait=not broken, cancel_futures=True)
-            pending = [t for t in pending if t.task_id not in finished]
-            if broken:
-                restarts += 1
-                if restarts > MAX_POOL_RESTARTS:
-                    for task in pending:
-                        yield _failed_outcome(
-                            task, f"BrokenProcessPool: a worker process died {restarts} times "
-                                  "(killed, out of memory or crashed) while this task was queued")
-                    return
-            else:
-                pending = []
+            unfinished = [t for t in pending if t.task_id not in finished]
+            if not broken:
+                return
+            # In flight at the break: up to ``workers`` running plus ``workers + 1`` in the
+            # pool's call queue, the earliest unfinished ones in submission order.
+            window = 2 * workers + 1
+            suspects, pending = unfinished[:window], unfinished[window:]
+            yield from _run_isolated(suspects, params, task_fn, context)
 
 
 def _run_dask(tasks, params, task_fn, scheduler, connect_timeout_s: float = 30.0
