@@ -20,6 +20,16 @@ from typing import Optional
 import typer
 
 
+_RATES = "<rates of the model>"
+
+
+def _model_rates(model: pathlib.Path) -> str:
+    from ratescale.stats.model_file import load_document
+
+    rates = load_document(model)["rate_functions"]["rate"]
+    return ",".join(f"{float(r):g}" for r in rates)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``demo`` to the application."""
 
@@ -49,11 +59,13 @@ def register(app: typer.Typer) -> None:
             ("calibrate the weakest-link model", ["fit", str(store), "--out", str(model)]),
             ("report", ["report", str(store), "--model", str(model), "--out", str(report)]),
             ("predict size-effect curves", ["predict", "--model", str(model),
-                                            "--sizes", "50um:10mm:13", "--rates", "1,1e4,1e5",
+                                            "--sizes", "50um:10mm:13", "--rates", _RATES,
                                             "--plot", str(out / "predicted_curves.png")]),
         ]
         start = time.perf_counter()
         for k, (title, args) in enumerate(steps, 1):
+            if _RATES in args:  # predict at the rates the model was calibrated at
+                args[args.index(_RATES)] = _model_rates(model)
             typer.secho(f"\n[{k}/{len(steps)}] {title}: ratescale {' '.join(args)}", bold=True)
             root(args=args, standalone_mode=False)
         typer.secho(f"\ndemo finished in {time.perf_counter() - start:.0f} s", bold=True)
