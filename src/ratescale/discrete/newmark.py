@@ -204,23 +204,31 @@ class Integrator:
                 # Slow contraction: rebuild the preconditioner at the current secant and Δt.
                 self.refactor(dt, trial.omega)
                 anderson = _Anderson(opts.anderson_depth)
+            if residual <= opts.tolerance:
+                # Energy norm: work of the current residual on the last applied correction,
+                # relative to the larger of the first correction's energy and the work scale of
+                # the step (force scale × step increment). Using the last correction instead of a
+                # fresh one saves one solve per step.
+                converged = it == 0
+                if not converged:
+                    energy = abs(float(last_step @ R))
+                    work_scale = ref * float(np.linalg.norm(u[f] - state.u[f]))
+                    energy_ref = (max(energy0, work_scale) if opts.energy_reference == "step"
+                                  else energy0)
+                    converged = energy <= opts.tolerance * energy_ref
+                if converged:
+                    self.stats.iterations += it
+                    v = v_tilde + GAMMA * dt * a
+                    v[p] = self.prescribed_velocity
+                    new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
+                                u - state.u, dt)
+                    return StepOutcome(new, it, residual)
             du = self._direction(R, dt, trial.omega)
-            energy = abs(float(du @ R))
             if energy0 is None:
-                energy0 = max(energy, 1e-300)
-            # Energy norm relative to the larger of the first correction's energy and the work
-            # scale of the step (force scale × step increment): when the predictor is already
-            # good, demanding 1e-5 of a tiny first energy would only burn iterations.
-            work_scale = ref * float(np.linalg.norm(u[f] - state.u[f]))
-            energy_ref = max(energy0, work_scale) if opts.energy_reference == "step" else energy0
-            if residual <= opts.tolerance and (it == 0 or energy <= opts.tolerance * energy_ref):
-                self.stats.iterations += it
-                v = v_tilde + GAMMA * dt * a
-                v[p] = self.prescribed_velocity
-                new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
-                            u - state.u, dt)
-                return StepOutcome(new, it, residual)
-            u[f] = anderson.update(u[f], du)
+                energy0 = max(abs(float(du @ R)), 1e-300)
+            new_free = anderson.update(u[f], du)
+            last_step = new_free - u[f]
+            u[f] = new_free
         self.stats.iterations += opts.max_iterations
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
 
