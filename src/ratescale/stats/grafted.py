@@ -157,8 +157,32 @@ def _solve_graft(m: float, log_p: float, mu: float, delta: float, tail: str):
     return u, z_gr, log_s0, log_r_f
 
 
+class LogQuantiles:
+    """``ppf`` and ``isf`` from a class's ``_ppf_log(log q, log(1 − q))``.
+
+    Both go through the pair of logarithms so that either tail keeps full relative accuracy.
+    """
+
+    def _ppf_log(self, log_q, log_p):  # pragma: no cover - supplied by the subclass
+        raise NotImplementedError
+
+    def ppf(self, q):
+        """Quantile function: the stress with failure probability q in [0, 1]; Pa."""
+        q = np.asarray(q, dtype=float)
+        with np.errstate(divide="ignore"):
+            out = self._ppf_log(np.log(q), np.log1p(-q))
+        return np.where((q < 0) | (q > 1), np.nan, out)
+
+    def isf(self, p):
+        """Inverse survival function: the stress with survival probability p; Pa."""
+        p = np.asarray(p, dtype=float)
+        with np.errstate(divide="ignore"):
+            out = self._ppf_log(np.log1p(-p), np.log(p))
+        return np.where((p < 0) | (p > 1), np.nan, out)
+
+
 @dataclass(frozen=True)
-class GraftedGaussWeibull:
+class GraftedGaussWeibull(LogQuantiles):
     """Grafted Gauss–Weibull distribution of RVE strength (Eqs. 2a, 2b).
 
     Parameters
@@ -426,20 +450,6 @@ class GraftedGaussWeibull:
             out = np.where(log_q <= self.log_p_gr, x_tail, x_core)
         out = np.where(log_q == -np.inf, 0.0, out)
         return np.where(log_p == -np.inf, np.inf, out)
-
-    def ppf(self, q):
-        """Quantile function P1⁻¹(q), q in [0, 1]; Pa."""
-        q = np.asarray(q, dtype=float)
-        with np.errstate(divide="ignore"):
-            out = self._ppf_log(np.log(q), np.log1p(-q))
-        return np.where((q < 0) | (q > 1), np.nan, out)
-
-    def isf(self, p):
-        """Inverse survival function: x with 1 − P1(x) = p; Pa."""
-        p = np.asarray(p, dtype=float)
-        with np.errstate(divide="ignore"):
-            out = self._ppf_log(np.log1p(-p), np.log(p))
-        return np.where((p < 0) | (p > 1), np.nan, out)
 
     def ppf_from_normal(self, z):
         """P1⁻¹(Φ(z)) for a standard normal variate z, without forming Φ(z).

@@ -28,7 +28,7 @@ import numpy as np
 from scipy import special
 
 from ratescale.errors import InputError
-from ratescale.stats.grafted import GraftedBatch, GraftedGaussWeibull, _log1mexp
+from ratescale.stats.grafted import GraftedBatch, GraftedGaussWeibull, LogQuantiles, _log1mexp
 
 __all__ = [
     "ExtrapolationWarning",
@@ -272,7 +272,7 @@ def _moments(batch: GraftedBatch, k: np.ndarray):
 
 
 @dataclass(frozen=True)
-class WeakestLinkStrength:
+class WeakestLinkStrength(LogQuantiles):
     """Distribution of the nominal strength of one specimen at one rate (Eq. 1).
 
     1 − P_f(σ) = [1 − P1(σ)]^k with k = max(n, 1) and P1 the grafted RVE distribution
@@ -356,20 +356,6 @@ class WeakestLinkStrength:
         lc1, ls1 = _chain_rve_logs(np.asarray(log_q, float), np.asarray(log_p, float),
                                    self.exponent)
         return self.rve._ppf_log(lc1, ls1)
-
-    def ppf(self, q):
-        """Stress at failure probability q (design strength for q = 1e-6, …), Pa."""
-        q = np.asarray(q, dtype=float)
-        with np.errstate(divide="ignore"):
-            out = self._ppf_log(np.log(q), np.log1p(-q))
-        return np.where((q < 0) | (q > 1), np.nan, out)
-
-    def isf(self, p):
-        """Stress with survival probability p, Pa."""
-        p = np.asarray(p, dtype=float)
-        with np.errstate(divide="ignore"):
-            out = self._ppf_log(np.log1p(-p), np.log(p))
-        return np.where((p < 0) | (p > 1), np.nan, out)
 
     def ppf_from_normal(self, z):
         """P_f⁻¹(Φ(z)) for standard normal variates z, accurate in both deep tails."""
