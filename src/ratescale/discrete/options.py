@@ -51,9 +51,10 @@ class SolverOptions:
         iteration's value and ‖f‖·‖u_{n+1} − u_n‖) or ``"first"`` (the first iteration's only,
         the OAS convention).
     blas_threads : int
-        Threads for BLAS/OpenMP inside the run (threadpoolctl); 0 leaves them as they are. One
-        thread is 5x faster on a loaded 2-core machine (busy-waiting OpenBLAS threads), and
-        campaigns run one realization per core anyway.
+        Threads for BLAS/OpenMP (threadpoolctl) and for the numba facet-law kernel inside the
+        run; 0 leaves them as they are. One thread is 5x faster on a loaded 2-core machine
+        (busy-waiting OpenBLAS and numba threads), and campaigns run one realization per core
+        anyway.
     start : str
         Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
         scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).

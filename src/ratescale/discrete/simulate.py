@@ -64,17 +64,29 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
              options: SolverOptions = SolverOptions(), progress: Progress | None = None) -> Result:
     """Simulate one specimen in uniaxial tension at a constant strain rate.
 
-    See :func:`_simulate` for the parameters; this wrapper only limits the BLAS/OpenMP thread
-    pools to ``options.blas_threads`` for the duration of the run.
+    See :func:`_simulate` for the parameters; this wrapper only limits the BLAS/OpenMP and
+    numba thread pools to ``options.blas_threads`` for the duration of the run.
     """
-    if options.blas_threads:
+    if not options.blas_threads:
+        return _simulate(meso, law, strain_rate, options, progress)
+    import contextlib
+
+    import numba
+
+    with contextlib.ExitStack() as stack:
         try:
             from threadpoolctl import threadpool_limits
-        except ImportError:  # optional: without it the pools keep their defaults
-            return _simulate(meso, law, strain_rate, options, progress)
-        with threadpool_limits(limits=options.blas_threads):
-            return _simulate(meso, law, strain_rate, options, progress)
-    return _simulate(meso, law, strain_rate, options, progress)
+        except ImportError:  # optional: without it the BLAS pools keep their defaults
+            pass
+        else:
+            stack.enter_context(threadpool_limits(limits=options.blas_threads))
+        # The facet-law kernel's idle numba threads spin like OpenBLAS's do: on a loaded 2-core
+        # machine one thread made a 200 µm quasi-static run 1.6x faster (218 s -> 139 s, same
+        # σ_N to 4e-8; docs/decisions/solver.md).
+        numba_threads = numba.get_num_threads()
+        numba.set_num_threads(min(options.blas_threads, numba.config.NUMBA_NUM_THREADS))
+        stack.callback(numba.set_num_threads, numba_threads)
+        return _simulate(meso, law, strain_rate, options, progress)
 
 
 def _simulate(meso: Mesostructure, law, strain_rate: float,
