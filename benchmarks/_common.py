@@ -26,8 +26,8 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
 
 
-def median_time(fn, repeat: int = 5, warmup: int = 1) -> float:
-    """Median wall time of ``fn()`` in seconds over ``repeat`` runs after ``warmup`` runs."""
+def run_times(fn, repeat: int = 5, warmup: int = 1) -> list[float]:
+    """Wall times of ``fn()`` in seconds, ``repeat`` runs after ``warmup`` untimed ones."""
     for _ in range(warmup):
         fn()
     times = []
@@ -35,7 +35,17 @@ def median_time(fn, repeat: int = 5, warmup: int = 1) -> float:
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return times
+
+
+def median_time(fn, repeat: int = 5, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` in seconds over ``repeat`` runs after ``warmup`` runs."""
+    return statistics.median(run_times(fn, repeat, warmup))
+
+
+def best_time(fn, repeat: int = 15, warmup: int = 1) -> float:
+    """Fastest of ``repeat`` runs [s]: on a shared machine the least disturbed one."""
+    return min(run_times(fn, repeat, warmup))
 
 
 def save(name: str, payload: dict) -> pathlib.Path:

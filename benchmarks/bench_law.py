@@ -11,12 +11,11 @@ the facets softening), ``softening`` (every facet past its peak).
 from __future__ import annotations
 
 import sys
-import time
 
 import numba
 import numpy as np
 
-from _common import median_time, save
+from _common import best_time, median_time, save
 from ratescale.discrete import law as law_module
 from ratescale.discrete.law import FacetLaw, FacetState
 from ratescale.discrete.material import Material
@@ -38,16 +37,6 @@ def _inputs(mix: str, m: int, rng: np.random.Generator):
         state = FacetState(np.zeros(m), np.zeros(m), np.full(m, 0.5))
     return law, strain, state
 
-
-def best_time(fn, repeat: int = 15) -> float:
-    """Fastest of ``repeat`` runs [s]: on a shared machine the least disturbed one."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def _parallel(law, strain, state):
