@@ -89,7 +89,7 @@ def simulate_cmd(
         plot_stress_strain(result, outdir / "stress_strain.png", title)
         f = result.fields()
         plot_midplane(meso, f["damage_at_peak"], outdir / "damage_midplane.png",
-                      title=f"damage at peak, {title}", cmap="magma_r", label="ω",
+                      title=f"damage at peak, {title}", cmap="magma_r", label="facet damage ω at peak (-)",
                       vmin=0.0, vmax=1.0)
         write_facets_vtu(outdir / "facets.vtu", meso,
                          {"damage_at_peak": f["damage_at_peak"], "damage_final": f["damage_final"],
