@@ -8,8 +8,7 @@ import pytest
 from ratescale.campaign.runner import run_campaign
 from ratescale.campaign.spec import spec_from_mapping
 from ratescale.campaign.store import open_store
-
-realization = pytest.importorskip("ratescale.discrete.realization")
+from ratescale.discrete import realization
 
 
 def test_real_simulation_through_the_campaign_equals_a_direct_call(tmp_path):

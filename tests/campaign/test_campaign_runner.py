@@ -36,7 +36,8 @@ def test_one_and_two_workers_and_inline_give_identical_records(spec_factory):
 
 @pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
 def test_dask_local_cluster_gives_the_local_pool_records(spec_factory, processes):
-    distributed = pytest.importorskip("distributed")
+    # Dask is a test dependency (pyproject `test` extra): a missing one must fail, not skip.
+    import distributed
     pool_spec = spec_factory(name="pool", solver={"fail_realizations": [1]})
     run_campaign(pool_spec, workers=2, task_fn=fake_task)
     dask_spec = spec_factory(name="dask", solver={"fail_realizations": [1]})
@@ -53,7 +54,6 @@ def test_dask_local_cluster_gives_the_local_pool_records(spec_factory, processes
 
 
 def test_unreachable_scheduler_is_an_input_error(spec_factory):
-    pytest.importorskip("distributed")
     with pytest.raises(InputError, match="cannot reach the Dask scheduler"):
         run_campaign(spec_factory(), scheduler="tcp://127.0.0.1:9", task_fn=fake_task,
                      connect_timeout_s=1.0)
