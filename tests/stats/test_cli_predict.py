@@ -8,15 +8,8 @@ import pytest
 
 from ratescale.cli.main import main
 from ratescale.stats import example_model, example_model_path, load_model
+from stats_docs import ISSUE_DOC  # the issue-2 example model (shared)
 
-ISSUE_DOC = {
-    "format": "ratescale-model/1",
-    "static_rve": {"l0": 2.0e-5, "m": 30, "p_gr": 5e-4, "mu": 1.3e8, "delta": 2.6e7},
-    "rate_functions": {"rate": [1, 1e4, 1e5], "l0": [2e-5, 3e-5, 1e3],
-                       "f": [1, 1.2, 1.5], "g": [1, 0.5, 0.1], "p": [1, 1.3, 1.8],
-                       "q": [1, 0.95, 0.9]},
-    "options": {"bundle_count": "ceil", "tail": "power"},
-}
 
 
 @pytest.fixture
