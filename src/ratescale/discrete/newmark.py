@@ -11,7 +11,9 @@ system, exactly energy conserving. One step from t_n to t_n + Δt:
   ΔU = −K̂⁻¹ R where K̂ is a *stored* factor of K_eff = M/(βΔt²) + K_secant. The factor is kept
   across iterations and steps: it was assembled with older (smaller) damage, so it is stiffer
   than the current secant matrix and the modified-Newton iteration contracts. It is rebuilt when
-  Δt changes, or when a step needs more than ``refactor_iterations`` iterations.
+  Δt changes, or when a step needs more than ``refactor_iterations`` iterations (not when the
+  factor was already built at this step's committed damage and Δt: the rebuild would then give
+  nearly the same matrix).
 
 Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ and ‖M a‖ over all DOFs
 (prescribed DOFs included, so the reaction sets the scale), and |ΔU·R| ≤ tol·|ΔU₀·R₀|.
@@ -128,6 +130,9 @@ class Integrator:
         self.stats = Statistics()
         self._factor = None
         self._factor_dt = None
+        # Time of the state whose committed damage the factor was built at (or will be, once
+        # the step that rebuilt it is accepted); None when unknown.
+        self._factor_fresh_at = None
 
     # -- setup -------------------------------------------------------------------------------
     def initial_state(self, velocity: np.ndarray | None = None) -> State:
@@ -170,6 +175,7 @@ class Integrator:
         if self._factor is None or not (
                 1.0 / opts.refactor_dt_ratio <= dt / self._factor_dt <= opts.refactor_dt_ratio):
             self.refactor(dt, state.law_state.omega)
+            self._factor_fresh_at = state.t
         c = 1.0 / (BETA * dt * dt)
         u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
         v_tilde = state.v + (1.0 - GAMMA) * dt * state.a
@@ -200,9 +206,14 @@ class Integrator:
                 return StepOutcome(None, it, residual, "diverged")
             if it == opts.max_iterations:
                 break
-            if it == opts.refactor_iterations:
-                # Slow contraction: rebuild the preconditioner at the current secant and Δt.
+            if it == opts.refactor_iterations and not (
+                    self._factor_fresh_at is not None and self._factor_dt == dt
+                    and abs(self._factor_fresh_at - state.t) <= 1e-9 * dt):
+                # Slow contraction: rebuild the preconditioner at the current secant and Δt,
+                # unless it was already built at this step's committed damage and Δt (by this
+                # step's start or by the previous step's rebuild): rebuilding then buys little.
                 self.refactor(dt, trial.omega)
+                self._factor_fresh_at = state.t + dt
                 anderson = _Anderson(opts.anderson_depth)
             if residual <= opts.tolerance:
                 # Energy norm: work of the current residual on the last applied correction,

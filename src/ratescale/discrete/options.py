@@ -40,7 +40,8 @@ class SolverOptions:
         Iterations allowed in one step before it is cut.
     refactor_iterations : int
         After this many iterations without convergence the effective matrix is refactorised at
-        the current secant stiffness and Δt.
+        the current secant stiffness and Δt, unless the factor was already built at the step's
+        committed damage and Δt (at the step's start, or by the previous step's rebuild).
     refactor_dt_ratio : float
         The stored factor is reused while Δt stays within this factor of the Δt it was built
         for (Anderson acceleration absorbs the mismatch of the mass term).
