@@ -115,7 +115,9 @@ def test_factorize_backends_solve(backend):
     from ratescale.discrete.linsolve import cholmod_available
 
     if backend == "cholmod" and not cholmod_available():
-        pytest.skip("scikit-sparse not installed")
+        # CHOLMOD is optional by design: the Makefile installs it only where apt is usable
+        # (root); elsewhere the solver falls back to SuperLU, which the other cases still test.
+        pytest.skip("optional CHOLMOD back-end (scikit-sparse) not installed on this machine")
     meso = cubic_lattice((4, 4, 3), 5e-6)
     free = np.arange(6 * meso.n_bodies)
     A = assemble.EffectivePattern(meso, free).matrix(
