@@ -18,11 +18,19 @@ $(STAMP): pyproject.toml
 # CHOLMOD (scikit-sparse) is the fast sparse Cholesky. It has no wheel: it needs the system
 # SuiteSparse headers, which we install with apt where we are root. Without it the solver
 # falls back to scipy's SuperLU with a symmetric ordering (slower, same answers).
+# CHOLMOD links the system BLAS; Debian's default is the reference BLAS, with which a
+# factorisation takes 2x as long as with OpenBLAS (docs/decisions/solver.md), so OpenBLAS is
+# installed beside it (it takes over libblas.so.3 through update-alternatives).
 cholmod:
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && ! dpkg -s libopenblas0-pthread >/dev/null 2>&1; then \
+	  (DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenblas0-pthread >/dev/null 2>&1 \
+	   || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenblas0-pthread >/dev/null)) \
+	    && echo "OpenBLAS: installed for CHOLMOD" || echo "OpenBLAS: apt install failed; CHOLMOD uses the reference BLAS"; \
+	fi
 	@if $(PY) -c "import sksparse.cholmod" 2>/dev/null; then echo "CHOLMOD: present"; \
 	else \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && [ ! -f /usr/include/suitesparse/cholmod.h ]; then \
-	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libsuitesparse-dev >/dev/null) \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libsuitesparse-dev libopenblas0-pthread >/dev/null) \
 	      || echo "CHOLMOD: apt install of libsuitesparse-dev failed"; \
 	  fi; \
 	  if [ -f /usr/include/suitesparse/cholmod.h ]; then \

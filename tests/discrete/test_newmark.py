@@ -38,17 +38,25 @@ def _energy(integ, st):
     return integ.kinetic_energy(st) + elastic
 
 
-def test_elastic_energy_conserved_over_long_run():
+@pytest.mark.parametrize("iteration", ["modified_newton", "auto"])
+def test_elastic_energy_conserved_over_long_run(iteration):
     meso = cubic_lattice((6, 5, 3), 5e-6)
     period = 2 * 25e-6 / np.sqrt(E0 / RHO)  # two transits of the longest dimension
     dt = period / 40
-    integ, states = _free_vibration(meso, dt, 20 * period)
+    integ, states = _free_vibration(meso, dt, 20 * period, SolverOptions(iteration=iteration))
     energies = np.array([_energy(integ, s) for s in states])
-    # Average acceleration conserves the energy of a linear system exactly; what is left is the
-    # iteration tolerance (1e-5 relative residual). The issue asks for <= 0.1 %.
+    # Average acceleration conserves the energy of a linear system exactly. The issue asks for
+    # <= 0.1 %. With the sparse factor of this linear system the step equations are solved
+    # exactly, so only rounding is left; the block-Jacobi iteration ("auto" takes it at this
+    # mass-dominated Δt) stops at the 1e-5 relative residual, which bounds the drift instead.
     drift = np.max(np.abs(energies - energies[0])) / energies[0]
     assert drift <= 1e-3
-    assert drift <= 1e-6  # the scheme's own prediction, much tighter than the requirement
+    if iteration == "modified_newton":
+        assert integ.stats.jacobi_steps == 0
+        assert drift <= 1e-6  # the scheme's own prediction, much tighter than the requirement
+    else:
+        assert integ.stats.jacobi_steps == len(states) - 1
+        assert drift <= 10 * integ.options.tolerance
 
 
 def test_time_step_halving_converges_at_second_order():

@@ -241,6 +241,41 @@ class FacetLaw:
             traction, en, et, om = _kernel(*args)
         return traction, FacetState(en, et, om)
 
+    def evaluate_with_forces(
+        self, u: np.ndarray, dofs: np.ndarray, blocks: np.ndarray, weight: np.ndarray,
+        state: FacetState,
+    ) -> tuple[np.ndarray, np.ndarray, FacetState, np.ndarray]:
+        """Strains, tractions, trial history and internal forces from the DOFs in one pass.
+
+        The same numbers as ``e = B u``, :meth:`evaluate`, ``f = Bᵀ(A l t)`` (to rounding), in
+        one serial loop over the facets that reads each facet's strain block once: at 800 µm
+        the two sparse products alone stream ~150 MB per iteration, this ~50 MB.
+
+        Parameters
+        ----------
+        u : (6n,) float
+            DOFs [m, rad].
+        dofs, blocks : (m, 12) int, (m, 3, 12) float
+            :func:`ratescale.discrete.kinematics.strain_blocks`.
+        weight : (m,) float
+            A·l of every facet [m³].
+        state : FacetState
+            Committed history.
+
+        Returns
+        -------
+        strain, traction : (m, 3) float
+        trial : FacetState
+        f_int : (6n,) float
+        """
+        if state.omega.shape != (self.n_facets,) or dofs.shape != (self.n_facets, 12):
+            raise InputError(f"facet state/kinematics do not match the law's {self.n_facets} facets")
+        strain, traction, en, et, om, f_int = _fused_kernel(
+            np.ascontiguousarray(u, dtype=np.float64), dofs, blocks, weight, state.e_n_max,
+            state.e_t_max, state.omega, self.ft, self.Kt, self.n_t, self.E0, self.alpha,
+            self.eta, self.mu, self.psi0)
+        return strain, traction, FacetState(en, et, om), f_int
+
     def evaluate_reference(
         self, strain: np.ndarray, state: FacetState
     ) -> tuple[np.ndarray, FacetState]:
@@ -363,3 +398,30 @@ def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi
         _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
                     traction, en_new, et_new, om_new)
     return traction, en_new, et_new, om_new
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta,
+                  mu, psi0):
+    """e = B u, the law and f = Bᵀ(w t) facet by facet (serial: the force scatter would race)."""
+    m = dofs.shape[0]
+    strain = np.empty((m, 3))
+    traction = np.empty((m, 3))
+    en_new = np.empty(m)
+    et_new = np.empty(m)
+    om_new = np.empty(m)
+    f_int = np.zeros(u.shape[0])
+    for k in range(m):
+        for a in range(3):
+            acc = 0.0
+            for c in range(12):
+                acc += blocks[k, a, c] * u[dofs[k, c]]
+            strain[k, a] = acc
+        _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
+                    traction, en_new, et_new, om_new)
+        t0 = weight[k] * traction[k, 0]
+        t1 = weight[k] * traction[k, 1]
+        t2 = weight[k] * traction[k, 2]
+        for c in range(12):
+            f_int[dofs[k, c]] += blocks[k, 0, c] * t0 + blocks[k, 1, c] * t1 + blocks[k, 2, c] * t2
+    return strain, traction, en_new, et_new, om_new, f_int

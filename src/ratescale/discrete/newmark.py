@@ -21,6 +21,7 @@ Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +29,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete import assemble
-from ratescale.discrete.kinematics import strain_operator
+from ratescale.discrete.kinematics import strain_blocks, strain_operator
 from ratescale.discrete.linsolve import factorize
 from ratescale.discrete.options import SolverOptions
 from ratescale.meso.structure import Mesostructure
@@ -79,6 +80,8 @@ class Statistics:
     solves: int = 0
     cg_iterations: int = 0
     factor_seconds: float = 0.0
+    jacobi_steps: int = 0
+    jacobi_fallbacks: int = 0
 
 
 @dataclass(frozen=True)
@@ -121,11 +124,7 @@ class Integrator:
         self.free = np.flatnonzero(mask)
         self.B = strain_operator(meso)
         self.BT = self.B.T.tocsr()
-        self.B_free = self.B[:, self.free].tocsr()
-        self.BT_free = self.B_free.T.tocsr()
         self.M = assemble.mass_matrix(meso)
-        self.M_free = self.M[self.free][:, self.free].tocsr()
-        self.pattern = assemble.EffectivePattern(meso, self.free)
         self.facet_weight = meso.facet_area * meso.facet_length
         self.stats = Statistics()
         self._factor = None
@@ -133,6 +132,16 @@ class Integrator:
         # Time of the state whose committed damage the factor was built at (or will be, once
         # the step that rebuilt it is accepted); None when unknown.
         self._factor_fresh_at = None
+        self._pattern = None
+        self._blocks, dofs = strain_blocks(meso)
+        self._dofs = np.ascontiguousarray(dofs, dtype=np.int64)
+        # The one-pass strain/law/force kernel is serial; with more threads the law's parallel
+        # kernel between two sparse products is used instead.
+        self._fused = (hasattr(law, "evaluate_with_forces") and options.blas_threads == 1)
+        self._jacobi = _BlockJacobi(meso, self._blocks, self.free)
+        self._jacobi.initialise(self._weights(None))
+        # Which preconditioner the current step uses ("factor" or "jacobi").
+        self._mode = "factor"
 
     # -- setup -------------------------------------------------------------------------------
     def initial_state(self, velocity: np.ndarray | None = None) -> State:
@@ -149,6 +158,20 @@ class Integrator:
     def _effective(self, dt: float, omega) -> sp.csr_matrix:
         w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
         return self.pattern.matrix(w, 1.0 / (BETA * dt * dt))
+
+    @functools.cached_property
+    def _free_operators(self):
+        """B, Bᵀ and M restricted to the free DOFs (only the ``pcg`` iteration uses them)."""
+        B = self.B[:, self.free].tocsr()
+        return B, B.T.tocsr(), self.M[self.free][:, self.free].tocsr()
+
+    @property
+    def pattern(self) -> assemble.EffectivePattern:
+        """Fixed sparsity pattern of K_eff, built on first use (runs that stay on the
+        block-Jacobi path never need it; at 800 µm it holds ~0.5 GB)."""
+        if self._pattern is None:
+            self._pattern = assemble.EffectivePattern(self.meso, self.free)
+        return self._pattern
 
     def refactor(self, dt: float, omega) -> None:
         """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
@@ -170,10 +193,57 @@ class Integrator:
 
     # -- one step ----------------------------------------------------------------------------
     def step(self, state: State, dt: float) -> StepOutcome:
-        """Attempt one Newmark step of size ``dt`` from ``state`` (never modifies it)."""
+        """Attempt one Newmark step of size ``dt`` from ``state`` (never modifies it).
+
+        With ``iteration="auto"`` a step whose Δt makes the mass term dominate K_eff (median
+        c·m/k over the bodies at least ``jacobi_mass_ratio``) is first iterated with the
+        block-Jacobi preconditioner, which needs no factorisation; if that does not converge, the
+        step is redone with the sparse factor.
+        """
         opts = self.options
-        if self._factor is None or not (
-                1.0 / opts.refactor_dt_ratio <= dt / self._factor_dt <= opts.refactor_dt_ratio):
+        if (opts.iteration == "auto"
+                and self._jacobi.mass_ratio(dt) >= opts.jacobi_mass_ratio):
+            self._mode = "jacobi"
+            self._jacobi.prepare(dt, state.law_state.omega, self._weights)
+            outcome = self._step(state, dt)
+            if outcome.state is not None:
+                return outcome
+            self.stats.jacobi_fallbacks += 1
+        self._mode = "factor"
+        return self._step(state, dt)
+
+    def _factor_fits(self, dt: float) -> bool:
+        """Whether the stored factor may serve a step of ``dt``.
+
+        What changes with Δt is the mass term c·M of K_eff = c·M + K; relative to K it is
+        r = c·m/k (median over bodies). The factor is kept while (1 + r)/(1 + r_factor) stays
+        within ``refactor_dt_ratio``² either way: in mass-dominated steps (r ≫ 1) that is the
+        Δt ratio within ``refactor_dt_ratio``, in quasi-static ones (r ≪ 1) any Δt reuses the
+        factor, since its mass term is negligible. (The earlier plain Δt-ratio rule
+        refactorised at every second halving or doubling of Δt after a quasi-static peak.)
+        """
+        ratio = ((1.0 + self._jacobi.mass_ratio(dt))
+                 / (1.0 + self._jacobi.mass_ratio(self._factor_dt)))
+        limit = self.options.refactor_dt_ratio ** 2
+        return 1.0 / limit <= ratio <= limit
+
+    def _forces(self, u: np.ndarray, law_state):
+        """Facet strains, tractions, trial history and internal forces at ``u``."""
+        if self._fused:
+            return self.law.evaluate_with_forces(u, self._dofs, self._blocks, self.facet_weight,
+                                                 law_state)
+        strain = (self.B @ u).reshape(-1, 3)
+        traction, trial = self.law.evaluate(strain, law_state)
+        f_int = self.BT @ (self.facet_weight[:, None] * traction).ravel()
+        return strain, traction, trial, f_int
+
+    def _weights(self, omega) -> np.ndarray:
+        return assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
+
+    def _step(self, state: State, dt: float) -> StepOutcome:
+        opts = self.options
+        jacobi = self._mode == "jacobi"
+        if not jacobi and (self._factor is None or not self._factor_fits(dt)):
             self.refactor(dt, state.law_state.omega)
             self._factor_fresh_at = state.t
         c = 1.0 / (BETA * dt * dt)
@@ -192,9 +262,7 @@ class Integrator:
         residual = np.inf
         anderson = _Anderson(opts.anderson_depth)
         for it in range(opts.max_iterations + 1):
-            strain = (self.B @ u).reshape(-1, 3)
-            traction, trial = self.law.evaluate(strain, state.law_state)
-            f_int = self.BT @ (self.facet_weight[:, None] * traction).ravel()
+            strain, traction, trial, f_int = self._forces(u, state.law_state)
             a = c * (u - u_tilde)
             a[p] = 0.0
             Ma = self.M @ a
@@ -206,7 +274,7 @@ class Integrator:
                 return StepOutcome(None, it, residual, "diverged")
             if it == opts.max_iterations:
                 break
-            if it == opts.refactor_iterations and not (
+            if it == opts.refactor_iterations and not jacobi and not (
                     self._factor_fresh_at is not None and self._factor_dt == dt
                     and abs(self._factor_fresh_at - state.t) <= 1e-9 * dt):
                 # Slow contraction: rebuild the preconditioner at the current secant and Δt,
@@ -229,6 +297,7 @@ class Integrator:
                     converged = energy <= opts.tolerance * energy_ref
                 if converged:
                     self.stats.iterations += it
+                    self.stats.jacobi_steps += jacobi
                     v = v_tilde + GAMMA * dt * a
                     v[p] = self.prescribed_velocity
                     new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
@@ -244,13 +313,15 @@ class Integrator:
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
 
     def _direction(self, R: np.ndarray, dt: float, omega) -> np.ndarray:
+        if self._mode == "jacobi":
+            return -self._jacobi.solve(R)
         self.stats.solves += 1
-        if self.options.iteration == "modified_newton":
+        if self.options.iteration in ("modified_newton", "auto"):
             return -self._factor.solve(R)
         # PCG on the current secant system, preconditioned by the stored (older) factor.
         w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
         c = 1.0 / (BETA * dt * dt)
-        B, BT, M = self.B_free, self.BT_free, self.M_free
+        B, BT, M = self._free_operators
         n = len(R)
         op = spla.LinearOperator((n, n), matvec=lambda x: BT @ (w * (B @ x)) + c * (M @ x))
         prec = spla.LinearOperator((n, n), matvec=self._factor.solve)
@@ -280,35 +351,135 @@ class _Anderson:
     modified-Newton iteration contracts slowly (a softened secant) or not at all (facets whose
     softening tangent makes K_eff − K̂ indefinite), without refactorising. ``depth = 0`` gives
     plain modified Newton.
+
+    The differences live in ring buffers and their Gram matrix is updated one row per
+    iteration, so an iteration costs about three passes over ``depth`` vectors (no copies):
+    at depth 16 the earlier stack-and-multiply form cost as much as a facet-law evaluation and
+    two sparse products together.
     """
 
     def __init__(self, depth: int):
         self.depth = depth
         self.x_prev = None
         self.d_prev = None
-        self.dX: list[np.ndarray] = []
-        self.dD: list[np.ndarray] = []
+        self.count = 0
+        self.dX = None
+        self.dD = None
+        self.gram = np.zeros((depth, depth))
 
     def update(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         if self.depth == 0:
             return x + d
-        if self.x_prev is not None:
-            self.dX.append(x - self.x_prev)
-            self.dD.append(d - self.d_prev)
-            if len(self.dX) > self.depth:
-                self.dX.pop(0)
-                self.dD.pop(0)
-        self.x_prev, self.d_prev = x.copy(), d.copy()
-        if not self.dX:
+        if self.x_prev is None:
+            self.dX = np.empty((self.depth, x.size))
+            self.dD = np.empty((self.depth, x.size))
+            self.x_prev, self.d_prev = x.copy(), d.copy()
             return x + d
-        F = np.stack(self.dD, axis=1)
-        # Small least-squares problem min ‖d − F γ‖ by its (column-scaled, lightly regularised)
-        # normal equations: numpy's SVD-based lstsq costs more than the rest of the iteration.
-        scale = np.linalg.norm(F, axis=0)
+        slot = self.count % self.depth
+        np.subtract(x, self.x_prev, out=self.dX[slot])
+        np.subtract(d, self.d_prev, out=self.dD[slot])
+        self.x_prev[:] = x
+        self.d_prev[:] = d
+        self.count += 1
+        k = min(self.count, self.depth)
+        F = self.dD[:k]
+        row = F @ self.dD[slot]
+        self.gram[slot, :k] = row
+        self.gram[:k, slot] = row
+        # Small least-squares problem min ‖d − Fᵀγ‖ by its (scaled, lightly regularised) normal
+        # equations: numpy's SVD-based lstsq costs more than the rest of the iteration.
+        scale = np.sqrt(np.diag(self.gram)[:k]).copy()
         scale[scale == 0] = 1.0
-        Fs = F / scale
-        G = Fs.T @ Fs
+        G = self.gram[:k, :k] / np.outer(scale, scale)
         G[np.diag_indices_from(G)] += 1e-10
-        gamma = np.linalg.solve(G, Fs.T @ d) / scale
-        X = np.stack(self.dX, axis=1)
-        return x + d - (X + F) @ gamma
+        gamma = np.linalg.solve(G, (F @ d) / scale) / scale
+        return x + d - gamma @ self.dX[:k] - gamma @ F
+
+
+class _BlockJacobi:
+    """Block-diagonal approximation of K_eff: P_b = c·M_b + K_bb, one 6×6 block per body.
+
+    K_bb sums the facet blocks B_iᵀ diag(w) B_i of the body's facets (secant weights w of the
+    step's committed damage); prescribed components are split off as identity rows. When the
+    mass term dominates (small Δt: dynamic steps at high rates, the post-peak snap of a
+    quasi-static run) P⁻¹K_eff is close to the identity, and P⁻¹ is a preconditioner that costs
+    O(n) to build and apply, against a sparse factorisation that costs O(n^1.5) to build and
+    O(n log n) per solve on these slabs.
+
+    Parameters
+    ----------
+    meso : Mesostructure
+    blocks : (m, 3, 12) float
+        Strain-operator blocks (``kinematics.strain_blocks``).
+    free : (k,) int
+        Free global DOFs.
+    """
+
+    #: Damage growth since the last build below which the stiffness blocks are kept (older
+    #: damage makes P stiffer, which keeps the iteration contractive).
+    REBUILD_DAMAGE = 0.02
+
+    def __init__(self, meso: Mesostructure, blocks: np.ndarray, free: np.ndarray):
+        n, m = meso.n_bodies, meso.n_facets
+        self.n = n
+        self.free = free
+        self.blocks_i = np.ascontiguousarray(blocks[:, :, :6])
+        self.blocks_j = np.ascontiguousarray(blocks[:, :, 6:])
+        ones = np.ones(m)
+        cols = np.arange(m)
+        self.sum_i = sp.csr_matrix((ones, (meso.facet_bodies[:, 0], cols)), shape=(n, m))
+        self.sum_j = sp.csr_matrix((ones, (meso.facet_bodies[:, 1], cols)), shape=(n, m))
+        self.mass = np.asarray(meso.mass, float)
+        is_free = np.zeros(6 * n, bool)
+        is_free[free] = True
+        free_comp = is_free.reshape(n, 6)
+        self.keep = free_comp[:, :, None] & free_comp[:, None, :]
+        self.fixed_eye = np.eye(6)[None, :, :] * (~free_comp)[:, :, None]
+        self._mass_over_k = None
+        self._omega = None
+        self._K = None
+        self._key = None
+        self._inv = None
+
+    def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
+        w = weights.reshape(-1, 3, 1)
+        m = w.shape[0]
+        out = np.zeros((self.n, 36))
+        for blk, summ in ((self.blocks_i, self.sum_i), (self.blocks_j, self.sum_j)):
+            local = np.matmul(np.transpose(blk * w, (0, 2, 1)), blk)  # (m, 6, 6)
+            out += summ @ local.reshape(m, 36)
+        return out.reshape(self.n, 6, 6)
+
+    def mass_ratio(self, dt: float) -> float:
+        """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
+        if self._mass_over_k is None:
+            raise RuntimeError("prepare() must run once before mass_ratio()")
+        return self._mass_over_k / (BETA * dt * dt)
+
+    def initialise(self, weights0: np.ndarray) -> None:
+        K0 = self._stiffness_blocks(weights0)
+        k_t = np.trace(K0[:, :3, :3], axis1=1, axis2=2) / 3.0
+        m_t = np.trace(self.mass[:, :3, :3], axis1=1, axis2=2) / 3.0
+        self._mass_over_k = float(np.median(m_t / np.maximum(k_t, 1e-300)))
+
+    def prepare(self, dt: float, omega: np.ndarray, weights_of) -> None:
+        """Build (or keep) P⁻¹ for step ``dt`` and committed damage ``omega``."""
+        if (self._K is None or omega.shape != self._omega.shape
+                or float(np.max(omega - self._omega, initial=0.0)) > self.REBUILD_DAMAGE):
+            self._K = self._stiffness_blocks(weights_of(omega))
+            self._omega = np.array(omega, copy=True)
+            self._key = None
+        if self._key == dt:
+            return
+        P = (self.mass / (BETA * dt * dt) + self._K) * self.keep + self.fixed_eye
+        d = np.sqrt(np.einsum("bii->bi", P))
+        scale = d[:, :, None] * d[:, None, :]
+        self._inv = np.linalg.inv(P / scale) / scale
+        self._key = dt
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        """P⁻¹ r for a residual on the free DOFs."""
+        z = np.zeros(6 * self.n)
+        z[self.free] = r
+        y = np.matmul(self._inv, z.reshape(self.n, 6, 1))
+        return y.reshape(-1)[self.free]

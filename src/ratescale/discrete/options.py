@@ -21,7 +21,7 @@ from typing import Any, Mapping
 from ratescale.errors import InputError
 
 _BACKENDS = ("auto", "cholmod", "splu")
-_ITERATIONS = ("modified_newton", "pcg")
+_ITERATIONS = ("auto", "modified_newton", "pcg")
 _INITIAL = ("strain_rate", "rest")
 _ENERGY = ("step", "first")
 _START = ("extrapolate", "predictor")
@@ -99,10 +99,10 @@ class SolverOptions:
     """
 
     tolerance: float = 1e-5
-    max_iterations: int = 30
-    refactor_iterations: int = 15
+    max_iterations: int = 40
+    refactor_iterations: int = 25
     refactor_dt_ratio: float = 4.0
-    anderson_depth: int = 8
+    anderson_depth: int = 16
     energy_reference: str = "step"
     start: str = "extrapolate"
     blas_threads: int = 1
@@ -110,6 +110,7 @@ class SolverOptions:
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
     damage_increment: float = 0.1
+    damage_increment_after_drop: float = 1.0
     grow_after: int = 4
     dt: float | None = None
     max_strain: float = 0.02
@@ -117,12 +118,14 @@ class SolverOptions:
     stop_drop: float = 0.5
     stop_strain_factor: float = 1.2
     backend: str = "auto"
-    iteration: str = "modified_newton"
+    iteration: str = "auto"
+    jacobi_mass_ratio: float = 1.0
     initial_velocity: str = "strain_rate"
     grip: str = "clamped"
 
     def __post_init__(self) -> None:
-        positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment", "max_strain")
+        positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment",
+                "damage_increment_after_drop", "max_strain")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):

@@ -73,6 +73,11 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
 
     import numba
 
+    from ratescale.discrete.linsolve import cholmod_available
+
+    # Load CHOLMOD (and the system BLAS it links) first: threadpoolctl only limits the thread
+    # pools of libraries that are loaded when the limit is entered.
+    cholmod_available()
     with contextlib.ExitStack() as stack:
         try:
             from threadpoolctl import threadpool_limits
@@ -189,11 +194,15 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             continue
         new = outcome.state
         d_omega = float(np.max(new.law_state.omega - state.law_state.omega, initial=0.0))
-        if adaptive and d_omega > opts.damage_increment and level < opts.max_cuts:
+        # Once σ_a has dropped below stop_drop·max the peak is behind (until σ_a climbs back) and
+        # the run only has to reach the stop strain: the damage control may relax there.
+        dropped = peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma
+        limit = opts.damage_increment_after_drop if dropped else opts.damage_increment
+        if adaptive and d_omega > limit and level < opts.max_cuts:
             rejections += 1
             # Damage grows at least linearly with the step: jump straight to a step that
             # should meet the target instead of halving one level at a time.
-            jump = max(1, int(np.ceil(np.log2(d_omega / opts.damage_increment))))
+            jump = max(1, int(np.ceil(np.log2(d_omega / limit))))
             level = min(level + jump, opts.max_cuts)
             calm = 0
             if just_grown:
@@ -219,7 +228,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             peak_sigma, peak_strain = sigma, strain
             damage_at_peak = np.array(state.law_state.omega, copy=True)
         if adaptive:
-            calm = calm + 1 if d_omega < 0.25 * opts.damage_increment else 0
+            calm = calm + 1 if d_omega < 0.25 * limit else 0
             if calm >= grow_wait and level > 0:
                 level -= 1
                 calm = 0
@@ -252,6 +261,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         strain_rate_per_s=float(strain_rate), steps=steps, iterations=integ.stats.iterations,
         solves=integ.stats.solves, cg_iterations=integ.stats.cg_iterations,
         factorizations=integ.stats.factorizations, factor_s=integ.stats.factor_seconds,
+        jacobi_steps=integ.stats.jacobi_steps, jacobi_fallbacks=integ.stats.jacobi_fallbacks,
         cuts=cuts, rejections=rejections, dt0_s=dt0, dt_min_s=dt0 / 2.0**max_level,
         backend=integ.backend, iteration=opts.iteration, stop_reason=stop_reason,
         energy_error=abs(external_work + kinetic0 - last[5] - float(np.sum(facet_work))) / final_scale,

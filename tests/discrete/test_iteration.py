@@ -1,0 +1,144 @@
+"""The pieces of the nonlinear step iteration: Anderson acceleration and the block-Jacobi
+preconditioner, checked against linear algebra."""
+
+import numpy as np
+import pytest
+
+from ratescale.discrete import assemble
+from ratescale.discrete.law import FacetLaw
+from ratescale.discrete.material import default_material
+from ratescale.discrete.newmark import BETA, Integrator, _Anderson
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.simulate import loading, simulate
+from ratescale.meso.geometry import generate
+
+
+def _spd(n, rng, spread=100.0):
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return Q @ np.diag(np.geomspace(1.0, spread, n)) @ Q.T
+
+
+@pytest.mark.parametrize("depth", [12, 40])
+def test_anderson_solves_a_linear_system_in_n_plus_one_steps(depth):
+    # For x ↦ x + P⁻¹(b − A x), Anderson with unbounded memory is GMRES preconditioned by P: once
+    # its Krylov space spans R^n (n differences, a few updates past n) the iterate solves the
+    # n × n system exactly, up to rounding.
+    rng = np.random.default_rng(3)
+    n = 10
+    A = _spd(n, rng)
+    P = np.diag(np.diag(A))
+    b = rng.standard_normal(n)
+    exact = np.linalg.solve(A, b)
+    acc = _Anderson(depth)
+    x = np.zeros(n)
+    for _ in range(n + 3):
+        x = acc.update(x, np.linalg.solve(P, b - A @ x))
+    assert np.linalg.norm(x - exact) <= 1e-10 * np.linalg.norm(exact)
+
+
+def test_anderson_restarted_memory_still_beats_plain_iteration():
+    # With memory 3 < n the ring buffer overwrites old differences; the iteration must still
+    # converge, and far faster than the plain (memory 0) Richardson iteration.
+    rng = np.random.default_rng(5)
+    n = 30
+    A = _spd(n, rng, spread=20.0)
+    b = rng.standard_normal(n)
+    exact = np.linalg.solve(A, b)
+    scale = 1.0 / np.max(np.linalg.eigvalsh(A))
+
+    def error_after(depth, iterations=100):
+        acc, x = _Anderson(depth), np.zeros(n)
+        for _ in range(iterations):
+            x = acc.update(x, scale * (b - A @ x))
+        return np.linalg.norm(x - exact) / np.linalg.norm(exact)
+
+    assert error_after(3) < 1e-6
+    assert error_after(3) < 1e-4 * error_after(0)
+
+
+def _integrator(rate=1e4, seed=2):
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(seed))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    dofs, vel = loading(meso, rate)
+    return meso, law, Integrator(meso, law, dofs, vel, SolverOptions(iteration="auto"))
+
+
+def test_block_jacobi_is_the_block_diagonal_of_k_eff():
+    meso, law, integ = _integrator()
+    rng = np.random.default_rng(0)
+    omega = rng.uniform(0.0, 0.9, meso.n_facets)
+    dt = 3e-10
+    A = integ._effective(dt, omega).toarray()
+    jac = integ._jacobi
+    jac.prepare(dt, omega, integ._weights)
+    # P⁻¹ applied to the unit vectors of one body's free DOFs gives the inverse of that body's
+    # diagonal block of K_eff (prescribed components are split off).
+    position = np.full(integ.n_dof, -1)
+    position[integ.free] = np.arange(integ.free.size)
+    for body in (0, meso.n_bodies // 2, meso.n_bodies - 1):
+        idx = position[6 * body + np.arange(6)]
+        idx = idx[idx >= 0]
+        block = A[np.ix_(idx, idx)]
+        cols = []
+        for k in idx:
+            e = np.zeros(integ.free.size)
+            e[k] = 1.0
+            cols.append(jac.solve(e)[idx])
+        inverse = np.array(cols).T
+        assert np.allclose(inverse @ block, np.eye(idx.size), atol=1e-9)
+
+
+def test_mass_ratio_scales_as_one_over_dt_squared():
+    meso, law, integ = _integrator()
+    jac = integ._jacobi
+    r1, r2 = jac.mass_ratio(1e-9), jac.mass_ratio(2e-9)
+    assert r1 / r2 == pytest.approx(4.0, rel=1e-12)
+    # Closed form of one body: c·m / k with c = 1/(βΔt²); the median lies between the extremes.
+    k = jac._stiffness_blocks(assemble.stiffness_weights(meso, law.stiffness))
+    ratio = (np.trace(meso.mass[:, :3, :3], axis1=1, axis2=2)
+             / np.trace(k[:, :3, :3], axis1=1, axis2=2)) / (BETA * 1e-18)
+    assert ratio.min() <= r1 <= ratio.max()
+
+
+@pytest.mark.parametrize("rate", [1.0, 1e4])
+def test_auto_iteration_gives_the_same_curve_as_the_factor(rate):
+    # Both iterations solve the same Newmark equations to the same tolerance; peak stresses agree
+    # to the tolerance-induced scatter, and the automatic choice used the Jacobi path at 1e4/s.
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    a = simulate(meso, law, rate, SolverOptions(iteration="modified_newton"))
+    b = simulate(meso, law, rate, SolverOptions(iteration="auto"))
+    assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=2e-3)
+    if rate == 1e4:
+        assert b.info["jacobi_steps"] > 0.9 * b.info["steps"]
+        assert b.info["factorizations"] == 0
+
+
+def test_fused_kernel_equals_sparse_products_and_law():
+    # One pass over the facets must give B u, the law and Bᵀ(A l t) of the separate path.
+    from ratescale.discrete.kinematics import strain_blocks, strain_operator
+
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(11))
+    h = np.exp(0.3 * np.random.default_rng(1).standard_normal(meso.n_facets))
+    law = FacetLaw.build(default_material(), meso.facet_length, h)
+    rng = np.random.default_rng(2)
+    u = 1e-9 * rng.standard_normal(6 * meso.n_bodies)
+    u[3::6] *= 1e5  # rotations [rad] of a comparable strain
+    u[4::6] *= 1e5
+    u[5::6] *= 1e5
+    state = law.initial_state()
+    omega0 = rng.uniform(0.0, 0.5, meso.n_facets)
+    state = type(state)(state.e_n_max + 2e-4, state.e_t_max + 1e-4, omega0)
+    B = strain_operator(meso)
+    blocks, dofs = strain_blocks(meso)
+    weight = meso.facet_area * meso.facet_length
+    strain_ref = (B @ u).reshape(-1, 3)
+    traction_ref, trial_ref = law.evaluate(strain_ref, state)
+    f_ref = B.T @ (weight[:, None] * traction_ref).ravel()
+    strain, traction, trial, f_int = law.evaluate_with_forces(
+        u, np.ascontiguousarray(dofs, np.int64), blocks, weight, state)
+    assert np.allclose(strain, strain_ref, rtol=1e-12, atol=1e-12 * np.abs(strain_ref).max())
+    assert np.allclose(traction, traction_ref, rtol=1e-9, atol=1e-9 * np.abs(traction_ref).max())
+    assert np.allclose(trial.omega, trial_ref.omega, rtol=1e-9, atol=1e-12)
+    assert np.any(trial.omega > omega0)  # the check covers damage growth, not only elasticity
+    assert np.allclose(f_int, f_ref, rtol=1e-9, atol=1e-9 * np.abs(f_ref).max())
