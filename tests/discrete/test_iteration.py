@@ -142,3 +142,23 @@ def test_fused_kernel_equals_sparse_products_and_law():
     assert np.allclose(trial.omega, trial_ref.omega, rtol=1e-9, atol=1e-12)
     assert np.any(trial.omega > omega0)  # the check covers damage growth, not only elasticity
     assert np.allclose(f_int, f_ref, rtol=1e-9, atol=1e-9 * np.abs(f_ref).max())
+
+
+def test_block_jacobi_update_equals_a_fresh_build():
+    # Re-adding only the facets whose damage changed must give the blocks of a full build.
+    from ratescale.discrete.newmark import _BlockJacobi
+
+    meso, law, integ = _integrator()
+    rng = np.random.default_rng(4)
+    omega0 = rng.uniform(0.0, 0.5, meso.n_facets)
+    omega1 = omega0.copy()
+    changed = rng.choice(meso.n_facets, 25, replace=False)
+    omega1[changed] += rng.uniform(0.01, 0.4, changed.size)
+    dt = 2e-10
+    updated = integ._jacobi
+    updated.prepare(dt, omega0, integ._weights)
+    updated.prepare(dt, omega1, integ._weights)
+    fresh = _BlockJacobi(meso, integ._blocks, integ.free)
+    fresh.prepare(dt, omega1, integ._weights)
+    assert np.allclose(updated._K, fresh._K, rtol=1e-12, atol=1e-12 * np.abs(fresh._K).max())
+    assert np.allclose(updated._inv, fresh._inv, rtol=1e-9, atol=1e-9 * np.abs(fresh._inv).max())

@@ -415,10 +415,6 @@ class _BlockJacobi:
         Free global DOFs.
     """
 
-    #: Damage growth since the last build below which the stiffness blocks are kept (older
-    #: damage makes P stiffer, which keeps the iteration contractive).
-    REBUILD_DAMAGE = 0.02
-
     def __init__(self, meso: Mesostructure, blocks: np.ndarray, free: np.ndarray):
         n, m = meso.n_bodies, meso.n_facets
         self.n = n
@@ -435,11 +431,14 @@ class _BlockJacobi:
         free_comp = is_free.reshape(n, 6)
         self.keep = free_comp[:, :, None] & free_comp[:, None, :]
         self.fixed_eye = np.eye(6)[None, :, :] * (~free_comp)[:, :, None]
+        self.bodies = np.asarray(meso.facet_bodies, dtype=np.int64)
         self._mass_over_k = None
         self._omega = None
+        self._weights = None
         self._K = None
         self._key = None
         self._inv = None
+        self.builds = 0
 
     def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
         w = weights.reshape(-1, 3, 1)
@@ -463,19 +462,41 @@ class _BlockJacobi:
         self._mass_over_k = float(np.median(m_t / np.maximum(k_t, 1e-300)))
 
     def prepare(self, dt: float, omega: np.ndarray, weights_of) -> None:
-        """Build (or keep) P⁻¹ for step ``dt`` and committed damage ``omega``."""
-        if (self._K is None or omega.shape != self._omega.shape
-                or float(np.max(omega - self._omega, initial=0.0)) > self.REBUILD_DAMAGE):
-            self._K = self._stiffness_blocks(weights_of(omega))
-            self._omega = np.array(omega, copy=True)
+        """Build (or update) P⁻¹ for step ``dt`` and committed damage ``omega``.
+
+        Between steps only the facets whose damage changed are re-added (their weight change
+        times their 6×6 blocks) and only their bodies' blocks re-inverted; a full build costs
+        ~100 ms at 800 µm, which near the peak of a fast run would be paid every step.
+        """
+        weights = weights_of(omega).reshape(-1, 3)
+        if self._K is None or omega.shape != self._omega.shape:
+            self._K = self._stiffness_blocks(weights)
             self._key = None
-        if self._key == dt:
-            return
-        P = (self.mass / (BETA * dt * dt) + self._K) * self.keep + self.fixed_eye
+            touched = None
+        else:
+            changed = np.flatnonzero(omega != self._omega)
+            touched = np.unique(self.bodies[changed].ravel())
+            if changed.size:
+                dw = (weights[changed] - self._weights[changed])[:, :, None]
+                for blk, side in ((self.blocks_i, 0), (self.blocks_j, 1)):
+                    b = blk[changed]
+                    local = np.matmul(np.transpose(b * dw, (0, 2, 1)), b)
+                    np.add.at(self._K, self.bodies[changed, side], local)
+        self._omega = np.array(omega, copy=True)
+        self._weights = weights
+        if self._key != dt:
+            self._inv = self._inverse(dt, slice(None))
+            self._key = dt
+        elif touched is not None and touched.size:
+            self._inv[touched] = self._inverse(dt, touched)
+        self.builds += 1
+
+    def _inverse(self, dt: float, bodies) -> np.ndarray:
+        P = ((self.mass[bodies] / (BETA * dt * dt) + self._K[bodies]) * self.keep[bodies]
+             + self.fixed_eye[bodies])
         d = np.sqrt(np.einsum("bii->bi", P))
         scale = d[:, :, None] * d[:, None, :]
-        self._inv = np.linalg.inv(P / scale) / scale
-        self._key = dt
+        return np.linalg.inv(P / scale) / scale
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         """P⁻¹ r for a residual on the free DOFs."""
