@@ -107,7 +107,8 @@ def simulate_cmd(
         f"{summary['reaction_strength_x1max_pa'] / 1e6:.2f} MPa (x1 = 0 / D)",
         f"bodies / facets        {summary['n_bodies']} / {summary['n_facets']}",
         f"steps / iterations     {summary['steps']} / {summary['iterations']} "
-        f"({summary['factorizations']} factorisations, {summary['cuts']} cuts)",
+        f"({summary['factorizations']} factorisations, {summary.get('jacobi_steps', 0)} "
+        f"block-Jacobi steps, {summary['cuts']} cuts)",
         f"energy balance error   {summary['energy_error']:.2e}",
         f"wall time              {summary['wall_s']:.2f} s",
     ]

@@ -9,7 +9,8 @@ The base step is ``dt0 = dt_scale * strain_increment / strain_rate``: the applie
 ``strain_increment`` per step (default 2e-6, about 1/140 of the elastic strain at the facet
 strength f_t/E0 = 2.8e-4). Steps are then halved (in powers of two) whenever a converged step
 raised the damage of some facet by more than ``damage_increment``, or did not converge, and doubled
-back towards ``dt0`` after ``grow_after`` calm steps (max Δω below a quarter of the target).
+back towards ``dt0`` after ``grow_after`` calm steps (max Δω below a quarter of the target). Once
+σ_a has dropped below ``stop_drop`` times its maximum, the target is ``damage_increment_after_drop``.
 """
 
 from __future__ import annotations
@@ -43,8 +44,10 @@ class SolverOptions:
         the current secant stiffness and Δt, unless the factor was already built at the step's
         committed damage and Δt (at the step's start, or by the previous step's rebuild).
     refactor_dt_ratio : float
-        The stored factor is reused while Δt stays within this factor of the Δt it was built
-        for (Anderson acceleration absorbs the mismatch of the mass term).
+        The stored factor is reused while (1 + c·m/k)/(1 + c_f·m/k) stays within this factor
+        squared (c = 1/(βΔt²), c_f that of the factor): Δt within this factor when the mass
+        term dominates, any Δt in quasi-static steps (Anderson acceleration absorbs the mismatch
+        of the mass term).
     anderson_depth : int
         Memory of the Anderson acceleration of the modified-Newton iteration (0: plain).
     energy_reference : str
@@ -69,6 +72,11 @@ class SolverOptions:
     damage_increment : float
         Largest damage increase of one facet in one accepted step; larger ones are redone with
         half the step.
+    damage_increment_after_drop : float
+        The same limit once σ_a < ``stop_drop`` · max σ_a (until σ_a climbs back): the peak is
+        behind and the run only has to reach the stop strain. 1.0 lifts the damage control
+        there (steps are then limited by convergence alone); 200 µm, 1/s: 1 628 → 934 steps,
+        same σ_N (``docs/decisions/solver.md``).
     grow_after : int
         Calm steps after which the step is doubled again (never above ``dt0``).
     dt : float or None
@@ -85,8 +93,14 @@ class SolverOptions:
         Sparse factorisation: ``"auto"`` (CHOLMOD when importable, else SuperLU), ``"cholmod"``
         or ``"splu"``.
     iteration : str
-        ``"modified_newton"`` (reuse the factor of an older, stiffer effective matrix) or
-        ``"pcg"`` (conjugate gradients on the current secant system, preconditioned by it).
+        ``"auto"`` (default: block-Jacobi-preconditioned iterations, no factorisation, in steps
+        whose mass term dominates — median c·m/k ≥ ``jacobi_mass_ratio`` — and the factor in
+        the others), ``"modified_newton"`` (always reuse the factor of an older, stiffer
+        effective matrix) or ``"pcg"`` (conjugate gradients on the current secant system,
+        preconditioned by the factor).
+    jacobi_mass_ratio : float
+        Threshold of the median over bodies of c·m/k (c = 1/(βΔt²), k the undamaged
+        translational stiffness of the body) above which ``"auto"`` uses block Jacobi.
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
     grip : str
@@ -109,7 +123,7 @@ class SolverOptions:
     max_cuts: int = 24
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
-    damage_increment: float = 0.1
+    damage_increment: float = 0.2
     damage_increment_after_drop: float = 1.0
     grow_after: int = 4
     dt: float | None = None
@@ -130,6 +144,9 @@ class SolverOptions:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
                 raise InputError(f"solver option {name}={value!r} must be a positive number")
+        if not (isinstance(self.jacobi_mass_ratio, (int, float)) and self.jacobi_mass_ratio >= 0):
+            raise InputError(
+                f"solver option jacobi_mass_ratio={self.jacobi_mass_ratio!r} must be >= 0")
         for name in ("max_iterations", "refactor_iterations", "grow_after", "max_steps"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
