@@ -139,3 +139,22 @@ def test_factorize_rejects_unknown_backend():
 
     with pytest.raises(InputError, match="allowed"):
         factorize(cubic_lattice((2, 2, 2), 1e-6).mass[0:1, 0, 0:1], "umfpack")
+
+
+def test_effective_pattern_incremental_assembly_equals_a_fresh_one(meso):
+    # Re-adding only the facets whose weights changed must give the matrix of a full assembly.
+    D = np.array([530e9, 90e9, 90e9])
+    free = np.arange(6, 6 * meso.n_bodies)
+    pat = assemble.EffectivePattern(meso, free)
+    omega = RNG.uniform(0.0, 0.5, meso.n_facets)
+    pat.matrix(assemble.stiffness_weights(meso, D, omega), 2.0)
+    omega = omega.copy()
+    changed = RNG.choice(meso.n_facets, 7, replace=False)
+    omega[changed] += 0.3
+    w = assemble.stiffness_weights(meso, D, omega)
+    updated = pat.matrix(w, 5.0)
+    fresh = assemble.EffectivePattern(meso, free).matrix(w, 5.0)
+    assert np.array_equal(updated.indptr, fresh.indptr)
+    assert np.array_equal(updated.indices, fresh.indices)
+    np.testing.assert_allclose(updated.data, fresh.data, rtol=1e-12,
+                               atol=1e-12 * np.abs(fresh.data).max())

@@ -65,7 +65,11 @@ class EffectivePattern:
     scipy's sparse products drop entries that happen to cancel (regular geometries do that), so
     the pattern of ``Bᵀ diag(w) B`` would depend on the values and CHOLMOD's symbolic analysis
     could not be reused. Here the pattern is the union of all facet and mass blocks, fixed once;
-    each assembly is one batched 12×12 product per facet and a ``bincount`` into that pattern.
+    each facet's 12×12 block has a fixed place in the data array. The stiffness part of the data
+    is kept between calls, and a call re-adds only the facets whose weights changed (their
+    weight change times their blocks): after a few steps of a quasi-static run a few hundred of
+    ~180,000 facets at 800 µm, where the full batched product had cost a third of each
+    refactorisation.
 
     Parameters
     ----------
@@ -85,29 +89,47 @@ class EffectivePattern:
         fr = position[dofs]  # (m, 12)
         rows = np.broadcast_to(fr[:, :, None], fr.shape + (12,))
         cols = np.broadcast_to(fr[:, None, :], fr.shape + (12,))
-        self._facet_keep = ((rows >= 0) & (cols >= 0)).ravel()
+        facet_keep = ((rows >= 0) & (cols >= 0)).reshape(len(fr), 144)
         bodies = np.arange(meso.n_bodies)
         mdofs = position[6 * bodies[:, None] + np.arange(6)]
         mrows = np.broadcast_to(mdofs[:, :, None], mdofs.shape + (6,))
         mcols = np.broadcast_to(mdofs[:, None, :], mdofs.shape + (6,))
         mkeep = ((mrows >= 0) & (mcols >= 0)).ravel()
         # Column-major keys give CSC order after sorting.
-        fkey = (cols.ravel() * self.n + rows.ravel())[self._facet_keep]
+        fkey = (cols.reshape(len(fr), 144) * self.n + rows.reshape(len(fr), 144))[facet_keep]
         mkey = (mcols.ravel() * self.n + mrows.ravel())[mkeep]
         keys, inverse = np.unique(np.concatenate([fkey, mkey]), return_inverse=True)
-        self._facet_inverse = inverse[: fkey.size]
         self.nnz = int(keys.size)
+        # Place of every entry of every facet block in the data array, −1 where the entry
+        # touches a prescribed DOF.
+        self._slot = np.full((len(fr), 144), -1, dtype=np.int32)
+        self._slot[facet_keep] = inverse[: fkey.size]
         self.indices = (keys % self.n).astype(np.int32)
         col = keys // self.n
         self.indptr = np.searchsorted(col, np.arange(self.n + 1)).astype(np.int32)
         self._mass_data = np.bincount(inverse[fkey.size:], weights=meso.mass.ravel()[mkeep],
                                       minlength=self.nnz)
+        self._weights = None
+        self._stiffness_data = None
+
+    def _add_facets(self, data: np.ndarray, facets, weights: np.ndarray) -> None:
+        """data += the blocks Bᵀ diag(weights) B of ``facets`` (weights (k, 3))."""
+        b = self.blocks[facets]
+        local = np.matmul(np.transpose(b * weights[:, :, None], (0, 2, 1)), b).reshape(-1, 144)
+        slot = self._slot[facets]
+        keep = slot >= 0
+        data += np.bincount(slot[keep], weights=local[keep], minlength=self.nnz)
 
     def matrix(self, weights: np.ndarray, mass_factor: float) -> sp.csc_matrix:
         """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``."""
-        w = weights.reshape(-1, 3, 1)
-        local = np.matmul(np.transpose(self.blocks * w, (0, 2, 1)), self.blocks)  # (m, 12, 12)
-        data = np.bincount(self._facet_inverse, weights=local.ravel()[self._facet_keep],
-                           minlength=self.nnz)
-        data += mass_factor * self._mass_data
+        w = np.asarray(weights, dtype=float).reshape(-1, 3)
+        if self._stiffness_data is None or w.shape != self._weights.shape:
+            self._stiffness_data = np.zeros(self.nnz)
+            self._add_facets(self._stiffness_data, slice(None), w)
+        else:
+            changed = np.flatnonzero(np.any(w != self._weights, axis=1))
+            if changed.size:
+                self._add_facets(self._stiffness_data, changed, w[changed] - self._weights[changed])
+        self._weights = w.copy()
+        data = self._stiffness_data + mass_factor * self._mass_data
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))

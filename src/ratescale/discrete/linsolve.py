@@ -49,8 +49,11 @@ class Factor:
         if np.any(d <= 0):
             raise np.linalg.LinAlgError("matrix has a non-positive diagonal entry")
         self._scale = 1.0 / np.sqrt(d)
-        S = sp.diags(self._scale)
-        As = sp.csc_matrix(S @ A @ S)
+        # S A S entry by entry on A's own pattern (two sparse products cost more than the
+        # assembly at 800 µm, and could drop entries, changing the pattern CHOLMOD analysed).
+        col = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+        As = sp.csc_matrix((A.data * self._scale[A.indices] * self._scale[col],
+                            A.indices, A.indptr), shape=A.shape)
         if self.backend == "cholmod":
             from sksparse.cholmod import cholesky
 
