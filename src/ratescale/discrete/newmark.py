@@ -22,7 +22,7 @@ Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -438,7 +438,6 @@ class _BlockJacobi:
         self._K = None
         self._key = None
         self._inv = None
-        self.builds = 0
 
     def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
         w = weights.reshape(-1, 3, 1)
@@ -452,10 +451,11 @@ class _BlockJacobi:
     def mass_ratio(self, dt: float) -> float:
         """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
         if self._mass_over_k is None:
-            raise RuntimeError("prepare() must run once before mass_ratio()")
+            raise RuntimeError("initialise() must run once before mass_ratio()")
         return self._mass_over_k / (BETA * dt * dt)
 
     def initialise(self, weights0: np.ndarray) -> None:
+        """Median mass-to-stiffness ratio m/k of the bodies at the undamaged weights."""
         K0 = self._stiffness_blocks(weights0)
         k_t = np.trace(K0[:, :3, :3], axis1=1, axis2=2) / 3.0
         m_t = np.trace(self.mass[:, :3, :3], axis1=1, axis2=2) / 3.0
@@ -489,7 +489,6 @@ class _BlockJacobi:
             self._key = dt
         elif touched is not None and touched.size:
             self._inv[touched] = self._inverse(dt, touched)
-        self.builds += 1
 
     def _inverse(self, dt: float, bodies) -> np.ndarray:
         P = ((self.mass[bodies] / (BETA * dt * dt) + self._K[bodies]) * self.keep[bodies]
