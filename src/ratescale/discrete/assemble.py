@@ -78,14 +78,17 @@ class EffectivePattern:
         Free global DOFs, increasing.
     """
 
-    def __init__(self, meso: Mesostructure, free: np.ndarray):
-        from ratescale.discrete.kinematics import strain_blocks
+    def __init__(self, meso: Mesostructure, free: np.ndarray, strain_blocks=None):
+        from ratescale.discrete import kinematics
 
         n_dof = 6 * meso.n_bodies
         position = np.full(n_dof, -1, dtype=np.int64)
         position[free] = np.arange(free.size)
         self.n = int(free.size)
-        self.blocks, dofs = strain_blocks(meso)
+        # ``strain_blocks``: the (values, dofs) of kinematics.strain_blocks when the caller holds
+        # them already (~50 MB at 800 µm).
+        self.blocks, dofs = (kinematics.strain_blocks(meso) if strain_blocks is None
+                             else strain_blocks)
         fr = position[dofs]  # (m, 12)
         rows = np.broadcast_to(fr[:, :, None], fr.shape + (12,))
         cols = np.broadcast_to(fr[:, None, :], fr.shape + (12,))
@@ -102,11 +105,12 @@ class EffectivePattern:
         self.nnz = int(keys.size)
         # Place of every entry of every facet block in the data array, −1 where the entry
         # touches a prescribed DOF.
-        self._slot = np.full((len(fr), 144), -1, dtype=np.int32)
+        index_type = np.int32 if self.nnz < 2**31 else np.int64
+        self._slot = np.full((len(fr), 144), -1, dtype=index_type)
         self._slot[facet_keep] = inverse[: fkey.size]
-        self.indices = (keys % self.n).astype(np.int32)
+        self.indices = (keys % self.n).astype(index_type)
         col = keys // self.n
-        self.indptr = np.searchsorted(col, np.arange(self.n + 1)).astype(np.int32)
+        self.indptr = np.searchsorted(col, np.arange(self.n + 1)).astype(index_type)
         self._mass_data = np.bincount(inverse[fkey.size:], weights=meso.mass.ravel()[mkeep],
                                       minlength=self.nnz)
         self._weights = None
@@ -118,18 +122,23 @@ class EffectivePattern:
         local = np.matmul(np.transpose(b * weights[:, :, None], (0, 2, 1)), b).reshape(-1, 144)
         slot = self._slot[facets]
         keep = slot >= 0
-        data += np.bincount(slot[keep], weights=local[keep], minlength=self.nnz)
+        if keep.sum() > self.nnz // 8:
+            data += np.bincount(slot[keep], weights=local[keep], minlength=self.nnz)
+        else:  # a few facets: no pass over the whole data array
+            np.add.at(data, slot[keep], local[keep])
 
     def matrix(self, weights: np.ndarray, mass_factor: float) -> sp.csc_matrix:
         """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``."""
         w = np.asarray(weights, dtype=float).reshape(-1, 3)
-        if self._stiffness_data is None or w.shape != self._weights.shape:
+        changed = (None if self._stiffness_data is None or w.shape != self._weights.shape
+                   else np.flatnonzero(np.any(w != self._weights, axis=1)))
+        if changed is None or 4 * changed.size > w.shape[0]:
+            # First call, or so many changes that a full assembly is as cheap (it also clears
+            # the rounding that repeated increments accumulate).
             self._stiffness_data = np.zeros(self.nnz)
             self._add_facets(self._stiffness_data, slice(None), w)
-        else:
-            changed = np.flatnonzero(np.any(w != self._weights, axis=1))
-            if changed.size:
-                self._add_facets(self._stiffness_data, changed, w[changed] - self._weights[changed])
+        elif changed.size:
+            self._add_facets(self._stiffness_data, changed, w[changed] - self._weights[changed])
         self._weights = w.copy()
         data = self._stiffness_data + mass_factor * self._mass_data
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))

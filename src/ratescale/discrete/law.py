@@ -268,8 +268,13 @@ class FacetLaw:
         trial : FacetState
         f_int : (6n,) float
         """
-        if state.omega.shape != (self.n_facets,) or dofs.shape != (self.n_facets, 12):
-            raise InputError(f"facet state/kinematics do not match the law's {self.n_facets} facets")
+        m = self.n_facets
+        if (state.omega.shape != (m,) or dofs.shape != (m, 12) or blocks.shape != (m, 3, 12)
+                or weight.shape != (m,)):
+            raise InputError(f"facet state/kinematics do not match the law's {m} facets")
+        if m and not (0 <= dofs.min() and dofs.max() < u.size):
+            # numba does not check bounds: a short u would be read (and forces written) past it
+            raise InputError(f"facet DOFs reach {dofs.max()} but u has {u.size} entries")
         strain, traction, en, et, om, f_int = _fused_kernel(
             np.ascontiguousarray(u, dtype=np.float64), dofs, blocks, weight, state.e_n_max,
             state.e_t_max, state.omega, self.ft, self.Kt, self.n_t, self.E0, self.alpha,

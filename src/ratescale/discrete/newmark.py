@@ -170,7 +170,8 @@ class Integrator:
         """Fixed sparsity pattern of K_eff, built on first use (runs that stay on the
         block-Jacobi path never need it; at 800 µm it holds ~0.5 GB)."""
         if self._pattern is None:
-            self._pattern = assemble.EffectivePattern(self.meso, self.free)
+            self._pattern = assemble.EffectivePattern(self.meso, self.free,
+                                                      (self._blocks, self._dofs))
         return self._pattern
 
     def refactor(self, dt: float, omega) -> None:
@@ -469,12 +470,14 @@ class _BlockJacobi:
         ~100 ms at 800 µm, which near the peak of a fast run would be paid every step.
         """
         weights = weights_of(omega).reshape(-1, 3)
-        if self._K is None or omega.shape != self._omega.shape:
+        changed = (None if self._K is None or omega.shape != self._omega.shape
+                   else np.flatnonzero(omega != self._omega))
+        if changed is None or 4 * changed.size > omega.size:
+            # First call, or a full build is as cheap (and clears accumulated rounding).
             self._K = self._stiffness_blocks(weights)
             self._key = None
             touched = None
         else:
-            changed = np.flatnonzero(omega != self._omega)
             touched = np.unique(self.bodies[changed].ravel())
             if changed.size:
                 dw = (weights[changed] - self._weights[changed])[:, :, None]

@@ -172,6 +172,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     sigma, strain, _, _ = record(state, reaction, state.law_state.omega)
     peak_sigma, peak_strain = sigma, strain
     damage_at_peak = np.array(state.law_state.omega, copy=True)
+    peak_damaged = False
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
@@ -196,7 +197,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         d_omega = float(np.max(new.law_state.omega - state.law_state.omega, initial=0.0))
         # Once σ_a has dropped below stop_drop·max the peak is behind (until σ_a climbs back) and
         # the run only has to reach the stop strain: the damage control may relax there.
-        dropped = peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma
+        # (Only past a peak at which some facet had damaged: an elastic wave dip below half an
+        # early maximum must not lift the control.)
+        dropped = peak_damaged and sigma < opts.stop_drop * peak_sigma
         limit = opts.damage_increment_after_drop if dropped else opts.damage_increment
         if adaptive and d_omega > limit and level < opts.max_cuts:
             rejections += 1
@@ -227,6 +230,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         if sigma > peak_sigma:
             peak_sigma, peak_strain = sigma, strain
             damage_at_peak = np.array(state.law_state.omega, copy=True)
+            peak_damaged = bool(np.any(damage_at_peak > 0.0))
         if adaptive:
             calm = calm + 1 if d_omega < 0.25 * limit else 0
             if calm >= grow_wait and level > 0:
