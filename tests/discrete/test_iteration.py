@@ -70,7 +70,7 @@ def test_block_jacobi_is_the_block_diagonal_of_k_eff():
     dt = 3e-10
     A = integ._effective(dt, omega).toarray()
     jac = integ._jacobi
-    jac.prepare(dt, omega, integ._weights)
+    jac.prepare(dt, integ._weights(omega))
     # P⁻¹ applied to the unit vectors of one body's free DOFs gives the inverse of that body's
     # diagonal block of K_eff (prescribed components are split off).
     position = np.full(integ.n_dof, -1)
@@ -156,9 +156,9 @@ def test_block_jacobi_update_equals_a_fresh_build():
     omega1[changed] += rng.uniform(0.01, 0.4, changed.size)
     dt = 2e-10
     updated = integ._jacobi
-    updated.prepare(dt, omega0, integ._weights)
-    updated.prepare(dt, omega1, integ._weights)
-    fresh = _BlockJacobi(meso, integ._blocks, integ.free)
-    fresh.prepare(dt, omega1, integ._weights)
+    updated.prepare(dt, integ._weights(omega0))
+    updated.prepare(dt, integ._weights(omega1))
+    fresh = _BlockJacobi(meso, integ._blocks, integ.free, integ._weights(None))
+    fresh.prepare(dt, integ._weights(omega1))
     assert np.allclose(updated._K, fresh._K, rtol=1e-12, atol=1e-12 * np.abs(fresh._K).max())
     assert np.allclose(updated._inv, fresh._inv, rtol=1e-9, atol=1e-9 * np.abs(fresh._inv).max())

@@ -54,6 +54,11 @@ def stiffness_matrix(B: sp.csr_matrix, weights: np.ndarray) -> sp.csr_matrix:
     return (B.T @ sp.diags(weights) @ B).tocsr()
 
 
+def block_products(blocks: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per-facet Gram blocks bᵀ diag(w) b: (k, 3, r) blocks and (k, 3) weights → (k, r, r)."""
+    return np.matmul(np.transpose(blocks * weights[:, :, None], (0, 2, 1)), blocks)
+
+
 def elastic_energy(meso: Mesostructure, strain: np.ndarray, traction: np.ndarray) -> np.ndarray:
     """Recoverable energy per facet, ½ A l t·e (m,) [J] (secant unloading to the origin)."""
     return 0.5 * meso.facet_area * meso.facet_length * np.sum(traction * strain, axis=1)
@@ -118,8 +123,7 @@ class EffectivePattern:
 
     def _add_facets(self, data: np.ndarray, facets, weights: np.ndarray) -> None:
         """data += the blocks Bᵀ diag(weights) B of ``facets`` (weights (k, 3))."""
-        b = self.blocks[facets]
-        local = np.matmul(np.transpose(b * weights[:, :, None], (0, 2, 1)), b).reshape(-1, 144)
+        local = block_products(self.blocks[facets], weights).reshape(-1, 144)
         slot = self._slot[facets]
         keep = slot >= 0
         if keep.sum() > self.nnz // 8:

@@ -138,10 +138,7 @@ class Integrator:
         # The one-pass strain/law/force kernel is serial; with more threads the law's parallel
         # kernel between two sparse products is used instead.
         self._fused = (hasattr(law, "evaluate_with_forces") and options.blas_threads == 1)
-        self._jacobi = _BlockJacobi(meso, self._blocks, self.free)
-        self._jacobi.initialise(self._weights(None))
-        # Which preconditioner the current step uses ("factor" or "jacobi").
-        self._mode = "factor"
+        self._jacobi = _BlockJacobi(meso, self._blocks, self.free, self._weights(None))
 
     # -- setup -------------------------------------------------------------------------------
     def initial_state(self, velocity: np.ndarray | None = None) -> State:
@@ -204,14 +201,12 @@ class Integrator:
         opts = self.options
         if (opts.iteration == "auto"
                 and self._jacobi.mass_ratio(dt) >= opts.jacobi_mass_ratio):
-            self._mode = "jacobi"
-            self._jacobi.prepare(dt, state.law_state.omega, self._weights)
-            outcome = self._step(state, dt)
+            self._jacobi.prepare(dt, self._weights(state.law_state.omega))
+            outcome = self._step(state, dt, jacobi=True)
             if outcome.state is not None:
                 return outcome
             self.stats.jacobi_fallbacks += 1
-        self._mode = "factor"
-        return self._step(state, dt)
+        return self._step(state, dt, jacobi=False)
 
     def _factor_fits(self, dt: float) -> bool:
         """Whether the stored factor may serve a step of ``dt``.
@@ -241,9 +236,8 @@ class Integrator:
     def _weights(self, omega) -> np.ndarray:
         return assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
 
-    def _step(self, state: State, dt: float) -> StepOutcome:
+    def _step(self, state: State, dt: float, jacobi: bool) -> StepOutcome:
         opts = self.options
-        jacobi = self._mode == "jacobi"
         if not jacobi and (self._factor is None or not self._factor_fits(dt)):
             self.refactor(dt, state.law_state.omega)
             self._factor_fresh_at = state.t
@@ -304,7 +298,7 @@ class Integrator:
                     new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
                                 u - state.u, dt)
                     return StepOutcome(new, it, residual)
-            du = self._direction(R, dt, trial.omega)
+            du = self._direction(R, dt, trial.omega, jacobi)
             if energy0 is None:
                 energy0 = max(abs(float(du @ R)), 1e-300)
             new_free = anderson.update(u[f], du)
@@ -313,8 +307,8 @@ class Integrator:
         self.stats.iterations += opts.max_iterations
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
 
-    def _direction(self, R: np.ndarray, dt: float, omega) -> np.ndarray:
-        if self._mode == "jacobi":
+    def _direction(self, R: np.ndarray, dt: float, omega, jacobi: bool) -> np.ndarray:
+        if jacobi:
             return -self._jacobi.solve(R)
         self.stats.solves += 1
         if self.options.iteration in ("modified_newton", "auto"):
@@ -414,14 +408,18 @@ class _BlockJacobi:
         Strain-operator blocks (``kinematics.strain_blocks``).
     free : (k,) int
         Free global DOFs.
+    weights0 : (3m,) float
+        Undamaged facet weights (for the mass-to-stiffness ratio).
     """
 
-    def __init__(self, meso: Mesostructure, blocks: np.ndarray, free: np.ndarray):
+    def __init__(self, meso: Mesostructure, blocks: np.ndarray, free: np.ndarray,
+                 weights0: np.ndarray):
         n, m = meso.n_bodies, meso.n_facets
         self.n = n
         self.free = free
         self.blocks_i = np.ascontiguousarray(blocks[:, :, :6])
         self.blocks_j = np.ascontiguousarray(blocks[:, :, 6:])
+        self.bodies = np.asarray(meso.facet_bodies, dtype=np.int64)
         ones = np.ones(m)
         cols = np.arange(m)
         self.sum_i = sp.csr_matrix((ones, (meso.facet_bodies[:, 0], cols)), shape=(n, m))
@@ -432,65 +430,55 @@ class _BlockJacobi:
         free_comp = is_free.reshape(n, 6)
         self.keep = free_comp[:, :, None] & free_comp[:, None, :]
         self.fixed_eye = np.eye(6)[None, :, :] * (~free_comp)[:, :, None]
-        self.bodies = np.asarray(meso.facet_bodies, dtype=np.int64)
-        self._mass_over_k = None
-        self._omega = None
-        self._weights = None
+        self._weights = None  # (m, 3) facet weights the blocks _K were built for
         self._K = None
-        self._key = None
+        self._key = None  # Δt of the inverse _inv
         self._inv = None
-
-    def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
-        w = weights.reshape(-1, 3, 1)
-        m = w.shape[0]
-        out = np.zeros((self.n, 36))
-        for blk, summ in ((self.blocks_i, self.sum_i), (self.blocks_j, self.sum_j)):
-            local = np.matmul(np.transpose(blk * w, (0, 2, 1)), blk)  # (m, 6, 6)
-            out += summ @ local.reshape(m, 36)
-        return out.reshape(self.n, 6, 6)
-
-    def mass_ratio(self, dt: float) -> float:
-        """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
-        if self._mass_over_k is None:
-            raise RuntimeError("initialise() must run once before mass_ratio()")
-        return self._mass_over_k / (BETA * dt * dt)
-
-    def initialise(self, weights0: np.ndarray) -> None:
-        """Median mass-to-stiffness ratio m/k of the bodies at the undamaged weights."""
+        # Median mass-to-stiffness ratio m/k of the bodies (translations, undamaged weights).
         K0 = self._stiffness_blocks(weights0)
         k_t = np.trace(K0[:, :3, :3], axis1=1, axis2=2) / 3.0
         m_t = np.trace(self.mass[:, :3, :3], axis1=1, axis2=2) / 3.0
         self._mass_over_k = float(np.median(m_t / np.maximum(k_t, 1e-300)))
 
-    def prepare(self, dt: float, omega: np.ndarray, weights_of) -> None:
-        """Build (or update) P⁻¹ for step ``dt`` and committed damage ``omega``.
+    def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
+        """K_bb of every body (n, 6, 6) for facet weights (3m,) or (m, 3)."""
+        weights = weights.reshape(-1, 3)
+        out = np.zeros((self.n, 36))
+        for blk, summ in ((self.blocks_i, self.sum_i), (self.blocks_j, self.sum_j)):
+            out += summ @ assemble.block_products(blk, weights).reshape(len(weights), 36)
+        return out.reshape(self.n, 6, 6)
 
-        Between steps only the facets whose damage changed are re-added (their weight change
+    def mass_ratio(self, dt: float) -> float:
+        """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
+        return self._mass_over_k / (BETA * dt * dt)
+
+    def prepare(self, dt: float, weights: np.ndarray) -> None:
+        """Build (or update) P⁻¹ for step ``dt`` and the facet weights (3m,) of its committed
+        damage.
+
+        Between steps only the facets whose weights changed are re-added (their weight change
         times their 6×6 blocks) and only their bodies' blocks re-inverted; a full build costs
         ~100 ms at 800 µm, which near the peak of a fast run would be paid every step.
         """
-        weights = weights_of(omega).reshape(-1, 3)
-        changed = (None if self._K is None or omega.shape != self._omega.shape
-                   else np.flatnonzero(omega != self._omega))
-        if changed is None or 4 * changed.size > omega.size:
+        weights = weights.reshape(-1, 3)
+        changed = (None if self._K is None or weights.shape != self._weights.shape
+                   else np.flatnonzero(np.any(weights != self._weights, axis=1)))
+        touched = None
+        if changed is None or 4 * changed.size > len(weights):
             # First call, or a full build is as cheap (and clears accumulated rounding).
             self._K = self._stiffness_blocks(weights)
             self._key = None
-            touched = None
-        else:
+        elif changed.size:
             touched = np.unique(self.bodies[changed].ravel())
-            if changed.size:
-                dw = (weights[changed] - self._weights[changed])[:, :, None]
-                for blk, side in ((self.blocks_i, 0), (self.blocks_j, 1)):
-                    b = blk[changed]
-                    local = np.matmul(np.transpose(b * dw, (0, 2, 1)), b)
-                    np.add.at(self._K, self.bodies[changed, side], local)
-        self._omega = np.array(omega, copy=True)
+            dw = weights[changed] - self._weights[changed]
+            for blk, side in ((self.blocks_i, 0), (self.blocks_j, 1)):
+                np.add.at(self._K, self.bodies[changed, side],
+                          assemble.block_products(blk[changed], dw))
         self._weights = weights
         if self._key != dt:
             self._inv = self._inverse(dt, slice(None))
             self._key = dt
-        elif touched is not None and touched.size:
+        elif touched is not None:
             self._inv[touched] = self._inverse(dt, touched)
 
     def _inverse(self, dt: float, bodies) -> np.ndarray:
