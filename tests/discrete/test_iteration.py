@@ -162,3 +162,64 @@ def test_block_jacobi_update_equals_a_fresh_build():
     fresh.prepare(dt, integ._weights(omega1))
     assert np.allclose(updated._K, fresh._K, rtol=1e-12, atol=1e-12 * np.abs(fresh._K).max())
     assert np.allclose(updated._inv, fresh._inv, rtol=1e-9, atol=1e-9 * np.abs(fresh._inv).max())
+
+
+def test_stall_rule_stops_flat_residuals_and_keeps_converging_ones():
+    from ratescale.discrete.newmark import _stalled
+
+    flat = [3e-4, 2e-4] + [2.2e-4, 1.9e-4, 2.5e-4] * 10
+    linear = list(1e-3 * 0.8 ** np.arange(40))  # a factor 0.26 per window of 6
+    slow_then_fast = [1e-3] * 8 + list(1e-3 * 0.3 ** np.arange(1, 10))
+    first_stop = next(k for k in range(1, len(flat) + 1) if _stalled(flat[:k], 6, 0.5))
+    assert first_stop == 13  # checked once 2·window + 1 residuals are known
+    assert not any(_stalled(linear[:k], 6, 0.5) for k in range(1, 41))
+    # A plateau shorter than the window followed by fast contraction is not cut.
+    assert not any(_stalled(slow_then_fast[:k], 8, 0.5) for k in range(1, len(slow_then_fast)))
+    assert not any(_stalled(flat[:k], 0, 0.5) for k in range(1, len(flat) + 1))
+
+
+def _quasi_static_integrator(seed=4):
+    meso = generate((50e-6, 50e-6, 10e-6), 6e-6, np.random.default_rng(seed))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    dofs, vel = loading(meso, 1.0)
+    integ = Integrator(meso, law, dofs, vel, SolverOptions())
+    integ.refactor(2e-6, np.zeros(meso.n_facets))
+    return meso, integ
+
+
+def test_lowest_mode_estimate_matches_the_dense_eigenproblem():
+    # The inverse iteration run at each factorisation must find the lowest elastic mode of
+    # K x = ω² M x on the free DOFs; the two rigid translations x2, x3 (ω = 0) are excluded.
+    import scipy.linalg
+
+    meso, integ = _quasi_static_integrator()
+    f = integ.free
+    K = integ._effective(1.0, np.zeros(meso.n_facets)).toarray()  # c = 4: negligible
+    K -= 4.0 * integ._free_mass.toarray()
+    omega_sq = scipy.linalg.eigh(K, integ._free_mass.toarray(), eigvals_only=True)
+    assert np.sum(omega_sq < 1e-6 * omega_sq[2]) == 2  # the rigid translations
+    assert integ._omega1_sq == pytest.approx(omega_sq[2], rel=1e-3)
+    assert f.size == K.shape[0]
+
+
+def test_factor_reuse_rule_bounds_the_spread_of_the_preconditioned_spectrum():
+    # K̂⁻¹ K_eff(Δt) with K̂ = K_eff(Δt_f) has, over the elastic modes, the extreme eigenvalue
+    # (c + ω₁²)/(c_f + ω₁²): the quantity _factor_fits keeps within refactor_dt_ratio².
+    import scipy.linalg
+
+    meso, integ = _quasi_static_integrator()
+    omega = np.zeros(meso.n_facets)
+    dt_f = integ._factor_dt
+    T, _ = integ._rigid_translations
+    # Project out the rigid translations: an orthonormal basis of their M-orthogonal complement.
+    M = integ._free_mass.toarray()
+    Q = scipy.linalg.null_space((M @ T).T)
+    for dt in (dt_f / 64, dt_f / 512):
+        A = Q.T @ integ._effective(dt, omega).toarray() @ Q
+        A_f = Q.T @ integ._effective(dt_f, omega).toarray() @ Q
+        spread = scipy.linalg.eigh(A, A_f, eigvals_only=True).max()
+        c, c_f = 1 / (BETA * dt**2), 1 / (BETA * dt_f**2)
+        w1 = integ._omega1_sq
+        assert spread == pytest.approx((c + w1) / (c_f + w1), rel=2e-3)
+        fits = spread <= integ.options.refactor_dt_ratio ** 2
+        assert integ._factor_fits(dt) == fits

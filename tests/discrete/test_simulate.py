@@ -117,6 +117,10 @@ def test_options_reject_unknown_and_bad_values():
         SolverOptions(tolerance=0)
     with pytest.raises(InputError, match="backend"):
         SolverOptions(backend="mumps")
+    for name, value in (("stall_window", -1), ("stall_ratio", 0.0), ("stall_ratio", 1.5),
+                        ("grow_wait_max", 0)):
+        with pytest.raises(InputError, match=name):
+            SolverOptions(**{name: value})
     assert SolverOptions.from_mapping({"dt_scale": 0.5}).dt_scale == 0.5
 
 

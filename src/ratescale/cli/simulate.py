@@ -108,7 +108,7 @@ def simulate_cmd(
         f"bodies / facets        {summary['n_bodies']} / {summary['n_facets']}",
         f"steps / iterations     {summary['steps']} / {summary['iterations']} "
         f"({summary['factorizations']} factorisations, {summary.get('jacobi_steps', 0)} "
-        f"block-Jacobi steps, {summary['cuts']} cuts)",
+        f"block-Jacobi steps, {summary['cuts']} cuts, {summary.get('stalls', 0)} of them stalled)",
         f"energy balance error   {summary['energy_error']:.2e}",
         f"wall time              {summary['wall_s']:.2f} s",
     ]

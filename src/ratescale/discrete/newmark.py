@@ -11,9 +11,10 @@ system, exactly energy conserving. One step from t_n to t_n + Δt:
   ΔU = −K̂⁻¹ R where K̂ is a *stored* factor of K_eff = M/(βΔt²) + K_secant. The factor is kept
   across iterations and steps: it was assembled with older (smaller) damage, so it is stiffer
   than the current secant matrix and the modified-Newton iteration contracts. It is rebuilt when
-  Δt changes, or when a step needs more than ``refactor_iterations`` iterations (not when the
-  factor was already built at this step's committed damage and Δt: the rebuild would then give
-  nearly the same matrix).
+  Δt changes the mass term of the lowest mode too much (``_factor_fits``), or when a step needs
+  more than ``refactor_iterations`` iterations (not when the factor was already built at this
+  step's committed damage and Δt: the rebuild would then give nearly the same matrix). A step
+  whose residual stops falling (``stall_window``) gives up early and is cut.
 
 Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ and ‖M a‖ over all DOFs
 (prescribed DOFs included, so the reaction sets the scale), and |ΔU·R| ≤ tol·|ΔU₀·R₀|.
@@ -35,6 +36,9 @@ from ratescale.discrete.options import SolverOptions
 from ratescale.meso.structure import Mesostructure
 
 BETA = 0.25
+# Inverse-iteration solves for the lowest-mode estimate: first factor, later refactorisations.
+_MODE_ITERATIONS_FIRST = 12
+_MODE_ITERATIONS = 2
 GAMMA = 0.5
 
 
@@ -82,6 +86,7 @@ class Statistics:
     factor_seconds: float = 0.0
     jacobi_steps: int = 0
     jacobi_fallbacks: int = 0
+    stalls: int = 0
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,8 @@ class Integrator:
         self.stats = Statistics()
         self._factor = None
         self._factor_dt = None
+        self._mode_vector = None
+        self._omega1_sq = None
         # Time of the state whose committed damage the factor was built at (or will be, once
         # the step that rebuilt it is accepted); None when unknown.
         self._factor_fresh_at = None
@@ -157,6 +164,25 @@ class Integrator:
         return self.pattern.matrix(w, 1.0 / (BETA * dt * dt))
 
     @functools.cached_property
+    def _free_mass(self) -> sp.csr_matrix:
+        return self.M[self.free][:, self.free].tocsr()
+
+    @functools.cached_property
+    def _rigid_translations(self) -> tuple[np.ndarray, np.ndarray]:
+        """M-orthonormal rigid translations in x2 and x3 on the free DOFs (T, M T)."""
+        M = self._free_mass
+        cols = []
+        for component in (1, 2):
+            t = (self.free % 6 == component).astype(float)
+            for prev in cols:
+                t -= prev * float(prev @ (M @ t))
+            norm = float(t @ (M @ t))
+            if norm > 0:
+                cols.append(t / np.sqrt(norm))
+        T = np.column_stack(cols) if cols else np.zeros((len(self.free), 0))
+        return T, M @ T
+
+    @functools.cached_property
     def _free_operators(self):
         """B, Bᵀ and M restricted to the free DOFs (only the ``pcg`` iteration uses them)."""
         B = self.B[:, self.free].tocsr()
@@ -181,9 +207,42 @@ class Integrator:
             self._factor = factorize(A, self.options.backend)
         else:
             self._factor.refactor(A)
+        self._factor_dt = dt
+        self._update_lowest_mode()
         self.stats.factorizations += 1
         self.stats.factor_seconds += time.perf_counter() - start
-        self._factor_dt = dt
+
+    def _update_lowest_mode(self) -> None:
+        """Estimate ω₁², the lowest eigenvalue of K_ff x = ω² M_ff x at the factor's damage.
+
+        Inverse (power) iteration with the new factor: y = K̂⁻¹ M x converges to the mode of the
+        largest eigenvalue 1/(c_f + ω₁²) of K̂⁻¹M. The first estimate takes
+        ``_MODE_ITERATIONS_FIRST`` solves; later refactorisations warm-start from the stored
+        vector and take ``_MODE_ITERATIONS`` (damage only lowers ω₁ gradually). Needed by
+        :meth:`_factor_fits`: the mass term's mismatch is largest in the lowest mode. The
+        rigid translations in x2 and x3 (no stiffness: only x1 is held at the grips) are
+        projected out; the Anderson acceleration absorbs those two outliers in two iterations.
+        """
+        M = self._free_mass
+        T, MT = self._rigid_translations
+        if self._mode_vector is None:
+            x = np.random.default_rng(0).standard_normal(len(self.free))
+            count = _MODE_ITERATIONS_FIRST
+        else:
+            x = self._mode_vector
+            count = _MODE_ITERATIONS
+        mu = 0.0
+        for _ in range(count):
+            x = x - T @ (MT.T @ x)
+            Mx = M @ x
+            y = self._factor.solve(Mx)
+            self.stats.solves += 1
+            # Rayleigh quotient of K̂⁻¹M, which is self-adjoint in the M inner product.
+            mu = float(Mx @ y) / float(x @ Mx)
+            x = y / np.sqrt(float(y @ (M @ y)))
+        c_f = 1.0 / (BETA * self._factor_dt ** 2)
+        self._mode_vector = x
+        self._omega1_sq = max(1.0 / mu - c_f, 1e-300) if mu > 0 else np.inf
 
     @property
     def backend(self) -> str:
@@ -211,15 +270,19 @@ class Integrator:
     def _factor_fits(self, dt: float) -> bool:
         """Whether the stored factor may serve a step of ``dt``.
 
-        What changes with Δt is the mass term c·M of K_eff = c·M + K; relative to K it is
-        r = c·m/k (median over bodies). The factor is kept while (1 + r)/(1 + r_factor) stays
-        within ``refactor_dt_ratio``² either way: in mass-dominated steps (r ≫ 1) that is the
-        Δt ratio within ``refactor_dt_ratio``, in quasi-static ones (r ≪ 1) any Δt reuses the
-        factor, since its mass term is negligible. (The earlier plain Δt-ratio rule
-        refactorised at every second halving or doubling of Δt after a quasi-static peak.)
+        What changes with Δt is the mass term c·M of K_eff = c·M + K (c = 1/(βΔt²)). In the
+        modes of K x = ω² M x the preconditioned operator K̂⁻¹K_eff has the eigenvalues
+        (c + ω²)/(c_f + ω²); their spread is largest in the lowest mode ω₁, where it is
+        (1 + c/ω₁²)/(1 + c_f/ω₁²). The factor is kept while that stays within
+        ``refactor_dt_ratio``²: any Δt while Δt ≪ 1/ω₁ (quasi-static steps), Δt within the
+        ratio once the mass term dominates. (The median body's c·m/k, used before, ignored the
+        low modes: at 200 µm, 1/s, steps of 2–8 ns then took ~15–19 iterations instead of ~8.)
         """
-        ratio = ((1.0 + self._jacobi.mass_ratio(dt))
-                 / (1.0 + self._jacobi.mass_ratio(self._factor_dt)))
+        if self._omega1_sq is None:
+            return False
+        r = 1.0 / (BETA * dt * dt * self._omega1_sq)
+        r_f = 1.0 / (BETA * self._factor_dt ** 2 * self._omega1_sq)
+        ratio = (1.0 + r) / (1.0 + r_f)
         limit = self.options.refactor_dt_ratio ** 2
         return 1.0 / limit <= ratio <= limit
 
@@ -255,6 +318,7 @@ class Integrator:
         u[p] = state.u[p] + dt * self.prescribed_velocity
         energy0 = None
         residual = np.inf
+        history = []
         anderson = _Anderson(opts.anderson_depth)
         for it in range(opts.max_iterations + 1):
             strain, traction, trial, f_int = self._forces(u, state.law_state)
@@ -269,6 +333,11 @@ class Integrator:
                 return StepOutcome(None, it, residual, "diverged")
             if it == opts.max_iterations:
                 break
+            history.append(residual)
+            if _stalled(history, opts.stall_window, opts.stall_ratio):
+                self.stats.iterations += it
+                self.stats.stalls += 1
+                return StepOutcome(None, it, residual, "stalled")
             if it == opts.refactor_iterations and not jacobi and not (
                     self._factor_fresh_at is not None and self._factor_dt == dt
                     and abs(self._factor_fresh_at - state.t) <= 1e-9 * dt):
@@ -337,6 +406,22 @@ class Integrator:
     def kinetic_energy(self, state: State) -> float:
         """½ vᵀ M v [J]."""
         return 0.5 * float(state.v @ (self.M @ state.v))
+
+
+def _stalled(history: list, window: int, ratio: float) -> bool:
+    """Whether the last ``window`` residuals failed to fall below ``ratio`` times the best one
+    before them (``window`` 0: never).
+
+    A step whose Δt is too long for a localisation under way (the static problem has lost
+    stability in some mode and the mass term of that mode is too small to hold it) does not
+    diverge: its residual stays flat, often from the first iteration, until ``max_iterations``.
+    Giving up after the window saves most of those iterations and the refactorisation at
+    ``refactor_iterations``; the step is then cut like any failed one. Steps that are merely
+    slow still gain a factor ``ratio`` per window and go on.
+    """
+    if window <= 0 or len(history) <= 2 * window:
+        return False
+    return min(history[-window:]) > ratio * min(history[:-window])
 
 
 class _Anderson:

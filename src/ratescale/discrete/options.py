@@ -44,10 +44,15 @@ class SolverOptions:
         the current secant stiffness and Δt, unless the factor was already built at the step's
         committed damage and Δt (at the step's start, or by the previous step's rebuild).
     refactor_dt_ratio : float
-        The stored factor is reused while (1 + c·m/k)/(1 + c_f·m/k) stays within this factor
-        squared (c = 1/(βΔt²), c_f that of the factor): Δt within this factor when the mass
-        term dominates, any Δt in quasi-static steps (Anderson acceleration absorbs the mismatch
-        of the mass term).
+        The stored factor (built at Δt_f) is reused while (1 + c/ω₁²)/(1 + c_f/ω₁²) stays
+        within this factor squared, with c = 1/(βΔt²) and ω₁ the lowest elastic eigenfrequency
+        of the free DOFs (estimated by inverse iteration at each factorisation): that ratio is
+        the spread of the spectrum of K̂⁻¹K_eff. Any Δt while Δt ≪ 1/ω₁ (quasi-static steps),
+        Δt within this factor once the mass term dominates.
+    stall_window, stall_ratio : int, float
+        A step gives up (and is cut) once its residual has not fallen below ``stall_ratio`` times
+        its earlier best within the last ``stall_window`` iterations, after at least
+        2·``stall_window`` iterations (``stall_window`` 0: only ``max_iterations`` ends it).
     anderson_depth : int
         Memory of the Anderson acceleration of the modified-Newton iteration (0: plain).
     energy_reference : str
@@ -79,6 +84,11 @@ class SolverOptions:
         same σ_N (``docs/decisions/solver.md``).
     grow_after : int
         Calm steps after which the step is doubled again (never above ``dt0``).
+    grow_wait_max : int
+        Each failed attempt to grow doubles the calm steps required before the next one, up
+        to this many. (A cap of 1024 kept the broken 800 µm specimen, and a 200 µm one with
+        early stall detection, at sub-nanosecond steps for thousands of steps, where one
+        cheap failed attempt per 64 steps costs a few per cent.)
     dt : float or None
         Fixed time step [s]; disables the automatic rule and the damage control (tests, studies).
     max_strain : float
@@ -117,6 +127,8 @@ class SolverOptions:
     refactor_iterations: int = 25
     refactor_dt_ratio: float = 4.0
     anderson_depth: int = 16
+    stall_window: int = 10
+    stall_ratio: float = 0.9
     energy_reference: str = "step"
     start: str = "extrapolate"
     blas_threads: int = 1
@@ -126,6 +138,7 @@ class SolverOptions:
     damage_increment: float = 0.2
     damage_increment_after_drop: float = 1.0
     grow_after: int = 4
+    grow_wait_max: int = 64
     dt: float | None = None
     max_strain: float = 0.02
     max_steps: int = 100_000
@@ -147,7 +160,13 @@ class SolverOptions:
         if not (isinstance(self.jacobi_mass_ratio, (int, float)) and self.jacobi_mass_ratio >= 0):
             raise InputError(
                 f"solver option jacobi_mass_ratio={self.jacobi_mass_ratio!r} must be >= 0")
-        for name in ("max_iterations", "refactor_iterations", "grow_after", "max_steps"):
+        if not (isinstance(self.stall_window, int) and self.stall_window >= 0):
+            raise InputError(
+                f"solver option stall_window={self.stall_window!r} must be an integer >= 0")
+        if not (isinstance(self.stall_ratio, (int, float)) and 0 < self.stall_ratio <= 1):
+            raise InputError(f"solver option stall_ratio={self.stall_ratio!r} must lie in (0, 1]")
+        for name in ("max_iterations", "refactor_iterations", "grow_after", "grow_wait_max",
+                     "max_steps"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise InputError(f"solver option {name}={value!r} must be an integer >= 1")

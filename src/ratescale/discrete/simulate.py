@@ -181,7 +181,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             cuts += 1
             if just_grown:
                 # The larger step failed: wait longer before the next attempt (back-off).
-                grow_wait = min(2 * grow_wait, 1024)
+                grow_wait = min(2 * grow_wait, opts.grow_wait_max)
             just_grown = False
             if level >= opts.max_cuts or not adaptive and level >= opts.max_cuts:
                 raise ConvergenceError(
@@ -209,7 +209,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             level = min(level + jump, opts.max_cuts)
             calm = 0
             if just_grown:
-                grow_wait = min(2 * grow_wait, 1024)
+                grow_wait = min(2 * grow_wait, opts.grow_wait_max)
             just_grown = False
             continue
         if just_grown:
@@ -266,6 +266,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         solves=integ.stats.solves, cg_iterations=integ.stats.cg_iterations,
         factorizations=integ.stats.factorizations, factor_s=integ.stats.factor_seconds,
         jacobi_steps=integ.stats.jacobi_steps, jacobi_fallbacks=integ.stats.jacobi_fallbacks,
+        stalls=integ.stats.stalls,
         cuts=cuts, rejections=rejections, dt0_s=dt0, dt_min_s=dt0 / 2.0**max_level,
         backend=integ.backend, iteration=opts.iteration, stop_reason=stop_reason,
         energy_error=abs(external_work + kinetic0 - last[5] - float(np.sum(facet_work))) / final_scale,
