@@ -83,7 +83,9 @@ class SolverOptions:
         there (steps are then limited by convergence alone); 200 µm, 1/s: 1 628 → 934 steps,
         same σ_N (``docs/decisions/solver.md``).
     grow_after : int
-        Calm steps after which the step is doubled again (never above ``dt0``).
+        Calm steps after which the step is doubled again (never above ``dt0``). 1 (was 4): with
+        stalled steps given up early a failed growth is cheap, and growing back from a
+        localisation event took ~30 steps at 4 per level (``docs/decisions/solver.md``).
     grow_wait_max : int
         Each failed attempt to grow doubles the calm steps required before the next one, up
         to this many. (A cap of 1024 kept the broken 800 µm specimen, and a 200 µm one with
@@ -137,7 +139,7 @@ class SolverOptions:
     strain_increment: float = 2e-6
     damage_increment: float = 0.2
     damage_increment_after_drop: float = 1.0
-    grow_after: int = 4
+    grow_after: int = 1
     grow_wait_max: int = 64
     dt: float | None = None
     max_strain: float = 0.02
