@@ -59,6 +59,17 @@ def block_products(blocks: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.matmul(np.transpose(blocks * weights[:, :, None], (0, 2, 1)), blocks)
 
 
+def changed_facets(old: np.ndarray | None, new: np.ndarray) -> np.ndarray | None:
+    """Facets whose weights (m, 3) differ between ``old`` and ``new``, for an incremental
+    update; None when a full rebuild is due instead: no ``old`` (or another shape), or more than
+    a quarter of the facets changed (a full build is then as cheap, and it clears the rounding
+    that repeated increments accumulate)."""
+    if old is None or old.shape != new.shape:
+        return None
+    changed = np.flatnonzero(np.any(new != old, axis=1))
+    return None if 4 * changed.size > new.shape[0] else changed
+
+
 def elastic_energy(meso: Mesostructure, strain: np.ndarray, traction: np.ndarray) -> np.ndarray:
     """Recoverable energy per facet, ½ A l t·e (m,) [J] (secant unloading to the origin)."""
     return 0.5 * meso.facet_area * meso.facet_length * np.sum(traction * strain, axis=1)
@@ -134,11 +145,8 @@ class EffectivePattern:
     def matrix(self, weights: np.ndarray, mass_factor: float) -> sp.csc_matrix:
         """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``."""
         w = np.asarray(weights, dtype=float).reshape(-1, 3)
-        changed = (None if self._stiffness_data is None or w.shape != self._weights.shape
-                   else np.flatnonzero(np.any(w != self._weights, axis=1)))
-        if changed is None or 4 * changed.size > w.shape[0]:
-            # First call, or so many changes that a full assembly is as cheap (it also clears
-            # the rounding that repeated increments accumulate).
+        changed = changed_facets(None if self._stiffness_data is None else self._weights, w)
+        if changed is None:
             self._stiffness_data = np.zeros(self.nnz)
             self._add_facets(self._stiffness_data, slice(None), w)
         elif changed.size:

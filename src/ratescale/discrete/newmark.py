@@ -42,6 +42,11 @@ _MODE_ITERATIONS = 2
 GAMMA = 0.5
 
 
+def mass_factor(dt: float) -> float:
+    """c = 1/(βΔt²), the factor of M in K_eff = c·M + K for a step ``dt``."""
+    return 1.0 / (BETA * dt * dt)
+
+
 @dataclass(frozen=True)
 class State:
     """Integrator state at one instant (all arrays over all 6n DOFs).
@@ -161,7 +166,7 @@ class Integrator:
 
     def _effective(self, dt: float, omega) -> sp.csr_matrix:
         w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
-        return self.pattern.matrix(w, 1.0 / (BETA * dt * dt))
+        return self.pattern.matrix(w, mass_factor(dt))
 
     @functools.cached_property
     def _free_mass(self) -> sp.csr_matrix:
@@ -208,9 +213,9 @@ class Integrator:
         else:
             self._factor.refactor(A)
         self._factor_dt = dt
-        self._update_lowest_mode()
         self.stats.factorizations += 1
         self.stats.factor_seconds += time.perf_counter() - start
+        self._update_lowest_mode()
 
     def _update_lowest_mode(self) -> None:
         """Estimate ω₁², the lowest eigenvalue of K_ff x = ω² M_ff x at the factor's damage.
@@ -231,18 +236,21 @@ class Integrator:
         else:
             x = self._mode_vector
             count = _MODE_ITERATIONS
+        x = x - T @ (MT.T @ x)
+        Mx = M @ x
         mu = 0.0
         for _ in range(count):
-            x = x - T @ (MT.T @ x)
-            Mx = M @ x
             y = self._factor.solve(Mx)
             self.stats.solves += 1
             # Rayleigh quotient of K̂⁻¹M, which is self-adjoint in the M inner product.
             mu = float(Mx @ y) / float(x @ Mx)
-            x = y / np.sqrt(float(y @ (M @ y)))
-        c_f = 1.0 / (BETA * self._factor_dt ** 2)
+            y = y - T @ (MT.T @ y)
+            My = M @ y
+            norm = np.sqrt(float(y @ My))
+            x, Mx = y / norm, My / norm
         self._mode_vector = x
-        self._omega1_sq = max(1.0 / mu - c_f, 1e-300) if mu > 0 else np.inf
+        self._omega1_sq = (max(1.0 / mu - mass_factor(self._factor_dt), 1e-300) if mu > 0
+                           else np.inf)
 
     @property
     def backend(self) -> str:
@@ -272,17 +280,14 @@ class Integrator:
 
         What changes with Δt is the mass term c·M of K_eff = c·M + K (c = 1/(βΔt²)). In the
         modes of K x = ω² M x the preconditioned operator K̂⁻¹K_eff has the eigenvalues
-        (c + ω²)/(c_f + ω²); their spread is largest in the lowest mode ω₁, where it is
-        (1 + c/ω₁²)/(1 + c_f/ω₁²). The factor is kept while that stays within
+        (c + ω²)/(c_f + ω²); their spread is largest in the lowest mode ω₁ (estimated with
+        every factorisation). The factor is kept while that stays within
         ``refactor_dt_ratio``²: any Δt while Δt ≪ 1/ω₁ (quasi-static steps), Δt within the
         ratio once the mass term dominates. (The median body's c·m/k, used before, ignored the
         low modes: at 200 µm, 1/s, steps of 2–8 ns then took ~15–19 iterations instead of ~8.)
         """
-        if self._omega1_sq is None:
-            return False
-        r = 1.0 / (BETA * dt * dt * self._omega1_sq)
-        r_f = 1.0 / (BETA * self._factor_dt ** 2 * self._omega1_sq)
-        ratio = (1.0 + r) / (1.0 + r_f)
+        ratio = ((mass_factor(dt) + self._omega1_sq)
+                 / (mass_factor(self._factor_dt) + self._omega1_sq))
         limit = self.options.refactor_dt_ratio ** 2
         return 1.0 / limit <= ratio <= limit
 
@@ -304,7 +309,7 @@ class Integrator:
         if not jacobi and (self._factor is None or not self._factor_fits(dt)):
             self.refactor(dt, state.law_state.omega)
             self._factor_fresh_at = state.t
-        c = 1.0 / (BETA * dt * dt)
+        c = mass_factor(dt)
         u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
         v_tilde = state.v + (1.0 - GAMMA) * dt * state.a
         p, f = self.prescribed, self.free
@@ -384,7 +389,7 @@ class Integrator:
             return -self._factor.solve(R)
         # PCG on the current secant system, preconditioned by the stored (older) factor.
         w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
-        c = 1.0 / (BETA * dt * dt)
+        c = mass_factor(dt)
         B, BT, M = self._free_operators
         n = len(R)
         op = spla.LinearOperator((n, n), matvec=lambda x: BT @ (w * (B @ x)) + c * (M @ x))
@@ -546,10 +551,9 @@ class _BlockJacobi:
         ~100 ms at 800 µm, which near the peak of a fast run would be paid every step.
         """
         weights = weights.reshape(-1, 3)
-        changed = (None if self._K is None or weights.shape != self._weights.shape
-                   else np.flatnonzero(np.any(weights != self._weights, axis=1)))
+        changed = assemble.changed_facets(None if self._K is None else self._weights, weights)
         touched = None
-        if changed is None or 4 * changed.size > len(weights):
+        if changed is None:
             # First call, or a full build is as cheap (and clears accumulated rounding).
             self._K = self._stiffness_blocks(weights)
             self._key = None

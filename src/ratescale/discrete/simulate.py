@@ -60,6 +60,20 @@ def loading(meso: Mesostructure, strain_rate: float,
     return np.concatenate(dofs), np.concatenate(vel)
 
 
+def _grow_wait_after(wait: int, just_grown: bool, held: bool, options: SolverOptions) -> int:
+    """Calm steps required before the next growth of Δt, after an attempt at the current Δt.
+
+    Only an attempt right after a growth changes it: if the larger step failed or was rejected
+    the wait doubles (back-off, at most ``grow_wait_max``), if it held the wait halves again (at
+    least ``grow_after``).
+    """
+    if not just_grown:
+        return wait
+    if held:
+        return max(options.grow_after, wait // 2)
+    return min(2 * wait, options.grow_wait_max)
+
+
 def simulate(meso: Mesostructure, law, strain_rate: float,
              options: SolverOptions = SolverOptions(), progress: Progress | None = None) -> Result:
     """Simulate one specimen in uniaxial tension at a constant strain rate.
@@ -179,11 +193,8 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         outcome = integ.step(state, dt)
         if outcome.state is None:
             cuts += 1
-            if just_grown:
-                # The larger step failed: wait longer before the next attempt (back-off).
-                grow_wait = min(2 * grow_wait, opts.grow_wait_max)
-            just_grown = False
-            if level >= opts.max_cuts or not adaptive and level >= opts.max_cuts:
+            grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, False, opts), False
+            if level >= opts.max_cuts:
                 raise ConvergenceError(
                     f"time step did not converge at t = {state.t:.6g} s (step {steps + 1}, "
                     f"strain {state.t * strain_rate:.4g}) with dt = {dt:.3g} s after "
@@ -208,13 +219,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             jump = max(1, int(np.ceil(np.log2(d_omega / limit))))
             level = min(level + jump, opts.max_cuts)
             calm = 0
-            if just_grown:
-                grow_wait = min(2 * grow_wait, opts.grow_wait_max)
-            just_grown = False
+            grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, False, opts), False
             continue
-        if just_grown:
-            grow_wait = max(opts.grow_after, grow_wait // 2)
-        just_grown = False
+        grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, True, opts), False
         # Accept: energy bookkeeping with the trapezoidal rule.
         new_reaction = integ.reaction(new)
         facet_work += weight * np.sum(0.5 * (state.traction + new.traction)
