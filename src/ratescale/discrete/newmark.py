@@ -37,6 +37,11 @@ from ratescale.meso.structure import Mesostructure
 
 BETA = 0.25
 # Inverse-iteration solves for the lowest-mode estimate: first factor, later refactorisations.
+#: Ground springs s·M added to the static matrix of :meth:`Integrator.static_stiffness_bound`,
+#: s relative to the median body's k/m: they remove the rigid modes of free fragments and, being
+#: extra stiffness, keep the bound an upper bound; they add ~1e-8·(D/l)² of the intact
+#: specimen's axial stiffness.
+_STATIC_SHIFT = 1e-8
 _MODE_ITERATIONS_FIRST = 12
 _MODE_ITERATIONS = 2
 GAMMA = 0.5
@@ -144,6 +149,8 @@ class Integrator:
         # Time of the state whose committed damage the factor was built at (or will be, once
         # the step that rebuilt it is accepted); None when unknown.
         self._factor_fresh_at = None
+        # True once the factor holds a matrix other than K_eff (the static bound below).
+        self._factor_stale = False
         self._pattern = None
         self._blocks, dofs = strain_blocks(meso)
         self._dofs = np.ascontiguousarray(dofs, dtype=np.int64)
@@ -213,6 +220,7 @@ class Integrator:
         else:
             self._factor.refactor(A)
         self._factor_dt = dt
+        self._factor_stale = False
         self.stats.factorizations += 1
         self.stats.factor_seconds += time.perf_counter() - start
         self._update_lowest_mode()
@@ -306,7 +314,8 @@ class Integrator:
 
     def _step(self, state: State, dt: float, jacobi: bool) -> StepOutcome:
         opts = self.options
-        if not jacobi and (self._factor is None or not self._factor_fits(dt)):
+        if not jacobi and (self._factor is None or self._factor_stale
+                           or not self._factor_fits(dt)):
             self.refactor(dt, state.law_state.omega)
             self._factor_fresh_at = state.t
         c = mass_factor(dt)
@@ -402,6 +411,42 @@ class Integrator:
         x, _info = spla.cg(op, -R, rtol=1e-3, maxiter=50, M=prec, callback=cb)
         self.stats.cg_iterations += count[0]
         return x
+
+    def static_stiffness_bound(self, omega: np.ndarray, pulled: np.ndarray) -> float:
+        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later.
+
+        F is the force on the prescribed DOFs ``pulled`` when they move by δ, every other
+        prescribed DOF is held and the free DOFs are in static equilibrium: F/δ = gᵀ S g with
+        the Schur complement S = K_pp − K_pf K_ff⁻¹ K_fp and g the indicator of ``pulled``.
+        The facet law is secant, t = (1 − ω) D e in every state (loading, unloading,
+        compression), and ω never decreases, so every later K(ω') is below K(ω) in the Loewner
+        order, and so is every later S: with any later damage the network passes at most
+        δ·gᵀS(ω)g at a displacement δ. Ground springs s·M on the free DOFs (``_STATIC_SHIFT``)
+        make K_ff definite when fragments float free; they only stiffen it, so the value stays
+        an upper bound. The secant floor ``assemble.MIN_SECANT`` does the same.
+
+        The factor of K_eff is reused for this matrix (no second factor in memory) and is
+        rebuilt by the next step that needs it.
+        """
+        w = self._weights(omega)
+        A = self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k)
+        if self._factor is None:
+            self._factor = factorize(A, self.options.backend)
+        else:
+            self._factor.refactor(A)
+        self._factor_stale = True
+        self._factor_fresh_at = None
+        self.stats.factorizations += 1
+        g = np.zeros(self.n_dof)
+        g[pulled] = 1.0
+
+        def stiffness(x):  # K(ω)·x
+            return self.BT @ (w * (self.B @ x))
+
+        u = g.copy()
+        u[self.free] = -self._factor.solve(stiffness(g)[self.free])
+        self.stats.solves += 1
+        return float(np.sum(stiffness(u)[pulled]))
 
     # -- observables -------------------------------------------------------------------------
     def reaction(self, state: State) -> np.ndarray:
@@ -528,7 +573,7 @@ class _BlockJacobi:
         K0 = self._stiffness_blocks(weights0)
         k_t = np.trace(K0[:, :3, :3], axis1=1, axis2=2) / 3.0
         m_t = np.trace(self.mass[:, :3, :3], axis1=1, axis2=2) / 3.0
-        self._mass_over_k = float(np.median(m_t / np.maximum(k_t, 1e-300)))
+        self.mass_over_k = float(np.median(m_t / np.maximum(k_t, 1e-300)))
 
     def _stiffness_blocks(self, weights: np.ndarray) -> np.ndarray:
         """K_bb of every body (n, 6, 6) for facet weights (3m,) or (m, 3)."""
@@ -540,7 +585,7 @@ class _BlockJacobi:
 
     def mass_ratio(self, dt: float) -> float:
         """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
-        return self._mass_over_k / (BETA * dt * dt)
+        return self.mass_over_k / (BETA * dt * dt)
 
     def prepare(self, dt: float, weights: np.ndarray) -> None:
         """Build (or update) P⁻¹ for step ``dt`` and the facet weights (3m,) of its committed

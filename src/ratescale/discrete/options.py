@@ -76,7 +76,9 @@ class SolverOptions:
         Applied strain per base step (dimensionless).
     damage_increment : float
         Largest damage increase of one facet in one accepted step; larger ones are redone with
-        half the step.
+        a shorter step. 0.5 (was 0.2, 0.1 before that): σ_N within 8e-5 at 50 and 100 µm over
+        seeds and unchanged at 200 µm, runs 20–35 % shorter at 1/s from 100 µm on
+        (``docs/decisions/solver.md``, "Fourth session").
     damage_increment_after_drop : float
         The same limit once σ_a < ``stop_drop`` · max σ_a (until σ_a climbs back): the peak is
         behind and the run only has to reach the stop strain. 1.0 lifts the damage control
@@ -101,6 +103,14 @@ class SolverOptions:
         Stop when σ_a < ``stop_drop`` · max σ_a ...
     stop_strain_factor : float
         ... and ε_a > ``stop_strain_factor`` · (strain at the maximum) (spec §9 resolution 4).
+    stop_separated : bool
+        Also stop (reason ``"separated"``) once σ_a < ``stop_drop`` · max σ_a and the damaged
+        network provably cannot carry that stress again before the stop strain: the static
+        stiffness bound of :meth:`Integrator.static_stiffness_bound` times the grip
+        displacement at ``stop_strain_factor`` · ε(max) stays below ``stop_drop`` · max σ_a ·
+        L·b. The spec's rule would then stop at that strain with the same σ_N (in statics);
+        without this a broken quasi-static specimen rings for tens of µs at nanosecond steps
+        (``docs/decisions/solver.md``, "Fourth session").
     backend : str
         Sparse factorisation: ``"auto"`` (CHOLMOD when importable, else SuperLU), ``"cholmod"``
         or ``"splu"``.
@@ -137,7 +147,7 @@ class SolverOptions:
     max_cuts: int = 24
     dt_scale: float = 1.0
     strain_increment: float = 2e-6
-    damage_increment: float = 0.2
+    damage_increment: float = 0.5
     damage_increment_after_drop: float = 1.0
     grow_after: int = 1
     grow_wait_max: int = 64
@@ -146,6 +156,7 @@ class SolverOptions:
     max_steps: int = 100_000
     stop_drop: float = 0.5
     stop_strain_factor: float = 1.2
+    stop_separated: bool = True
     backend: str = "auto"
     iteration: str = "auto"
     jacobi_mass_ratio: float = 1.0

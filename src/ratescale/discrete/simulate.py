@@ -7,7 +7,9 @@ reaction stresses of both loaded faces (M a + f_int on the prescribed DOFs, over
 and the energy balance W_ext + T_0 = T + Σ_f W_f, where W_f = ∫ t·de A l is the work done on facet
 f (trapezoidal, the rule under which Newmark's average acceleration balances exactly) and
 dissipation = Σ W_f − elastic energy. Stop (§9 resolution 4) when σ_a < stop_drop·max σ_a and
-ε_a > stop_strain_factor·ε(max), or at ``max_strain``.
+ε_a > stop_strain_factor·ε(max), or at ``max_strain``; or, with ``stop_separated``, as soon as
+σ_a < stop_drop·max σ_a and a static bound shows that the damaged network cannot carry
+stop_drop·max σ_a again before that strain (:func:`_separated`).
 """
 
 from __future__ import annotations
@@ -72,6 +74,16 @@ def _grow_wait_after(wait: int, just_grown: bool, held: bool, options: SolverOpt
     if held:
         return max(options.grow_after, wait // 2)
     return min(2 * wait, options.grow_wait_max)
+
+
+def _separated(integ: Integrator, omega: np.ndarray, pulled: np.ndarray, D: float, area: float,
+               peak_sigma: float, peak_strain: float, options: SolverOptions) -> bool:
+    """Whether the network with damage ``omega`` cannot reach stop_drop·σ_N again in statics
+    before the spec's stop strain: K_bound·δ_stop < stop_drop·σ_N·area with
+    δ_stop = stop_strain_factor·ε(max)·D (see :meth:`Integrator.static_stiffness_bound`)."""
+    bound = integ.static_stiffness_bound(omega, pulled)
+    delta_stop = options.stop_strain_factor * peak_strain * D
+    return bound * delta_stop < options.stop_drop * peak_sigma * area
 
 
 def simulate(meso: Mesostructure, law, strain_rate: float,
@@ -187,6 +199,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     peak_sigma, peak_strain = sigma, strain
     damage_at_peak = np.array(state.law_state.omega, copy=True)
     peak_damaged = False
+    # Separation checks (one factorisation each) after the drop: at the first dropped step,
+    # then after as many steps again as have passed since (a handful of checks per run).
+    next_check, first_drop = None, None
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
@@ -249,10 +264,18 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             if peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma:
                 target = min(target, opts.stop_strain_factor * peak_strain)
             progress(min(1.0, strain / target), f"step {steps} ε={strain:.3g} σ={sigma / 1e6:.4g} MPa")
-        if (peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma
-                and strain > opts.stop_strain_factor * peak_strain):
+        below = peak_sigma > 0 and sigma < opts.stop_drop * peak_sigma
+        if below and strain > opts.stop_strain_factor * peak_strain:
             stop_reason = "softened"
             break
+        if opts.stop_separated and below and peak_damaged:
+            first_drop = steps if first_drop is None else first_drop
+            if next_check is None or steps >= next_check:
+                next_check = steps + max(8, steps - first_drop)
+                if _separated(integ, state.law_state.omega, hi_dofs, D, area, peak_sigma,
+                              peak_strain, opts):
+                    stop_reason = "separated"
+                    break
         if strain >= opts.max_strain:
             stop_reason = "max_strain"
             break

@@ -1,0 +1,120 @@
+"""The separation stop: the static stiffness bound of a damaged network, and the stop it allows.
+
+The bound (``Integrator.static_stiffness_bound``) must equal the exact static stiffness of the
+intact network (up to its ground springs), must never increase with damage (Loewner order of
+the secant stiffness), and must vanish across a fully damaged cut. The stop it drives must end
+a run that breaks through early, with the same nominal strength as the spec's stop rule.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from ratescale.discrete import assemble
+from ratescale.discrete.kinematics import strain_operator
+from ratescale.discrete.law import FacetLaw
+from ratescale.discrete.material import default_material
+from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.simulate import loading, simulate
+from ratescale.meso.geometry import generate
+
+
+@pytest.fixture(scope="module")
+def specimen():
+    meso = generate((50e-6, 50e-6, 10e-6), 6e-6, np.random.default_rng(5))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    dofs, vel = loading(meso, 1.0)
+    integ = Integrator(meso, law, dofs, vel, SolverOptions())
+    n_lo, n_hi = len(meso.on_face["x1_min"]), len(meso.on_face["x1_max"])
+    return meso, law, integ, dofs, dofs[n_lo:n_lo + n_hi]
+
+
+def _exact_static_stiffness(meso, law, dofs, pulled, omega):
+    """gᵀ S g by a direct solve without ground springs; the two rigid translations (x2, x3)
+    are removed by pinning one interior body's u2, u3 (the force does not depend on them)."""
+    B = strain_operator(meso)
+    K = assemble.stiffness_matrix(B, assemble.stiffness_weights(meso, law.stiffness,
+                                                                omega)).tocsc()
+    n = 6 * meso.n_bodies
+    interior = np.setdiff1d(np.arange(meso.n_bodies),
+                            np.concatenate([meso.on_face["x1_min"], meso.on_face["x1_max"]]))[0]
+    held = np.concatenate([dofs, [6 * interior + 1, 6 * interior + 2]])
+    free = np.setdiff1d(np.arange(n), held)
+    g = np.zeros(n)
+    g[pulled] = 1.0
+    u = g.copy()
+    u[free] = spla.spsolve(K[free][:, free], -(K @ g)[free])
+    return float(np.sum((K @ u)[pulled]))
+
+
+def test_intact_bound_is_the_static_stiffness(specimen):
+    meso, law, integ, dofs, pulled = specimen
+    omega = np.zeros(meso.n_facets)
+    exact = _exact_static_stiffness(meso, law, dofs, pulled, omega)
+    bound = integ.static_stiffness_bound(omega, pulled)
+    # Ground springs of 1e-8 of the median body's k/m add ~1e-8 (D/l)² ≈ 1e-6 of the axial
+    # stiffness, and only ever add.
+    assert bound >= exact
+    assert bound == pytest.approx(exact, rel=1e-5)
+    D, L, b = meso.size
+    modulus = exact * D / (L * b)
+    assert 240e9 < modulus < 319e9  # below the uniform-strain bound (docs/solver.md)
+
+
+def test_bound_never_grows_with_damage(specimen):
+    meso, law, integ, dofs, pulled = specimen
+    rng = np.random.default_rng(0)
+    omega = np.zeros(meso.n_facets)
+    previous = integ.static_stiffness_bound(omega, pulled)
+    for _ in range(4):
+        omega = np.minimum(1.0, omega + rng.uniform(0, 0.3, meso.n_facets)
+                           * (rng.random(meso.n_facets) < 0.3))
+        bound = integ.static_stiffness_bound(omega, pulled)
+        assert bound <= previous * (1 + 1e-12)
+        # ... and it bounds the exact static stiffness at that damage.
+        assert bound >= _exact_static_stiffness(meso, law, dofs, pulled, omega) * (1 - 1e-9)
+        previous = bound
+
+
+def test_fully_damaged_cut_carries_nothing(specimen):
+    meso, law, integ, dofs, pulled = specimen
+    x = meso.nuclei[:, 0][meso.facet_bodies]
+    mid = 0.5 * meso.size[0]
+    cut = (x.min(axis=1) < mid) & (x.max(axis=1) >= mid)
+    intact = integ.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
+    broken = integ.static_stiffness_bound(np.where(cut, 1.0, 0.0), pulled)
+    # What is left: the secant floor MIN_SECANT (1e-6) of the cut facets and the ground springs.
+    assert broken < 1e-4 * intact
+
+
+def test_factor_is_rebuilt_after_the_bound(specimen):
+    meso, law, integ, dofs, pulled = specimen
+    state = integ.initial_state()
+    integ.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
+    before = integ.stats.factorizations
+    outcome = integ._step(state, 2e-6, jacobi=False)
+    assert outcome.state is not None
+    assert integ.stats.factorizations == before + 1  # K_eff again, not the static matrix
+
+
+def test_separated_stop_keeps_the_strength():
+    # A long bar with a weaker plane at mid-length: at 1/s it snaps through soon after the peak,
+    # long before ε_a reaches 1.2·ε(max).
+    meso = generate((300e-6, 20e-6, 10e-6), 6e-6, np.random.default_rng(3))
+    x = meso.nuclei[:, 0][meso.facet_bodies]
+    plane = (x.min(axis=1) < 150e-6) & (x.max(axis=1) >= 150e-6)
+    law = FacetLaw.build(default_material(), meso.facet_length, np.where(plane, 0.7, 1.0))
+    short = simulate(meso, law, 1.0, SolverOptions())
+    full = simulate(meso, law, 1.0, SolverOptions(stop_separated=False))
+    assert short.summary()["stop_reason"] == "separated"
+    assert full.summary()["stop_reason"] == "softened"
+    assert short.summary()["steps"] < full.summary()["steps"]
+    assert short.nominal_strength == full.nominal_strength
+    # What the run that went on did after the separated stop: never back to half the peak.
+    c = full.curves()
+    later = c["time_s"] > short.curves()["time_s"][-1]
+    assert later.any()
+    assert np.max(c["stress_pa"][later]) < 0.5 * full.nominal_strength
+    # The broken plane is where the damage is.
+    assert np.mean(short.fields()["damage_final"][plane]) > 0.5
