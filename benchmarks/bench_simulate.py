@@ -7,9 +7,13 @@ per rate, writes ``benchmarks/results/simulate.json``.
 
     python benchmarks/bench_simulate.py [--sizes 50,100,200,400,800] [--rates 1,1e4]
                                         [--seed 1] [--timeout 900] [--max-strain X]
+                                        [--threads 1] [--note TEXT]
 
 ``--max-strain`` truncates the runs (for a partial measurement of the largest sizes); the table
-then says so. Timings come from a 2-core machine shared with other work: noisy.
+then says so. ``--threads`` sets ``SolverOptions.blas_threads`` (BLAS, OpenMP and numba threads
+of the one run; campaigns run one realization per core with 1). Timings come from a 2-core
+machine often shared with other work, and CHOLMOD's solves are bound by memory bandwidth: a
+second simulation on the other core makes an 800 µm solve ~1.5x slower. Say which in ``--note``.
 """
 
 from __future__ import annotations
@@ -29,10 +33,13 @@ from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.realization import build_realization
 from ratescale.discrete.simulate import simulate
 D, rate, seed, max_strain = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+threads = int(sys.argv[5])
 t0 = time.perf_counter()
 meso, law, info = build_realization(size=D, seed=seed)
 t_geo = time.perf_counter() - t0
-opts = SolverOptions() if max_strain == "none" else SolverOptions(max_strain=float(max_strain))
+opts = SolverOptions(blas_threads=threads)
+if max_strain != "none":
+    opts = opts.replace(max_strain=float(max_strain))
 r = simulate(meso, law, rate, opts)
 s = r.summary()
 s.update(geometry_s=t_geo, peak_rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)
@@ -40,10 +47,10 @@ print("RESULT " + json.dumps(s, default=float))
 """
 
 
-def run_case(D, rate, seed, timeout, max_strain):
+def run_case(D, rate, seed, timeout, max_strain, threads=1):
     try:
         out = subprocess.run([sys.executable, "-c", CHILD, str(D), str(rate), str(seed),
-                              "none" if max_strain is None else str(max_strain)],
+                              "none" if max_strain is None else str(max_strain), str(threads)],
                              capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"timed_out": True}
@@ -61,6 +68,8 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--max-strain", type=float, default=None)
     ap.add_argument("--name", default="simulate")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--note", default="2-core machine shared with other engineers' tests")
     args = ap.parse_args()
     sizes = [float(s) * 1e-6 for s in args.sizes.split(",")]
     rates = [float(r) for r in args.rates.split(",")]
@@ -69,7 +78,7 @@ def main() -> None:
           f"{'facts':>5} {'wall s':>8} {'RSS GB':>6} {'sigma_N MPa':>11}  note")
     for rate in rates:
         for D in sizes:
-            res = run_case(D, rate, args.seed, args.timeout, args.max_strain)
+            res = run_case(D, rate, args.seed, args.timeout, args.max_strain, args.threads)
             res.update(size_m=D, rate=rate)
             rows.append(res)
             if "nominal_strength_pa" in res:
@@ -91,7 +100,7 @@ def main() -> None:
             print(f"rate {rate:g}/s: wall time ~ bodies^{slope:.2f}")
     path = save(args.name, {"cases": rows, "time_exponent_vs_bodies": fits,
                             "seed": args.seed, "max_strain": args.max_strain,
-                            "note": "2-core machine shared with other engineers' tests"})
+                            "threads": args.threads, "note": args.note})
     print(f"wrote {path}")
 
 

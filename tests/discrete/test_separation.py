@@ -118,3 +118,19 @@ def test_separated_stop_keeps_the_strength():
     assert np.max(c["stress_pa"][later]) < 0.5 * full.nominal_strength
     # The broken plane is where the damage is.
     assert np.mean(short.fields()["damage_final"][plane]) > 0.5
+
+
+@pytest.mark.slow
+def test_separated_stop_on_a_random_200um_specimen():
+    # The case the stop was made for: a quasi-static run of a random-field specimen that breaks
+    # through (200 µm, seed 1: separated a few steps after σ_a fell below half the peak).
+    from ratescale.discrete.realization import simulate_realization
+
+    short = simulate_realization(size=200e-6, strain_rate=1.0, seed=1)
+    full = simulate_realization(size=200e-6, strain_rate=1.0, seed=1,
+                                options=SolverOptions(stop_separated=False))
+    assert short.summary()["stop_reason"] == "separated"
+    assert short.nominal_strength == full.nominal_strength
+    c = full.curves()
+    later = c["time_s"] > short.curves()["time_s"][-1]
+    assert np.max(c["stress_pa"][later]) < 0.5 * full.nominal_strength

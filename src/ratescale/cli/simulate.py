@@ -99,6 +99,7 @@ def simulate_cmd(
     if as_json:
         typer.echo(json.dumps(summary, default=float))
         return
+    stopped = _STOP_TEXT.get(summary["stop_reason"], summary["stop_reason"])
     lines = [
         f"nominal strength σ_N   {summary['nominal_strength_pa'] / 1e6:.2f} MPa",
         f"strain at peak         {summary['strain_at_peak']:.4e}",
@@ -109,6 +110,7 @@ def simulate_cmd(
         f"steps / iterations     {summary['steps']} / {summary['iterations']} "
         f"({summary['factorizations']} factorisations, {summary.get('jacobi_steps', 0)} "
         f"block-Jacobi steps, {summary['cuts']} cuts, {summary.get('stalls', 0)} of them stalled)",
+        f"stopped                {stopped}",
         f"energy balance error   {summary['energy_error']:.2e}",
         f"wall time              {summary['wall_s']:.2f} s",
     ]
@@ -118,6 +120,15 @@ def simulate_cmd(
     if out is not None:
         lines.append(f"written to             {summary['out']}")
     typer.echo("\n".join(lines))
+
+
+_STOP_TEXT = {
+    "softened": "softened: σ_a < 0.5 max and ε_a > 1.2 ε(max) (spec §9)",
+    "separated": "separated: the damaged network cannot carry 0.5 max σ_a again before "
+                 "1.2 ε(max) (static stiffness bound)",
+    "max_strain": "at the maximum strain",
+    "max_steps": "at the maximum number of steps",
+}
 
 
 def register(app: typer.Typer) -> None:

@@ -23,6 +23,7 @@ Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ 
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,8 +212,6 @@ class Integrator:
 
     def refactor(self, dt: float, omega) -> None:
         """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
-        import time
-
         start = time.perf_counter()
         A = self._effective(dt, omega)
         if self._factor is None:
@@ -428,6 +427,7 @@ class Integrator:
         The factor of K_eff is reused for this matrix (no second factor in memory) and is
         rebuilt by the next step that needs it.
         """
+        start = time.perf_counter()
         w = self._weights(omega)
         A = self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k)
         if self._factor is None:
@@ -437,6 +437,7 @@ class Integrator:
         self._factor_stale = True
         self._factor_fresh_at = None
         self.stats.factorizations += 1
+        self.stats.factor_seconds += time.perf_counter() - start
         g = np.zeros(self.n_dof)
         g[pulled] = 1.0
 

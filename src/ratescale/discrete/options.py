@@ -122,7 +122,10 @@ class SolverOptions:
         preconditioned by the factor).
     jacobi_mass_ratio : float
         Threshold of the median over bodies of c·m/k (c = 1/(βΔt²), k the undamaged
-        translational stiffness of the body) above which ``"auto"`` uses block Jacobi.
+        translational stiffness of the body) above which ``"auto"`` uses block Jacobi. 0.1
+        (was 1): at c·m/k = 0.13 Jacobi needs ~28 iterations against ~17 with the factor, but
+        at 800 µm one costs 0.05 s against 0.19 s; 400 µm, 1/s: 298 against 348 s, 200 µm:
+        equal (``docs/decisions/solver.md``, "Fourth session").
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
     grip : str
@@ -159,7 +162,7 @@ class SolverOptions:
     stop_separated: bool = True
     backend: str = "auto"
     iteration: str = "auto"
-    jacobi_mass_ratio: float = 1.0
+    jacobi_mass_ratio: float = 0.1
     initial_velocity: str = "strain_rate"
     grip: str = "clamped"
 
