@@ -52,7 +52,10 @@ def register(app: typer.Typer) -> None:
         out.mkdir(parents=True, exist_ok=True)
         store, model, report = out / "store", out / "model.json", out / "report"
         steps = [
-            ("simulate the campaign", ["campaign", "run", str(spec), "--store", str(store)]
+            # --new-store: a store left by an earlier version (other solver defaults, so another
+            # spec digest) is set aside instead of stopping the demo; the same spec resumes.
+            ("simulate the campaign", ["campaign", "run", str(spec), "--store", str(store),
+                                       "--new-store"]
              + ([] if workers is None else ["--workers", str(workers)])),
             ("summary of nominal strength", ["campaign", "summary", str(store),
                                              "--csv", str(out / "summary.csv")]),

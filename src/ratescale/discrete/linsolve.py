@@ -36,6 +36,7 @@ class Factor:
         self.shape = A.shape
         self._chol = None
         self._lu = None
+        self._columns = None  # (indptr, column of every entry) of the last pattern
         self.refactor(A, reuse=False)
 
     def refactor(self, A: sp.spmatrix, reuse: bool = True) -> None:
@@ -51,7 +52,7 @@ class Factor:
         self._scale = 1.0 / np.sqrt(d)
         # S A S entry by entry on A's own pattern (two sparse products cost more than the
         # assembly at 800 µm, and could drop entries, changing the pattern CHOLMOD analysed).
-        col = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+        col = self._column_of_entries(A.indptr)
         As = sp.csc_matrix((A.data * self._scale[A.indices] * self._scale[col],
                             A.indices, A.indptr), shape=A.shape)
         if self.backend == "cholmod":
@@ -64,6 +65,15 @@ class Factor:
         else:
             self._lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A",
                                  options={"SymmetricMode": True}, diag_pivot_thresh=0.1)
+
+    def _column_of_entries(self, indptr: np.ndarray) -> np.ndarray:
+        """Column index of every stored entry; kept while the pattern stays (0.5 s at 800 µm,
+        where every refactorisation has the same pattern)."""
+        cached = self._columns
+        if cached is None or not np.array_equal(cached[0], indptr):
+            cached = (indptr.copy(), np.repeat(np.arange(indptr.size - 1), np.diff(indptr)))
+            self._columns = cached
+        return cached[1]
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve A x = b."""
