@@ -37,12 +37,12 @@ from ratescale.discrete.options import SolverOptions
 from ratescale.meso.structure import Mesostructure
 
 BETA = 0.25
-# Inverse-iteration solves for the lowest-mode estimate: first factor, later refactorisations.
 #: Ground springs s·M added to the static matrix of :meth:`Integrator.static_stiffness_bound`,
 #: s relative to the median body's k/m: they remove the rigid modes of free fragments and, being
 #: extra stiffness, keep the bound an upper bound; they add ~1e-8·(D/l)² of the intact
 #: specimen's axial stiffness.
 _STATIC_SHIFT = 1e-8
+# Inverse-iteration solves for the lowest-mode estimate: first factor, later refactorisations.
 _MODE_ITERATIONS_FIRST = 12
 _MODE_ITERATIONS = 2
 GAMMA = 0.5
@@ -173,8 +173,7 @@ class Integrator:
         return State(0.0, u, v, np.zeros(self.n_dof), ls, strain, traction, f_int)
 
     def _effective(self, dt: float, omega) -> sp.csr_matrix:
-        w = assemble.stiffness_weights(self.meso, self.law.stiffness, omega)
-        return self.pattern.matrix(w, mass_factor(dt))
+        return self.pattern.matrix(self._weights(omega), mass_factor(dt))
 
     @functools.cached_property
     def _free_mass(self) -> sp.csr_matrix:
@@ -212,17 +211,22 @@ class Integrator:
 
     def refactor(self, dt: float, omega) -> None:
         """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
+        self._factorize(lambda: self._effective(dt, omega))
+        self._factor_dt = dt
+        self._factor_stale = False
+        self._update_lowest_mode()
+
+    def _factorize(self, assemble_matrix) -> None:
+        """Factorise the matrix ``assemble_matrix()`` into the stored factor (reusing CHOLMOD's
+        analysis), counted and timed (assembly included) in the statistics."""
         start = time.perf_counter()
-        A = self._effective(dt, omega)
+        A = assemble_matrix()
         if self._factor is None:
             self._factor = factorize(A, self.options.backend)
         else:
             self._factor.refactor(A)
-        self._factor_dt = dt
-        self._factor_stale = False
         self.stats.factorizations += 1
         self.stats.factor_seconds += time.perf_counter() - start
-        self._update_lowest_mode()
 
     def _update_lowest_mode(self) -> None:
         """Estimate ω₁², the lowest eigenvalue of K_ff x = ω² M_ff x at the factor's damage.
@@ -427,17 +431,10 @@ class Integrator:
         The factor of K_eff is reused for this matrix (no second factor in memory) and is
         rebuilt by the next step that needs it.
         """
-        start = time.perf_counter()
         w = self._weights(omega)
-        A = self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k)
-        if self._factor is None:
-            self._factor = factorize(A, self.options.backend)
-        else:
-            self._factor.refactor(A)
+        self._factorize(lambda: self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k))
         self._factor_stale = True
         self._factor_fresh_at = None
-        self.stats.factorizations += 1
-        self.stats.factor_seconds += time.perf_counter() - start
         g = np.zeros(self.n_dof)
         g[pulled] = 1.0
 
@@ -586,7 +583,7 @@ class _BlockJacobi:
 
     def mass_ratio(self, dt: float) -> float:
         """Median over bodies of c·m/k_translation with c = 1/(βΔt²), undamaged stiffness."""
-        return self.mass_over_k / (BETA * dt * dt)
+        return self.mass_over_k * mass_factor(dt)
 
     def prepare(self, dt: float, weights: np.ndarray) -> None:
         """Build (or update) P⁻¹ for step ``dt`` and the facet weights (3m,) of its committed
