@@ -7,13 +7,15 @@ per rate, writes ``benchmarks/results/simulate.json``.
 
     python benchmarks/bench_simulate.py [--sizes 50,100,200,400,800] [--rates 1,1e4]
                                         [--seed 1] [--timeout 900] [--max-strain X]
-                                        [--threads 1] [--note TEXT]
+                                        [--threads 1] [--option KEY=VALUE ...] [--note TEXT]
 
 ``--max-strain`` truncates the runs (for a partial measurement of the largest sizes); the table
 then says so. ``--threads`` sets ``SolverOptions.blas_threads`` (BLAS, OpenMP and numba threads
 of the one run; campaigns run one realization per core with 1). Timings come from a 2-core
-machine often shared with other work, and CHOLMOD's solves are bound by memory bandwidth: a
+machine often shared with other work, and the sparse solves are bound by memory bandwidth: a
 second simulation on the other core makes an 800 µm solve ~1.5x slower. Say which in ``--note``.
+``--option backend=cholmod`` (repeatable) sets any other ``SolverOptions`` field; numbers and
+true/false are parsed as JSON, everything else is a string.
 """
 
 from __future__ import annotations
@@ -34,10 +36,11 @@ from ratescale.discrete.realization import build_realization
 from ratescale.discrete.simulate import simulate
 D, rate, seed, max_strain = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 threads = int(sys.argv[5])
+extra = json.loads(sys.argv[6])
 t0 = time.perf_counter()
 meso, law, info = build_realization(size=D, seed=seed)
 t_geo = time.perf_counter() - t0
-opts = SolverOptions(blas_threads=threads)
+opts = SolverOptions(blas_threads=threads).replace(**extra)
 if max_strain != "none":
     opts = opts.replace(max_strain=float(max_strain))
 r = simulate(meso, law, rate, opts)
@@ -47,10 +50,11 @@ print("RESULT " + json.dumps(s, default=float))
 """
 
 
-def run_case(D, rate, seed, timeout, max_strain, threads=1):
+def run_case(D, rate, seed, timeout, max_strain, threads=1, options=None):
     try:
         out = subprocess.run([sys.executable, "-c", CHILD, str(D), str(rate), str(seed),
-                              "none" if max_strain is None else str(max_strain), str(threads)],
+                              "none" if max_strain is None else str(max_strain), str(threads),
+                              json.dumps(options or {})],
                              capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"timed_out": True}
@@ -58,6 +62,16 @@ def run_case(D, rate, seed, timeout, max_strain, threads=1):
         if line.startswith("RESULT "):
             return json.loads(line[7:])
     return {"error": out.stderr.strip().splitlines()[-1] if out.stderr else "no result"}
+
+
+def _parse_option(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise SystemExit(f"--option {text!r}: expected KEY=VALUE")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
 
 
 def main() -> None:
@@ -69,8 +83,11 @@ def main() -> None:
     ap.add_argument("--max-strain", type=float, default=None)
     ap.add_argument("--name", default="simulate")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="another SolverOptions field, e.g. backend=cholmod (repeatable)")
     ap.add_argument("--note", default="2-core machine shared with other engineers' tests")
     args = ap.parse_args()
+    options = dict(_parse_option(text) for text in args.option)
     sizes = [float(s) * 1e-6 for s in args.sizes.split(",")]
     rates = [float(r) for r in args.rates.split(",")]
     rows = []
@@ -78,7 +95,8 @@ def main() -> None:
           f"{'facts':>5} {'wall s':>8} {'RSS GB':>6} {'sigma_N MPa':>11}  note")
     for rate in rates:
         for D in sizes:
-            res = run_case(D, rate, args.seed, args.timeout, args.max_strain, args.threads)
+            res = run_case(D, rate, args.seed, args.timeout, args.max_strain, args.threads,
+                           options)
             res.update(size_m=D, rate=rate)
             rows.append(res)
             if "nominal_strength_pa" in res:
@@ -100,7 +118,7 @@ def main() -> None:
             print(f"rate {rate:g}/s: wall time ~ bodies^{slope:.2f}")
     path = save(args.name, {"cases": rows, "time_exponent_vs_bodies": fits,
                             "seed": args.seed, "max_strain": args.max_strain,
-                            "threads": args.threads, "note": args.note})
+                            "threads": args.threads, "options": options, "note": args.note})
     print(f"wrote {path}")
 
 

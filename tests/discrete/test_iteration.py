@@ -112,6 +112,26 @@ def test_auto_iteration_gives_the_same_curve_as_the_factor(rate):
     if rate == 1e4:
         assert b.info["jacobi_steps"] > 0.9 * b.info["steps"]
         assert b.info["factorizations"] == 0
+    for r in (a, b):
+        assert r.summary()["stop_reason"] == "softened"
+
+
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_a_factor_that_makes_no_progress_is_rebuilt(precision):
+    # This specimen, once broken, used to be stepped at 2 ns until max_steps with a
+    # single-precision factor: every longer step stalled at a residual of 1 on the factor of
+    # the intact specimen, which the lowest-mode reuse rule still accepted. Both precisions now
+    # stop like the double-precision run (~680 steps) with the same strength.
+    from ratescale.discrete import pardiso
+
+    if precision == "single" and not pardiso.available():
+        pytest.skip("single precision needs MKL PARDISO")
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    r = simulate(meso, law, 1.0, SolverOptions(factor_precision=precision, max_steps=3000))
+    s = r.summary()
+    assert s["stop_reason"] == "softened" and s["steps"] < 1000
+    assert r.nominal_strength == pytest.approx(123.568e6, rel=1e-4)
 
 
 def test_fused_kernel_equals_sparse_products_and_law():
@@ -142,6 +162,20 @@ def test_fused_kernel_equals_sparse_products_and_law():
     assert np.allclose(trial.omega, trial_ref.omega, rtol=1e-9, atol=1e-12)
     assert np.any(trial.omega > omega0)  # the check covers damage growth, not only elasticity
     assert np.allclose(f_int, f_ref, rtol=1e-9, atol=1e-9 * np.abs(f_ref).max())
+    # Split into ranges (one per thread): the same strains, tractions and history bit for bit,
+    # the forces to the rounding of the changed summation order.
+    from ratescale.discrete.law import _fused_kernel
+
+    args = (u, np.ascontiguousarray(dofs, np.int64), blocks, weight, state.e_n_max,
+            state.e_t_max, state.omega, law.ft, law.Kt, law.n_t, law.E0, law.alpha, law.eta,
+            law.mu, law.psi0)
+    one = _fused_kernel(*args, 1)
+    np.testing.assert_array_equal(one[5], f_int)
+    for chunks in (2, 3):
+        split = _fused_kernel(*args, chunks)
+        for a, b in zip(split[:5], one[:5]):
+            np.testing.assert_array_equal(a, b)
+        assert np.allclose(split[5], one[5], rtol=0, atol=1e-14 * np.abs(one[5]).max())
 
 
 def test_block_jacobi_update_equals_a_fresh_build():

@@ -110,21 +110,32 @@ def test_nominal_stress_equals_volume_average_of_fabric_stress(meso):
     assert np.sum(w * t) == pytest.approx(expected, rel=1e-10)
 
 
-@pytest.mark.parametrize("backend", ["splu", "cholmod", "auto"])
-def test_factorize_backends_solve(backend):
+def _skip_unless_available(backend):
+    from ratescale.discrete import pardiso
     from ratescale.discrete.linsolve import cholmod_available
 
     if backend == "cholmod" and not cholmod_available():
         # CHOLMOD is optional by design: the Makefile installs it only where apt is usable
         # (root); elsewhere the solver falls back to SuperLU, which the other cases still test.
         pytest.skip("optional CHOLMOD back-end (scikit-sparse) not installed on this machine")
+    if backend == "pardiso" and not pardiso.available():
+        pytest.skip("optional MKL PARDISO back-end (the mkl wheel) not installed on this machine")
+
+
+def _lattice_matrix():
     meso = cubic_lattice((4, 4, 3), 5e-6)
     free = np.arange(6 * meso.n_bodies)
-    A = assemble.EffectivePattern(meso, free).matrix(
+    return assemble.EffectivePattern(meso, free).matrix(
         assemble.stiffness_weights(meso, np.array([530e9, 90e9, 90e9])), 1e16)
+
+
+@pytest.mark.parametrize("backend", ["splu", "cholmod", "pardiso", "auto"])
+def test_factorize_backends_solve(backend):
+    _skip_unless_available(backend)
+    A = _lattice_matrix()
     x = RNG.normal(size=A.shape[0])
     b = A @ x
-    fac = factorize(A, backend)
+    fac = factorize(A, backend, "double")
     # Backward error (what a stable factorisation guarantees), then the forward error that the
     # condition number of this mixed translation/rotation matrix allows.
     r = A @ fac.solve(b) - b
@@ -132,6 +143,65 @@ def test_factorize_backends_solve(backend):
     np.testing.assert_allclose(fac.solve(b), x, rtol=0, atol=1e-5 * np.abs(x).max())
     fac.refactor(A * 2.0)
     assert np.linalg.norm(A @ (2.0 * fac.solve(b)) - b) <= 1e-12 * np.linalg.norm(b)
+    # Several right-hand sides at once: each column solved to the same backward error.
+    B = np.column_stack([b, -3.0 * b, A @ RNG.normal(size=b.size)])
+    X = fac.solve(B)
+    assert X.shape == B.shape
+    for k in range(B.shape[1]):
+        assert np.linalg.norm(2.0 * A @ X[:, k] - B[:, k]) <= 1e-12 * np.linalg.norm(B[:, k])
+
+
+def test_single_precision_factor_is_a_float32_solve():
+    # Backward error of a float32 Cholesky: a small multiple of n·ε32 ‖A‖‖x‖ on the scaled
+    # (unit-diagonal) matrix; ε32 = 6e-8, n = 288 here. Far above double's, far below what a
+    # preconditioner of the Newmark iteration tolerates.
+    _skip_unless_available("pardiso")
+    A = _lattice_matrix()
+    x = RNG.normal(size=A.shape[0])
+    b = A @ x
+    single = factorize(A, "pardiso", "single")
+    double = factorize(A, "pardiso", "double")
+    assert single.precision == "single" and single.solve(b).dtype == np.float64
+    rel = np.linalg.norm(A @ single.solve(b) - b) / np.linalg.norm(b)
+    rel_double = np.linalg.norm(A @ double.solve(b) - b) / np.linalg.norm(b)
+    assert rel_double < 1e-13 < 1e-9 < rel < 288 * 6e-8
+    assert factorize(A, "pardiso", "auto").precision == "single"
+    assert factorize(A, "pardiso").precision == "double"  # the default of the function
+
+
+def test_single_precision_needs_pardiso():
+    from ratescale.errors import InputError
+
+    A = _lattice_matrix()
+    with pytest.raises(InputError, match="single"):
+        factorize(A, "splu", "single")
+    with pytest.raises(InputError, match="precision"):
+        factorize(A, "splu", "half")
+    assert factorize(A, "splu").precision == "double"
+
+
+def test_pardiso_rejects_an_indefinite_matrix():
+    _skip_unless_available("pardiso")
+    A = _lattice_matrix().tolil()
+    A[0, 1] = A[1, 0] = 2.0 * np.sqrt(A[0, 0] * A[1, 1])  # |a01| > sqrt(a00 a11)
+    for precision in ("double", "single"):  # single first retries in double, then fails too
+        with pytest.raises(np.linalg.LinAlgError, match="PARDISO"):
+            factorize(A.tocsc(), "pardiso", precision)
+
+
+def test_single_precision_falls_back_to_double_on_a_nearly_singular_matrix():
+    # A nearly static network (mass term ~1e-10 of the stiffness scale, c = 1e9): float32
+    # meets a zero pivot in the nearly free rigid modes; the factor is redone in double.
+    _skip_unless_available("pardiso")
+    meso = cubic_lattice((4, 4, 3), 5e-6)
+    free = np.arange(6 * meso.n_bodies)
+    A = assemble.EffectivePattern(meso, free).matrix(
+        assemble.stiffness_weights(meso, np.array([530e9, 90e9, 90e9])), 1e9)
+    fac = factorize(A, "pardiso", "single")
+    x = RNG.normal(size=A.shape[0])
+    b = A @ x
+    assert np.linalg.norm(A @ fac.solve(b) - b) <= 1e-12 * np.linalg.norm(b)
+    assert fac.precision == "double"
 
 
 def test_factorize_rejects_unknown_backend():

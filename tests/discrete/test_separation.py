@@ -88,14 +88,22 @@ def test_fully_damaged_cut_carries_nothing(specimen):
     assert broken < 1e-4 * intact
 
 
-def test_factor_is_rebuilt_after_the_bound(specimen):
+def test_bound_has_its_own_factor(specimen):
     meso, law, integ, dofs, pulled = specimen
     state = integ.initial_state()
+    first = integ._step(state, 2e-6, jacobi=False)
+    assert first.state is not None
+    step_factor = integ._factor
+    count = integ.stats.factorizations
     integ.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
-    before = integ.stats.factorizations
-    outcome = integ._step(state, 2e-6, jacobi=False)
-    assert outcome.state is not None
-    assert integ.stats.factorizations == before + 1  # K_eff again, not the static matrix
+    assert integ.stats.factorizations == count + 1
+    assert integ._static_factor is not step_factor and integ._static_factor.precision == "double"
+    # The step factor of K_eff is untouched: the next step of the same Δt reuses it and
+    # converges as the first one did.
+    again = integ._step(state, 2e-6, jacobi=False)
+    assert integ.stats.factorizations == count + 1
+    assert again.state is not None and again.iterations == first.iterations
+    np.testing.assert_array_equal(again.state.u, first.state.u)
 
 
 def test_separated_stop_keeps_the_strength():

@@ -31,6 +31,10 @@ def simulate_cmd(
                                   help="Rerun with half the time step; report the change of σ_N."),
     uniform_field: bool = typer.Option(False, "--uniform-field", help="h = 1 on every facet."),
     dt_scale: float = typer.Option(1.0, "--dt-scale", help="Multiplies the automatic time step."),
+    threads: int = typer.Option(1, "--threads",
+                                help="Threads of the sparse factorisation and solves (1: one "
+                                     "core, as campaigns run; 2 on a 2-core machine makes a "
+                                     "large quasi-static run ~1.6x faster)."),
 ) -> None:
     """Simulate one specimen in uniaxial tension (discrete model, implicit dynamics)."""
     import json
@@ -51,7 +55,9 @@ def simulate_cmd(
         from ratescale.discrete.material import load_material
 
         mat = load_material(material)
-    options = SolverOptions(dt_scale=dt_scale)
+    if threads < 1:
+        raise InputError(f"--threads {threads} must be at least 1")
+    options = SolverOptions(dt_scale=dt_scale, blas_threads=threads)
     meso, law, info = build_realization(size=(D, D, parse_size(thickness)), seed=seed,
                                         l_min=parse_size(lmin), material=mat,
                                         uniform_field=uniform_field)

@@ -131,6 +131,7 @@ class EffectivePattern:
                                       minlength=self.nnz)
         self._weights = None
         self._stiffness_data = None
+        self._buffer = None
 
     def _add_facets(self, data: np.ndarray, facets, weights: np.ndarray) -> None:
         """data += the blocks Bᵀ diag(weights) B of ``facets`` (weights (k, 3))."""
@@ -142,8 +143,15 @@ class EffectivePattern:
         else:  # a few facets: no pass over the whole data array
             np.add.at(data, slot[keep], local[keep])
 
-    def matrix(self, weights: np.ndarray, mass_factor: float) -> sp.csc_matrix:
-        """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``."""
+    def matrix(self, weights: np.ndarray, mass_factor: float,
+               reuse_buffer: bool = False) -> sp.csc_matrix:
+        """K_eff (k × k, CSC, fixed pattern) for facet weights (3m,) and c = ``mass_factor``.
+
+        With ``reuse_buffer`` the values are written into one array kept by the pattern, which
+        the next such call overwrites: for a caller that factorises the matrix at once (at
+        800 µm a fresh 100 MB array per refactorisation cost ~0.9 s in page faults inside a
+        long run, against 0.05 s for the whole assembly in a fresh process).
+        """
         w = np.asarray(weights, dtype=float).reshape(-1, 3)
         changed = changed_facets(None if self._stiffness_data is None else self._weights, w)
         if changed is None:
@@ -152,5 +160,11 @@ class EffectivePattern:
         elif changed.size:
             self._add_facets(self._stiffness_data, changed, w[changed] - self._weights[changed])
         self._weights = w.copy()
-        data = self._stiffness_data + mass_factor * self._mass_data
+        if reuse_buffer:
+            if self._buffer is None:
+                self._buffer = np.empty(self.nnz)
+            data = np.multiply(self._mass_data, mass_factor, out=self._buffer)
+            data += self._stiffness_data
+        else:
+            data = self._stiffness_data + mass_factor * self._mass_data
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))

@@ -248,8 +248,10 @@ class FacetLaw:
         """Strains, tractions, trial history and internal forces from the DOFs in one pass.
 
         The same numbers as ``e = B u``, :meth:`evaluate`, ``f = Bᵀ(A l t)`` (to rounding), in
-        one serial loop over the facets that reads each facet's strain block once: at 800 µm
-        the two sparse products alone stream ~150 MB per iteration, this ~50 MB.
+        one loop over the facets that reads each facet's strain block once: at 800 µm the two
+        sparse products alone stream ~150 MB per iteration, this ~50 MB. With more than one
+        numba thread (and at least ``PARALLEL_MIN_FACETS`` facets) the facets are split into one
+        contiguous range per thread, each with its own force vector.
 
         Parameters
         ----------
@@ -275,10 +277,12 @@ class FacetLaw:
         if m and not (0 <= dofs.min() and dofs.max() < u.size):
             # numba does not check bounds: a short u would be read (and forces written) past it
             raise InputError(f"facet DOFs reach {dofs.max()} but u has {u.size} entries")
-        strain, traction, en, et, om, f_int = _fused_kernel(
-            np.ascontiguousarray(u, dtype=np.float64), dofs, blocks, weight, state.e_n_max,
-            state.e_t_max, state.omega, self.ft, self.Kt, self.n_t, self.E0, self.alpha,
-            self.eta, self.mu, self.psi0)
+        args = (np.ascontiguousarray(u, dtype=np.float64), dofs, blocks, weight, state.e_n_max,
+                state.e_t_max, state.omega, self.ft, self.Kt, self.n_t, self.E0, self.alpha,
+                self.eta, self.mu, self.psi0)
+        threads = numba.get_num_threads()
+        chunks = threads if m >= PARALLEL_MIN_FACETS else 1
+        strain, traction, en, et, om, f_int = _fused_kernel(*args, chunks)
         return strain, traction, FacetState(en, et, om), f_int
 
     def evaluate_reference(
@@ -405,18 +409,11 @@ def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi
     return traction, en_new, et_new, om_new
 
 
-@numba.njit(cache=True, fastmath=False, error_model="numpy")
-def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta,
-                  mu, psi0):
-    """e = B u, the law and f = Bᵀ(w t) facet by facet (serial: the force scatter would race)."""
-    m = dofs.shape[0]
-    strain = np.empty((m, 3))
-    traction = np.empty((m, 3))
-    en_new = np.empty(m)
-    et_new = np.empty(m)
-    om_new = np.empty(m)
-    f_int = np.zeros(u.shape[0])
-    for k in range(m):
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _fused_range(start, stop, u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0,
+                 alpha, eta, mu, psi0, strain, traction, en_new, et_new, om_new, f_int):
+    """e = B u, the law and f += Bᵀ(w t) for the facets start..stop-1."""
+    for k in range(start, stop):
         for a in range(3):
             acc = 0.0
             for c in range(12):
@@ -429,4 +426,27 @@ def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, 
         t2 = weight[k] * traction[k, 2]
         for c in range(12):
             f_int[dofs[k, c]] += blocks[k, 0, c] * t0 + blocks[k, 1, c] * t1 + blocks[k, 2, c] * t2
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
+def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta,
+                  mu, psi0, chunks):
+    """e = B u, the law and f = Bᵀ(w t) facet by facet, in ``chunks`` contiguous ranges of
+    facets (one per thread), each scattering into its own force vector (a shared one would
+    race); the vectors are summed in range order, so the result depends on ``chunks`` but not
+    on the scheduling. One chunk is the plain serial pass."""
+    m = dofs.shape[0]
+    strain = np.empty((m, 3))
+    traction = np.empty((m, 3))
+    en_new = np.empty(m)
+    et_new = np.empty(m)
+    om_new = np.empty(m)
+    partial = np.zeros((chunks, u.shape[0]))
+    for j in numba.prange(chunks):
+        _fused_range(j * m // chunks, (j + 1) * m // chunks, u, dofs, blocks, weight, en_old,
+                     et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0, strain, traction,
+                     en_new, et_new, om_new, partial[j])
+    f_int = partial[0].copy()
+    for j in range(1, chunks):
+        f_int += partial[j]
     return strain, traction, en_new, et_new, om_new, f_int

@@ -23,6 +23,7 @@ Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ 
 from __future__ import annotations
 
 import functools
+import os
 import time
 from dataclasses import dataclass
 
@@ -150,14 +151,20 @@ class Integrator:
         # Time of the state whose committed damage the factor was built at (or will be, once
         # the step that rebuilt it is accepted); None when unknown.
         self._factor_fresh_at = None
-        # True once the factor holds a matrix other than K_eff (the static bound below).
-        self._factor_stale = False
+        # Double-precision factor of the static matrix of static_stiffness_bound (own one: the
+        # K_eff factor may be single precision, and keeping it saves a refactorisation).
+        self._static_factor = None
+        # Set by a factor-path attempt that made no progress at all with a factor built at
+        # older damage: the next factor-path attempt rebuilds it first.
+        self._factor_outdated = False
         self._pattern = None
         self._blocks, dofs = strain_blocks(meso)
         self._dofs = np.ascontiguousarray(dofs, dtype=np.int64)
-        # The one-pass strain/law/force kernel is serial; with more threads the law's parallel
-        # kernel between two sparse products is used instead.
-        self._fused = (hasattr(law, "evaluate_with_forces") and options.blas_threads == 1)
+        # The one-pass strain/law/force kernel is serial; with more threads it still runs alone
+        # on one core, and the solver's threads use the others (numba's parallel law kernel
+        # between two sparse products would compete with them for the cores).
+        self._fused = (hasattr(law, "evaluate_with_forces")
+                       and os.environ.get("RATESCALE_UNFUSED") is None)
         self._jacobi = _BlockJacobi(meso, self._blocks, self.free, self._weights(None))
 
     # -- setup -------------------------------------------------------------------------------
@@ -173,7 +180,7 @@ class Integrator:
         return State(0.0, u, v, np.zeros(self.n_dof), ls, strain, traction, f_int)
 
     def _effective(self, dt: float, omega) -> sp.csr_matrix:
-        return self.pattern.matrix(self._weights(omega), mass_factor(dt))
+        return self.pattern.matrix(self._weights(omega), mass_factor(dt), reuse_buffer=True)
 
     @functools.cached_property
     def _free_mass(self) -> sp.csr_matrix:
@@ -211,22 +218,23 @@ class Integrator:
 
     def refactor(self, dt: float, omega) -> None:
         """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
-        self._factorize(lambda: self._effective(dt, omega))
+        self._factor = self._factorize(self._factor, lambda: self._effective(dt, omega),
+                                       self.options.factor_precision)
         self._factor_dt = dt
-        self._factor_stale = False
         self._update_lowest_mode()
 
-    def _factorize(self, assemble_matrix) -> None:
-        """Factorise the matrix ``assemble_matrix()`` into the stored factor (reusing CHOLMOD's
-        analysis), counted and timed (assembly included) in the statistics."""
+    def _factorize(self, factor, assemble_matrix, precision: str):
+        """Factorise ``assemble_matrix()`` into ``factor`` (reusing its symbolic analysis) or a
+        new factor when it is None; counted and timed (assembly included) in the statistics."""
         start = time.perf_counter()
         A = assemble_matrix()
-        if self._factor is None:
-            self._factor = factorize(A, self.options.backend)
+        if factor is None:
+            factor = factorize(A, self.options.backend, precision)
         else:
-            self._factor.refactor(A)
+            factor.refactor(A)
         self.stats.factorizations += 1
         self.stats.factor_seconds += time.perf_counter() - start
+        return factor
 
     def _update_lowest_mode(self) -> None:
         """Estimate ω₁², the lowest eigenvalue of K_ff x = ω² M_ff x at the factor's damage.
@@ -317,10 +325,11 @@ class Integrator:
 
     def _step(self, state: State, dt: float, jacobi: bool) -> StepOutcome:
         opts = self.options
-        if not jacobi and (self._factor is None or self._factor_stale
+        if not jacobi and (self._factor is None or self._factor_outdated
                            or not self._factor_fits(dt)):
             self.refactor(dt, state.law_state.omega)
             self._factor_fresh_at = state.t
+            self._factor_outdated = False
         c = mass_factor(dt)
         u_tilde = state.u + dt * state.v + (0.5 - BETA) * dt * dt * state.a
         v_tilde = state.v + (1.0 - GAMMA) * dt * state.a
@@ -354,6 +363,7 @@ class Integrator:
             if _stalled(history, opts.stall_window, opts.stall_ratio):
                 self.stats.iterations += it
                 self.stats.stalls += 1
+                self._check_progress(history, state, jacobi)
                 return StepOutcome(None, it, residual, "stalled")
             if it == opts.refactor_iterations and not jacobi and not (
                     self._factor_fresh_at is not None and self._factor_dt == dt
@@ -391,7 +401,20 @@ class Integrator:
             last_step = new_free - u[f]
             u[f] = new_free
         self.stats.iterations += opts.max_iterations
+        self._check_progress(history, state, jacobi)
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
+
+    def _check_progress(self, history: list, state: State, jacobi: bool) -> None:
+        """After a failed factor-path attempt: if its residual never fell below a tenth of the
+        first one and the factor was built at older damage, the factor is useless for the
+        network as it is now (a specimen broken since, whose lowest mode the reuse rule still
+        takes as intact), not the step too long; the retry rebuilds it. Stalls of a step that
+        is merely too long for a localisation fall far below the first residual and keep it.
+        Without this a broken 40 µm specimen was stepped at 2 ns, each longer step stalling
+        on the factor of the intact one, until ``max_steps``."""
+        fresh = self._factor_fresh_at == state.t
+        if not jacobi and not fresh and history and min(history) > 0.1 * history[0]:
+            self._factor_outdated = True
 
     def _direction(self, R: np.ndarray, dt: float, omega, jacobi: bool) -> np.ndarray:
         if jacobi:
@@ -428,13 +451,15 @@ class Integrator:
         make K_ff definite when fragments float free; they only stiffen it, so the value stays
         an upper bound. The secant floor ``assemble.MIN_SECANT`` does the same.
 
-        The factor of K_eff is reused for this matrix (no second factor in memory) and is
-        rebuilt by the next step that needs it.
+        The matrix has its own factor, always in double precision (the bound must be exact,
+        and the ground springs are 1e-8 of the stiffness, below single precision's rounding),
+        beside the factor of K_eff, which stays valid.
         """
         w = self._weights(omega)
-        self._factorize(lambda: self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k))
-        self._factor_stale = True
-        self._factor_fresh_at = None
+        self._static_factor = self._factorize(
+            self._static_factor,
+            lambda: self.pattern.matrix(w, _STATIC_SHIFT / self._jacobi.mass_over_k,
+                                        reuse_buffer=True), "double")
         g = np.zeros(self.n_dof)
         g[pulled] = 1.0
 
@@ -442,7 +467,7 @@ class Integrator:
             return self.BT @ (w * (self.B @ x))
 
         u = g.copy()
-        u[self.free] = -self._factor.solve(stiffness(g)[self.free])
+        u[self.free] = -self._static_factor.solve(stiffness(g)[self.free])
         self.stats.solves += 1
         return float(np.sum(stiffness(u)[pulled]))
 

@@ -21,7 +21,8 @@ from typing import Any, Mapping
 
 from ratescale.errors import InputError
 
-_BACKENDS = ("auto", "cholmod", "splu")
+_BACKENDS = ("auto", "pardiso", "cholmod", "splu")
+_PRECISIONS = ("auto", "double", "single")
 _ITERATIONS = ("auto", "modified_newton", "pcg")
 _INITIAL = ("strain_rate", "rest")
 _ENERGY = ("step", "first")
@@ -60,10 +61,11 @@ class SolverOptions:
         iteration's value and ‖f‖·‖u_{n+1} − u_n‖) or ``"first"`` (the first iteration's only,
         the OAS convention).
     blas_threads : int
-        Threads for BLAS/OpenMP (threadpoolctl) and for the numba facet-law kernel inside the
-        run; 0 leaves them as they are. One thread is 5x faster on a loaded 2-core machine
-        (busy-waiting OpenBLAS and numba threads), and campaigns run one realization per core
-        anyway.
+        Threads of the sparse factorisation and solves (MKL/OpenMP, CHOLMOD's BLAS) and of the
+        fused facet pass inside the run; numpy's own BLAS stays at one thread (its idle threads
+        would spin beside the solver's). 0 leaves every pool as it is. Campaigns run one
+        realization per core with 1; a single large run on an idle 2-core machine gains from 2
+        (800 µm, 1/s: 490 s with 2, see ``docs/solver.md``).
     start : str
         Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
         scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).
@@ -112,8 +114,15 @@ class SolverOptions:
         without this a broken quasi-static specimen rings for tens of µs at nanosecond steps
         (``docs/decisions/solver.md``, "Fourth session").
     backend : str
-        Sparse factorisation: ``"auto"`` (CHOLMOD when importable, else SuperLU), ``"cholmod"``
-        or ``"splu"``.
+        Sparse factorisation: ``"auto"`` (MKL PARDISO when ``libmkl_rt`` loads, else CHOLMOD
+        when importable, else SuperLU), ``"pardiso"``, ``"cholmod"`` or ``"splu"``
+        (:mod:`ratescale.discrete.linsolve`).
+    factor_precision : str
+        Precision of the stored factor of K_eff and its solves: ``"auto"`` (single with PARDISO,
+        double otherwise), ``"double"`` or ``"single"`` (PARDISO only). The residual stays in
+        double, so single precision can cost iterations, not accuracy: 400 µm, 1/s, 8 998
+        against 8 854 iterations, 199 against 286 s, σ_N 85.53 against 85.51 MPa. The static
+        bound of ``stop_separated`` always uses a double-precision factor.
     iteration : str
         ``"auto"`` (default: block-Jacobi-preconditioned iterations, no factorisation, in steps
         whose mass term dominates — median c·m/k ≥ ``jacobi_mass_ratio`` — and the factor in
@@ -161,6 +170,7 @@ class SolverOptions:
     stop_strain_factor: float = 1.2
     stop_separated: bool = True
     backend: str = "auto"
+    factor_precision: str = "auto"
     iteration: str = "auto"
     jacobi_mass_ratio: float = 0.1
     initial_velocity: str = "strain_rate"
@@ -204,7 +214,8 @@ class SolverOptions:
         if not self.stop_strain_factor >= 1:
             raise InputError(
                 f"solver option stop_strain_factor={self.stop_strain_factor!r} must be >= 1")
-        for name, allowed in (("backend", _BACKENDS), ("iteration", _ITERATIONS),
+        for name, allowed in (("backend", _BACKENDS), ("factor_precision", _PRECISIONS),
+                              ("iteration", _ITERATIONS),
                               ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START),
                               ("grip", _GRIPS)):
             if getattr(self, name) not in allowed:

@@ -99,10 +99,12 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
 
     import numba
 
+    from ratescale.discrete import pardiso
     from ratescale.discrete.linsolve import cholmod_available
 
-    # Load CHOLMOD (and the system BLAS it links) first: threadpoolctl only limits the thread
-    # pools of libraries that are loaded when the limit is entered.
+    # Load MKL, CHOLMOD (and the system BLAS it links) first: threadpoolctl only limits the
+    # thread pools of libraries that are loaded when the limit is entered.
+    pardiso.available()
     cholmod_available()
     with contextlib.ExitStack() as stack:
         try:
@@ -111,9 +113,15 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
             pass
         else:
             stack.enter_context(threadpool_limits(limits=options.blas_threads))
+            # numpy's and scipy's own OpenBLAS only see the iteration's small vector work
+            # (Anderson, norms): their idle threads would spin beside the solver's and take its
+            # cores (400 µm, 1/s, two threads: a PARDISO solve 5.8 ms with them at one thread,
+            # 47 ms without).
+            stack.enter_context(threadpool_limits(limits={"libscipy_openblas": 1}))
         # The facet-law kernel's idle numba threads spin like OpenBLAS's do: on a loaded 2-core
         # machine one thread made a 200 µm quasi-static run 1.6x faster (218 s -> 139 s, same
-        # σ_N to 4e-8; docs/decisions/solver.md).
+        # σ_N to 4e-8; docs/decisions/solver.md). With more, the strain/law/force pass splits
+        # its facets into one range per thread.
         numba_threads = numba.get_num_threads()
         numba.set_num_threads(min(options.blas_threads, numba.config.NUMBA_NUM_THREADS))
         stack.callback(numba.set_num_threads, numba_threads)
