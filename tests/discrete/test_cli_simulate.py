@@ -36,6 +36,22 @@ def test_simulate_bad_rate_is_one_line_exit_2(capsys):
     assert len(err) == 1 and "strain rate" in err[0]
 
 
+def test_simulate_threads(capsys):
+    rc = main(["simulate", "--size", "40um", "--rate", "1e4", "--threads", "0"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--threads" in err[0]
+    # Two threads: the same run (with more facets than PARALLEL_MIN_FACETS the facet pass is
+    # split into two ranges and the forces differ from one thread's by rounding only).
+    results = []
+    for threads in ("1", "2"):
+        assert main(["simulate", "--size", "40um", "--rate", "1e4", "--seed", "3", "--json",
+                     "--threads", threads]) == 0
+        results.append(json.loads(capsys.readouterr().out))
+    assert results[1]["nominal_strength_pa"] == pytest.approx(
+        results[0]["nominal_strength_pa"], rel=1e-6)
+
+
 def test_load_result_rejects_other_files(tmp_path):
     from ratescale.errors import ModelFileError
     from ratescale.report.result_file import load_result

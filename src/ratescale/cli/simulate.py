@@ -32,9 +32,9 @@ def simulate_cmd(
     uniform_field: bool = typer.Option(False, "--uniform-field", help="h = 1 on every facet."),
     dt_scale: float = typer.Option(1.0, "--dt-scale", help="Multiplies the automatic time step."),
     threads: int = typer.Option(1, "--threads",
-                                help="Threads of the sparse factorisation and solves (1: one "
-                                     "core, as campaigns run; 2 on a 2-core machine makes a "
-                                     "large quasi-static run ~1.6x faster)."),
+                                help="Threads of the sparse solver and the facet pass (1: one "
+                                     "core, as campaigns run; 2 made an 800 µm quasi-static run "
+                                     "1.4x faster on a 2-core machine, 698 -> 490 s)."),
 ) -> None:
     """Simulate one specimen in uniaxial tension (discrete model, implicit dynamics)."""
     import json
