@@ -151,4 +151,9 @@ class SymmetricFactor:
                 pass
 
     def __del__(self):
-        self.release()
+        # At interpreter shutdown numpy and ctypes may already be torn down; the process's
+        # memory goes with it anyway.
+        try:
+            self.release()
+        except Exception:
+            pass
