@@ -125,7 +125,10 @@ def test_a_factor_that_makes_no_progress_is_rebuilt(precision):
     from ratescale.discrete import pardiso
 
     if precision == "single" and not pardiso.available():
-        pytest.skip("single precision needs MKL PARDISO")
+        # MKL is a dependency on x86-64 only; elsewhere the solver runs CHOLMOD or SuperLU in
+        # double precision, which the "double" case tests.
+        pytest.skip("no MKL PARDISO on this machine (the mkl wheel is x86-64 only), and "
+                    "single precision exists only with it")
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
     law = FacetLaw.build(default_material(), meso.facet_length)
     r = simulate(meso, law, 1.0, SolverOptions(factor_precision=precision, max_steps=3000))

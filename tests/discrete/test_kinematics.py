@@ -119,7 +119,9 @@ def _skip_unless_available(backend):
         # (root); elsewhere the solver falls back to SuperLU, which the other cases still test.
         pytest.skip("optional CHOLMOD back-end (scikit-sparse) not installed on this machine")
     if backend == "pardiso" and not pardiso.available():
-        pytest.skip("optional MKL PARDISO back-end (the mkl wheel) not installed on this machine")
+        # MKL is a dependency on x86-64 only (no wheel elsewhere); there the solver falls back
+        # to CHOLMOD or SuperLU, which the other cases still test.
+        pytest.skip("MKL PARDISO back-end absent: the mkl wheel exists for x86-64 only")
 
 
 def _lattice_matrix():

@@ -24,10 +24,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete import pardiso
+from ratescale.discrete.options import BACKENDS, PRECISIONS
 from ratescale.errors import InputError
-
-BACKENDS = ("auto", "pardiso", "cholmod", "splu")
-PRECISIONS = ("auto", "double", "single")
 
 
 @numba.njit(cache=True)
@@ -110,7 +108,7 @@ class Factor:
         lower = self._lower
         if not (reuse and self._pardiso is not None and lower is not None
                 and np.array_equal(lower[0], A.indptr) and np.array_equal(lower[1], A.indices)):
-            col = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+            col = self._column_of_entries(A.indptr)
             keep = np.flatnonzero(A.indices >= col)
             rows, cols = A.indices[keep], col[keep]
             indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=A.shape[0]))])

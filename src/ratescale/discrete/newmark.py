@@ -23,7 +23,6 @@ Convergence (both): ‖R‖ ≤ tol·F_ref with F_ref the larger of ‖f_int‖ 
 from __future__ import annotations
 
 import functools
-import os
 import time
 from dataclasses import dataclass
 
@@ -160,11 +159,9 @@ class Integrator:
         self._pattern = None
         self._blocks, dofs = strain_blocks(meso)
         self._dofs = np.ascontiguousarray(dofs, dtype=np.int64)
-        # The one-pass strain/law/force kernel is serial; with more threads it still runs alone
-        # on one core, and the solver's threads use the others (numba's parallel law kernel
-        # between two sparse products would compete with them for the cores).
-        self._fused = (hasattr(law, "evaluate_with_forces")
-                       and os.environ.get("RATESCALE_UNFUSED") is None)
+        # The one-pass strain/law/force kernel (one range of facets per numba thread); laws
+        # without it go through two sparse products around ``evaluate``.
+        self._fused = hasattr(law, "evaluate_with_forces")
         self._jacobi = _BlockJacobi(meso, self._blocks, self.free, self._weights(None))
 
     # -- setup -------------------------------------------------------------------------------
@@ -363,11 +360,10 @@ class Integrator:
             if _stalled(history, opts.stall_window, opts.stall_ratio):
                 self.stats.iterations += it
                 self.stats.stalls += 1
-                self._check_progress(history, state, jacobi)
+                self._check_progress(history, state, dt, jacobi)
                 return StepOutcome(None, it, residual, "stalled")
             if it == opts.refactor_iterations and not jacobi and not (
-                    self._factor_fresh_at is not None and self._factor_dt == dt
-                    and abs(self._factor_fresh_at - state.t) <= 1e-9 * dt):
+                    self._factor_dt == dt and self._factor_built_at(state.t, dt)):
                 # Slow contraction: rebuild the preconditioner at the current secant and Δt,
                 # unless it was already built at this step's committed damage and Δt (by this
                 # step's start or by the previous step's rebuild): rebuilding then buys little.
@@ -401,10 +397,10 @@ class Integrator:
             last_step = new_free - u[f]
             u[f] = new_free
         self.stats.iterations += opts.max_iterations
-        self._check_progress(history, state, jacobi)
+        self._check_progress(history, state, dt, jacobi)
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
 
-    def _check_progress(self, history: list, state: State, jacobi: bool) -> None:
+    def _check_progress(self, history: list, state: State, dt: float, jacobi: bool) -> None:
         """After a failed factor-path attempt: if its residual never fell below a tenth of the
         first one and the factor was built at older damage, the factor is useless for the
         network as it is now (a specimen broken since, whose lowest mode the reuse rule still
@@ -412,9 +408,13 @@ class Integrator:
         is merely too long for a localisation fall far below the first residual and keep it.
         Without this a broken 40 µm specimen was stepped at 2 ns, each longer step stalling
         on the factor of the intact one, until ``max_steps``."""
-        fresh = self._factor_fresh_at == state.t
-        if not jacobi and not fresh and history and min(history) > 0.1 * history[0]:
+        if (not jacobi and not self._factor_built_at(state.t, dt) and history
+                and min(history) > 0.1 * history[0]):
             self._factor_outdated = True
+
+    def _factor_built_at(self, t: float, dt: float) -> bool:
+        """Whether the factor was built with the committed damage of the state at time ``t``."""
+        return self._factor_fresh_at is not None and abs(self._factor_fresh_at - t) <= 1e-9 * dt
 
     def _direction(self, R: np.ndarray, dt: float, omega, jacobi: bool) -> np.ndarray:
         if jacobi:

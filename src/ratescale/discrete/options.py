@@ -21,8 +21,9 @@ from typing import Any, Mapping
 
 from ratescale.errors import InputError
 
-_BACKENDS = ("auto", "pardiso", "cholmod", "splu")
-_PRECISIONS = ("auto", "double", "single")
+#: Sparse back-ends and factor precisions (validated here and by ``linsolve.factorize``).
+BACKENDS = ("auto", "pardiso", "cholmod", "splu")
+PRECISIONS = ("auto", "double", "single")
 _ITERATIONS = ("auto", "modified_newton", "pcg")
 _INITIAL = ("strain_rate", "rest")
 _ENERGY = ("step", "first")
@@ -214,7 +215,7 @@ class SolverOptions:
         if not self.stop_strain_factor >= 1:
             raise InputError(
                 f"solver option stop_strain_factor={self.stop_strain_factor!r} must be >= 1")
-        for name, allowed in (("backend", _BACKENDS), ("factor_precision", _PRECISIONS),
+        for name, allowed in (("backend", BACKENDS), ("factor_precision", PRECISIONS),
                               ("iteration", _ITERATIONS),
                               ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START),
                               ("grip", _GRIPS)):

@@ -95,15 +95,12 @@ class SymmetricFactor:
         iparm[34] = 1   # zero-based indices
         self._iparm = iparm
         self._live = False
-        self._call(_ANALYSIS, np.zeros(1, self.dtype), np.zeros(1, self.dtype), 1)
+        self._call(_ANALYSIS)
         self._live = True
 
-    def factor(self, data: np.ndarray | None = None) -> None:
-        """Numeric factorisation for the values ``data`` on the analysed pattern (None: the
-        values already written into :attr:`values`)."""
-        if data is not None:
-            self._data[:] = data
-        self._call(_FACTOR, np.zeros(1, self.dtype), np.zeros(1, self.dtype), 1)
+    def factor(self) -> None:
+        """Numeric factorisation of the values written into :attr:`values`."""
+        self._call(_FACTOR)
 
     @property
     def values(self) -> np.ndarray:
@@ -119,12 +116,11 @@ class SymmetricFactor:
         x = x.astype(np.float64, copy=False)
         return x[:, 0].copy() if one else np.ascontiguousarray(x)
 
-    @property
-    def factor_nonzeros(self) -> int:
-        """Nonzeros of the factor (PARDISO's count, after the analysis)."""
-        return int(self._iparm[17])
-
-    def _call(self, phase: int, b: np.ndarray, x: np.ndarray, nrhs: int) -> None:
+    def _call(self, phase: int, b: np.ndarray | None = None, x: np.ndarray | None = None,
+              nrhs: int = 1) -> None:
+        """One PARDISO call; the phases without right-hand sides get placeholders."""
+        if b is None:
+            b = x = np.zeros(1, self.dtype)
         c_int = ctypes.c_int32
         error = c_int(0)
         self._lib.pardiso(
@@ -146,7 +142,7 @@ class SymmetricFactor:
         if self._live:
             self._live = False
             try:
-                self._call(_RELEASE, np.zeros(1, self.dtype), np.zeros(1, self.dtype), 1)
+                self._call(_RELEASE)
             except PardisoError:
                 pass
 
