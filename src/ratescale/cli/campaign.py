@@ -10,7 +10,10 @@ from typing import Optional
 
 import typer
 
+from ratescale.cli.usage import UsageGroup
+
 campaign_app = typer.Typer(
+    cls=UsageGroup,
     help="Run a grid of simulations (sizes × rates × realizations) into a resumable store; "
          "show its status and its statistics.",
     no_args_is_help=True,

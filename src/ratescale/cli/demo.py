@@ -70,7 +70,9 @@ def register(app: typer.Typer) -> None:
             if _RATES in args:  # predict at the rates the model was calibrated at
                 args[args.index(_RATES)] = _model_rates(model)
             typer.secho(f"\n[{k}/{len(steps)}] {title}: ratescale {' '.join(args)}", bold=True)
-            root(args=args, standalone_mode=False)
+            status = root(args=args, standalone_mode=False)
+            if status:  # a step that ends with typer.Exit (e.g. an interrupted campaign)
+                raise typer.Exit(status)
         typer.secho(f"\ndemo finished in {time.perf_counter() - start:.0f} s", bold=True)
         typer.echo(f"report: {(report / 'index.html').resolve()}")
         typer.echo(f"model:  {model.resolve()}")

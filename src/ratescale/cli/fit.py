@@ -92,7 +92,7 @@ def register(app: typer.Typer) -> None:
         model: Optional[str] = typer.Option(
             None, "--model", help="Calibrated model file; default: fit the store's means now."),
     ) -> None:
-        """Figures of the paper (Figs. 5-10 analogues, rate effect, localisation) + index.html."""
+        """Figures of the paper (Figures 5-10 analogues, rate effect, localisation) + index.html."""
         from ratescale.campaign.store import open_store
         from ratescale.report.html import write_report
 

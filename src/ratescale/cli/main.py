@@ -2,7 +2,9 @@
 
 Each sub-command lives in its own module of this package and registers itself through
 ``register(app)``; heavy imports happen inside the commands so that ``--help`` is fast.
-User errors (:class:`ratescale.errors.RatescaleError`) become one line on stderr and exit 2.
+User errors (:class:`ratescale.errors.RatescaleError`) become one line on stderr and exit 2;
+usage errors (missing, unknown or malformed arguments) print typer's usage line and error
+line, or the help, on stderr and exit 2.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import sys
 import typer
 
 from ratescale import __version__
+from ratescale.cli.usage import UsageGroup
 from ratescale.errors import RatescaleError
 
 app = typer.Typer(
@@ -21,9 +24,14 @@ app = typer.Typer(
         "simulate specimens with a discrete mesoscale model, run campaigns, calibrate the "
         "rate-dependent finite weakest-link model and predict strength distributions."
     ),
+    cls=UsageGroup,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Click's plain help, for every command and group (they inherit it): typer's rich help
+    # panel shows a value type after every option, so flags read `--json <bool>`, while the
+    # plain formatter leaves flags bare. Usage errors are then plain text too.
+    rich_markup_mode=None,
 )
 
 
@@ -55,22 +63,15 @@ _register_all()
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     try:
-        app(args=argv, standalone_mode=False)
+        # Standalone mode: typer prints its usage errors and help itself and exits 2. Their
+        # classes are those of the click that typer vendors, not of the `click` package, so
+        # code here that catches "click" exceptions misses them and they end in a traceback.
+        app(args=argv, prog_name="ratescale")
     except RatescaleError as err:
         typer.echo(f"ratescale: error: {err}", err=True)
         return 2
-    except typer.Exit as ex:
-        return ex.exit_code
-    except typer.Abort:
-        typer.echo("ratescale: aborted", err=True)
-        return 130
-    except Exception as err:  # click usage errors arrive here in non-standalone mode
-        import click
-
-        if isinstance(err, click.ClickException):
-            err.show()
-            return err.exit_code
-        raise
+    except SystemExit as done:  # how standalone mode ends every run, successful or not
+        return done.code or 0
     return 0
 
 
