@@ -1,4 +1,5 @@
-"""VTU round trips (read back with meshio) and the mid-plane cut of the facets."""
+"""VTU round trips (read back with VTK's own XML reader and with meshio) and the mid-plane cut
+of the facets."""
 
 from __future__ import annotations
 
@@ -52,17 +53,84 @@ def test_cells_vtu_reads_back_as_closed_outward_polyhedra(meso, tmp_path):
     polys = [faces for block in reader.cells for faces in block.data]
     assert all(block.type.startswith("polyhedron") for block in reader.cells)
     assert len(polys) == meso.n_bodies
-    vols = np.sort([_polyhedron_volume(reader.points, faces) for faces in polys])
-    np.testing.assert_allclose(vols, np.sort(meso.volume), rtol=1e-9)
     data = _cell_data(path)
-    np.testing.assert_array_equal(data["volume"], meso.volume)
-    np.testing.assert_array_equal(data["body"], np.arange(meso.n_bodies))
-    np.testing.assert_array_equal(data["nucleus"].reshape(-1, 3), meso.nuclei)
+    body = data["body"]
+    # cells are written in ascending vertex count; ``body`` is a permutation back to bodies
+    np.testing.assert_array_equal(np.sort(body), np.arange(meso.n_bodies))
+    vols = np.array([_polyhedron_volume(reader.points, faces) for faces in polys])
+    np.testing.assert_allclose(vols, meso.volume[body], rtol=1e-9)
+    np.testing.assert_array_equal(data["volume"], meso.volume[body])
+    np.testing.assert_array_equal(data["nucleus"].reshape(-1, 3), meso.nuclei[body])
     on = np.zeros(meso.n_bodies, int)
     for idx in meso.on_face.values():
         on[idx] += 1
-    np.testing.assert_array_equal(data["on_face"], on)
+    np.testing.assert_array_equal(data["on_face"], on[body])
     assert on.max() == 3  # the corners
+
+
+def test_cells_vtu_reads_back_with_meshio(meso, tmp_path):
+    path = write_cells_vtu(tmp_path / "cells.vtu", meso, {"nucleus": meso.nuclei})
+    mesh = meshio.read(path)
+    assert sum(len(b.data) for b in mesh.cells) == meso.n_bodies
+    assert len(mesh.cells) > 1  # several vertex counts: the case meshio splits into blocks
+    for name in ("body", "volume", "on_face", "nucleus"):
+        assert [len(d) for d in mesh.cell_data[name]] == [len(b.data) for b in mesh.cells]
+    # the data sit on their own cells: each block's volumes are its polyhedra's volumes
+    for block, vol, body in zip(mesh.cells, mesh.cell_data["volume"], mesh.cell_data["body"]):
+        assert block.type == f"polyhedron{np.unique(np.hstack(block.data[0])).size}"
+        geo = [_polyhedron_volume(mesh.points, faces) for faces in block.data]
+        np.testing.assert_allclose(geo, vol, rtol=1e-9)
+        np.testing.assert_array_equal(vol, meso.volume[body])
+
+
+def _vtk_read(path):
+    vtk = pytest.importorskip("vtk")
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    return vtk, reader.GetOutput()
+
+
+def _vtk_cell_measures(vtk, grid, which: str) -> np.ndarray:
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    sizes = vtk.vtkCellSizeFilter()
+    sizes.SetInputData(grid)
+    sizes.Update()
+    return vtk_to_numpy(sizes.GetOutput().GetCellData().GetArray(which))
+
+
+def test_cells_vtu_reads_back_with_vtk(meso, tmp_path):
+    path = write_cells_vtu(tmp_path / "cells.vtu", meso, {"nucleus": meso.nuclei})
+    vtk, grid = _vtk_read(path)
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    n = meso.n_bodies
+    assert grid.GetNumberOfCells() == n
+    assert {grid.GetCellType(k) for k in range(n)} == {vtk.VTK_POLYHEDRON}
+    vol = _vtk_cell_measures(vtk, grid, "Volume")
+    # the cells tile the specimen: their volumes (VTK's own) sum to D L b
+    assert vol.sum() == pytest.approx(float(np.prod(meso.size)), rel=1e-9)
+    assert vol.min() > 0  # outward faces everywhere
+    cd = grid.GetCellData()
+    for name in ("body", "volume", "on_face", "nucleus"):
+        assert cd.GetArray(name).GetNumberOfTuples() == n
+    np.testing.assert_allclose(vol, vtk_to_numpy(cd.GetArray("volume")), rtol=1e-9)
+    body = vtk_to_numpy(cd.GetArray("body"))
+    np.testing.assert_array_equal(vtk_to_numpy(cd.GetArray("nucleus")), meso.nuclei[body])
+
+
+def test_facets_vtu_reads_back_with_vtk(meso, tmp_path):
+    h = np.linspace(0.5, 1.5, meso.n_facets)
+    path = write_facets_vtu(tmp_path / "facets.vtu", meso, {"h": h})
+    vtk, grid = _vtk_read(path)
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    assert grid.GetNumberOfCells() == meso.n_facets
+    area = _vtk_cell_measures(vtk, grid, "Area")
+    np.testing.assert_allclose(area, meso.facet_area, rtol=1e-9,
+                               atol=1e-9 * np.median(meso.facet_area))
+    np.testing.assert_array_equal(vtk_to_numpy(grid.GetCellData().GetArray("h")), h)
 
 
 def test_facets_vtu_reads_back_with_meshio(meso, tmp_path):

@@ -3,6 +3,9 @@
 Strengths are sampled from a known model (the statistics module); each record carries a
 stress-strain curve (linear to the peak, then softening) and facet fields whose damage sits in
 a band of known width around x1 = D/2 (wider at higher rates, as in the paper's Fig. 6).
+Realization 0 of each cell has the facets of its real mesostructure (generated from the task's
+seed, as the solver does), so that the report can draw it; the others have 600 random
+centroids (cheap, enough for the localisation measures).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import numpy as np
 from ratescale.campaign.spec import spec_from_mapping
 from ratescale.campaign.store import create_store
 from ratescale.campaign.tasks import TaskOutcome, make_tasks
+from ratescale.meso.geometry import generate
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
 TRUTH = RateDependentWeakestLink(
@@ -23,8 +27,16 @@ BAND = {1.0: 0.1, 1e4: 0.3, 1e5: 1.0}
 E_MOD = 300e9
 
 
-def _fields(size, rate, rng, n=600):
-    c = rng.uniform(0, 1, (n, 3)) * [size, size, 10e-6]
+def _centroids(task, spec, rng, n=600):
+    if task.realization == 0:
+        meso = generate((task.size_m, task.size_m, spec.thickness), spec.l_min,
+                        np.random.default_rng(task.seed))
+        return meso.facet_centroid
+    return rng.uniform(0, 1, (n, 3)) * [task.size_m, task.size_m, spec.thickness]
+
+
+def _fields(c, size, rate, rng):
+    n = c.shape[0]
     half = 0.5 * BAND[rate] * size
     inside = np.abs(c[:, 0] - size / 2) <= half
     damage = np.where(inside, rng.uniform(0.2, 1.0, n), 0.0)
@@ -48,11 +60,12 @@ def build_store(path, sizes=("50um", "100um", "200um"), rates=(1.0, 1e4, 1e5),
         stress = np.where(strain <= e_peak, E_MOD * strain,
                           sigma * np.exp(-(strain - e_peak) / (0.3 * e_peak)))
         curves = {"time_s": strain / t.rate_per_s, "strain": strain, "stress_pa": stress}
+        fields = (_fields(_centroids(t, spec, rng), t.size_m, t.rate_per_s, rng)
+                  if t.keep_fields else None)
         outcome = TaskOutcome(task=t, ok=True,
                               summary={"nominal_strength_pa": sigma, "strain_at_peak": e_peak},
-                              curves=curves, fields=_fields(t.size_m, t.rate_per_s, rng)
-                              if t.keep_fields else None,
-                              error=None, traceback=None, log="", wall_s=0.01, cpu_s=0.01, host="test",
-                              pid=1, started_utc="2026-12-12T00:00:00+00:00")
+                              curves=curves, fields=fields, error=None, traceback=None, log="",
+                              wall_s=0.01, cpu_s=0.01, host="test", pid=1,
+                              started_utc="2026-12-12T00:00:00+00:00")
         store.write_outcome(outcome)
     return store

@@ -16,7 +16,8 @@ from report_store import BAND, build_store  # noqa: E402
 from ratescale.report.html import mean_curve, write_report  # noqa: E402
 from ratescale.stats import calibrate as cal  # noqa: E402
 
-FIGURES = ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig7_mean_size_effect.png",
+FIGURES = ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig6_damage_final.png",
+           "fig7_mean_size_effect.png",
            "fig8_rve_size.png", "fig9_rve_statistics.png", "fig10_std_size_effect.png",
            "rate_effect.png", "localisation.png")
 
@@ -82,9 +83,10 @@ def test_localisation_recovers_the_built_band_widths(store):
         f = store.fields(100e-6, rate, 0)
         loc = localisation(f["facet_centroid"], f["damage_at_peak"], 100e-6)
         # Damage uniform in a band of width band*D: 80 % of it lies in 0.8*band*D, up to the
-        # sampling of 600 facets (binomial sd of the count in the band ~ sqrt(n p)).
+        # sampling of n facets (binomial sd of the count in the band ~ sqrt(n p)).
+        n = f["damage_at_peak"].size
         assert loc.relative_band_width == pytest.approx(0.8 * band, rel=0.25, abs=0.03)
-        assert loc.damaged_fraction == pytest.approx(band, abs=4 * np.sqrt(band / 600) + 1e-9)
+        assert loc.damaged_fraction == pytest.approx(band, abs=4 * np.sqrt(band / n) + 1e-9)
 
 
 def test_mean_curve_of_identical_curves_is_that_curve():

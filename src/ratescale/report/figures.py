@@ -96,44 +96,45 @@ def stress_strain(curves: dict, path) -> pathlib.Path:
     return _save(fig, path)
 
 
-def damage_maps(maps: list, path, threshold: float = 0.0) -> pathlib.Path:
-    """Fig. 6: damage at peak of one specimen size across rates (facet centroids, x1-x2).
+def damage_maps(maps: list, path, max_columns: int = 5, when: str = "at peak") -> pathlib.Path:
+    """Fig. 6: damage on the mid-plane, one row of panels per size, one panel per rate.
 
     Parameters
     ----------
     maps : list of dict
-        Each with ``rate`` (1/s), ``size`` (m), ``centroid`` (m, 3) in m, ``damage`` (m,).
-        The facets of the whole thickness are projected on the x1-x2 plane (the specimens
-        are one or two grains thick), damaged facets drawn last so that they stay visible.
+        Each with ``size`` (m), ``rate`` (1/s), ``segments`` (s, 2, 2) endpoints (x1, x2) in m
+        of the facets cut by the mid-plane x3 = b/2, ``damage`` (s,) their damage at peak,
+        ``extent`` (D, L) in m and ``damaged_fraction`` (of all facets).
+    max_columns : int
+        Rates per row; more rates continue on the next row of the same size.
+    when : str
+        Which damage the maps hold, for the titles ("at peak", "at the end of the run").
     """
+    from ratescale.report.figures_meso import draw_segments
+
     plt = _plt()
-    k = len(maps)
-    ncol = min(k, 4)
-    nrow = int(np.ceil(k / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.3 * ncol + 0.6, 3.3 * nrow), squeeze=False,
-                             constrained_layout=True)
-    sc = None
-    for ax, mp in zip(axes.flat, maps):
-        c = np.asarray(mp["centroid"]) * 1e6
-        dmg = np.asarray(mp["damage"])
-        order = np.argsort(dmg)
-        size_pts = 4.0 * (60.0 / max(np.sqrt(c.shape[0]), 1.0)) ** 2 / 9.0
-        sc = ax.scatter(c[order, 0], c[order, 1], c=dmg[order], s=np.clip(size_pts, 0.3, 12),
-                        cmap="inferno_r", vmin=0, vmax=1, linewidths=0)
-        d_um = mp["size"] * 1e6
-        ax.set_xlim(0, d_um)
-        ax.set_ylim(0, d_um)
-        ax.set_aspect("equal")
-        frac = float(np.mean(dmg > threshold))
-        ax.set_title(f"{_rate_label(mp['rate'])}  (damaged {frac:.0%})", fontsize=10)
-        ax.set_xlabel("x₁ (µm), loading axis")
-        ax.set_ylabel("x₂ (µm)")
-    for ax in list(axes.flat)[k:]:
+    sizes = sorted({mp["size"] for mp in maps})
+    rates = sorted({mp["rate"] for mp in maps})
+    ncol = min(len(rates), max_columns)
+    rows_per_size = int(np.ceil(len(rates) / ncol))
+    panel = 3.0
+    fig, axes = plt.subplots(rows_per_size * len(sizes), ncol,
+                             figsize=(panel * ncol + 0.9, (panel + 0.35) * rows_per_size
+                                      * len(sizes)), squeeze=False, constrained_layout=True)
+    for ax in axes.flat:
         ax.set_visible(False)
-    if sc is not None:
-        fig.colorbar(sc, ax=axes, shrink=0.8, label="facet damage ω at peak (-)")
-    size_txt = f"D = {maps[0]['size'] * 1e6:g} µm" if maps else ""
-    fig.suptitle(f"Damage at peak load, {size_txt} (Fig. 6)", fontsize=11)
+    lc = None
+    for mp in maps:
+        k = rates.index(mp["rate"])
+        ax = axes[sizes.index(mp["size"]) * rows_per_size + k // ncol, k % ncol]
+        ax.set_visible(True)
+        lc = draw_segments(ax, mp["segments"], mp["damage"], mp["extent"], panel,
+                           cmap="magma_r", vmin=0.0, vmax=1.0)
+        ax.set_title(f"D = {mp['size'] * 1e6:g} µm, {_rate_label(mp['rate'])}  "
+                     f"(damaged {mp['damaged_fraction']:.0%})", fontsize=9)
+    if lc is not None:
+        fig.colorbar(lc, ax=axes, shrink=0.6, label=f"facet damage ω {when} (-)")
+    fig.suptitle(f"Damage {when} on the mid-plane x₃ = b/2 (Fig. 6)", fontsize=11)
     return _save(fig, path)
 
 

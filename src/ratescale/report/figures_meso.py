@@ -1,7 +1,9 @@
 """Figures of one mesostructure: the facets cut by the mid-plane, coloured by a facet value.
 
-``midplane_segments`` is the geometry (pure numpy, used by the tests); ``plot_midplane`` draws
-it. Matplotlib is imported inside the function with the Agg backend (no display needed).
+``midplane_segments`` is the geometry (pure numpy, used by the tests); ``draw_segments`` draws
+such segments into a matplotlib axis (``plot_midplane`` here, the report's Fig. 6 in
+:mod:`ratescale.report.figures`). Matplotlib is imported inside the functions with the Agg
+backend (no display needed).
 """
 
 from __future__ import annotations
@@ -80,7 +82,6 @@ def plot_midplane(meso, facet_values, path, title: str = "", cmap: str = "viridi
     import matplotlib
 
     matplotlib.use("Agg", force=False)
-    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
     facets, seg = midplane_segments(meso)
@@ -89,9 +90,51 @@ def plot_midplane(meso, facet_values, path, title: str = "", cmap: str = "viridi
     height = max(2.5, min(9.0, width * L / D * 0.92 + 0.6))
     fig = Figure(figsize=(width, height), dpi=150, layout="constrained")
     ax = fig.add_subplot()
-    v = values[facets]
-    lw = float(np.clip(300.0 / max(D, L) * 2.0, 0.25, 2.5))
-    lc = LineCollection(seg * 1e6, array=v, cmap=cmap, linewidths=lw, capstyle="round")
+    lc = draw_segments(ax, seg, values[facets], meso.size[:2], width, cmap, vmin, vmax)
+    ax.set_title(title or f"Facets on the mid-plane x₃ = {meso.size[2] * 0.5e6:g} µm",
+                 fontsize=10)
+    fig.colorbar(lc, ax=ax, label=label, shrink=0.9)
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
+def draw_segments(ax, segments, values, extent, width_in: float, cmap: str = "viridis",
+                  vmin: float | None = None, vmax: float | None = None):
+    """Draw mid-plane segments coloured by a value into ``ax``, with the specimen outline.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    segments : (s, 2, 2) float
+        Endpoints (x1, x2) [m], as from :func:`midplane_segments`.
+    values : (s,) float
+        One value per segment; the largest are drawn last, on top (a crack stays visible
+        where undamaged walls cross it).
+    extent : (2,) float
+        Specimen size (D, L) [m].
+    width_in : float
+        Drawn width of the specimen [inch]; sets the line width to a fixed fraction of the
+        cell spacing, so that small and large specimens look alike.
+    cmap : str
+    vmin, vmax : float, optional
+        Colour range (default: the range of the values).
+
+    Returns
+    -------
+    matplotlib.collections.LineCollection
+        For a colour bar.
+    """
+    from matplotlib.collections import LineCollection
+
+    v = np.asarray(values, dtype=float)
+    order = np.argsort(v, kind="stable")
+    D, L = float(extent[0]) * 1e6, float(extent[1]) * 1e6
+    # about 15 % of the spacing of cell walls (~8 um at l_min = 6 um)
+    lw = float(np.clip(86.0 * width_in / max(D, L), 0.2, 2.5))
+    lc = LineCollection(np.asarray(segments)[order] * 1e6, array=v[order], cmap=cmap,
+                        linewidths=lw, capstyle="round")
     lc.set_clim(vmin if vmin is not None else (v.min() if v.size else 0.0),
                 vmax if vmax is not None else (v.max() if v.size else 1.0))
     ax.add_collection(lc)
@@ -102,10 +145,4 @@ def plot_midplane(meso, facet_values, path, title: str = "", cmap: str = "viridi
     ax.set_aspect("equal")
     ax.set_xlabel("x₁ (µm), loading axis")
     ax.set_ylabel("x₂ (µm)")
-    ax.set_title(title or f"Facets on the mid-plane x₃ = {meso.size[2] * 0.5e6:g} µm",
-                 fontsize=10)
-    fig.colorbar(lc, ax=ax, label=label, shrink=0.9)
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    return lc

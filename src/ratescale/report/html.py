@@ -3,8 +3,9 @@
 :func:`write_report` reads the store (strengths, curves, facet fields), uses a calibrated
 model (a :class:`~ratescale.stats.calibrate.FitResult`, a ``ratescale-model/1`` document, or
 -- when none is given -- a mean-curve fit made on the spot), draws the figures of
-:mod:`ratescale.report.figures` into ``out_dir`` and writes ``index.html`` linking them, with
-the summary table and the fit report. Every figure that the data allow is drawn; one that
+:mod:`ratescale.report.figures` into ``out_dir`` and writes ``index.html`` linking them: it
+opens with what the store holds (:func:`store_description`) and ends with the summary table
+and the fit report. Every figure that the data allow is drawn; one that
 cannot be (no fields kept, no model) is listed with the reason instead of failing the report.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 from ratescale.errors import InputError
 from ratescale.report import figures
 from ratescale.report.localisation import localisation
+from ratescale.report.midplane_maps import midplane_maps
 from ratescale.stats import calibrate as cal
 
 #: Fields loaded per (size, rate) cell for the localisation measures (bounded for speed).
@@ -158,7 +160,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         entries.append(("Mean nominal stress–strain curves (Fig. 5)", None,
                         "no curves in the store"))
 
-    # Fields: localisation per cell and the damage maps of one size (Fig. 6)
+    # Fields: localisation per cell and the mid-plane damage maps (Fig. 6)
     frac = np.full((rates.size, sizes.size), np.nan)
     width = np.full((rates.size, sizes.size), np.nan)
     first_field: dict = {}
@@ -168,30 +170,20 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         for j, d in enumerate(sizes):
             sel = done & np.isclose(t["size_m"], d) & np.isclose(t["rate_per_s"], r)
             fr, wd = [], []
-            for k in np.asarray(t["realization"])[sel][:MAX_FIELDS_PER_CELL]:
+            for k, seed in zip(np.asarray(t["realization"])[sel][:MAX_FIELDS_PER_CELL],
+                               np.asarray(t["seed"])[sel]):
                 f = store.fields(float(d), float(r), int(k))
                 if not f or "damage_at_peak" not in f:
                     continue
                 loc = localisation(f["facet_centroid"], f["damage_at_peak"], float(d))
                 fr.append(loc.damaged_fraction)
                 wd.append(loc.relative_band_width)
-                first_field.setdefault((i, j), f)
+                first_field.setdefault((i, j), (f, int(seed)))
             if fr:
                 frac[i, j] = np.mean(fr)
                 width[i, j] = np.nanmean(wd) if np.isfinite(wd).any() else np.nan
     if first_field:
-        counts = np.bincount([j for _, j in first_field], minlength=sizes.size)
-        # The largest size with fields at the most rates (the paper shows D = 400 um).
-        j_map = max(range(sizes.size), key=lambda j: (counts[j], sizes[j]))
-        maps = [{"rate": float(rates[i]), "size": float(sizes[j_map]),
-                 "centroid": first_field[(i, j_map)]["facet_centroid"],
-                 "damage": first_field[(i, j_map)]["damage_at_peak"]}
-                for i in range(rates.size) if (i, j_map) in first_field]
-        figures.damage_maps(maps, out / "fig6_damage_maps.png")
-        entries.append(("Damage at peak load (Fig. 6)", "fig6_damage_maps.png",
-                        f"One realization of D = {sizes[j_map] * 1e6:g} µm per rate; facet "
-                        "centroids of the whole thickness projected on the x₁–x₂ plane, "
-                        "coloured by the damage at peak."))
+        _damage_maps(store, sizes, rates, first_field, out, entries, notes)
         figures.localisation(sizes, rates, frac, width, out / "localisation.png")
         entries.append(("Damage localisation against rate and size", "localisation.png",
                         "Left: fraction of facets with any damage at peak. Right: width of "
@@ -293,12 +285,111 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     if doc is not None:
         (out / "model.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     index = out / "index.html"
-    index.write_text(_page(store, summary, entries, fit_md, notes, doc is not None),
+    index.write_text(_page(store_description(store.spec, store.manifest, t), summary, entries,
+                           fit_md, notes, doc is not None, str(store.path)),
                      encoding="utf-8")
     return index
 
 
-def _page(store, summary, entries, fit_md, notes, has_model) -> str:
+def _damage_maps(store, sizes, rates, first_field, out, entries, notes) -> None:
+    """Fig. 6: the mid-plane damage of the smallest and largest size at every rate."""
+    spec = store.spec
+    maps, mismatched = midplane_maps(sizes, rates, first_field, spec.thickness, spec.l_min)
+    title = "Damage at peak load (Fig. 6)"
+    if mismatched:
+        notes.append("Fig. 6 leaves out " + ", ".join(f"D = {d * 1e6:g} µm at {r:g}/s"
+                                                      for d, r in mismatched)
+                     + ": the mesostructure generated again from the record's seed does not "
+                     "have the stored facets (a store of another version)")
+    if not maps:
+        entries.append((title, None, "no stored realization's mesostructure could be "
+                                     "generated again from its seed"))
+        return
+    figures.damage_maps(maps, out / "fig6_damage_maps.png")
+    shown = " and ".join(f"{d * 1e6:g} µm" for d in sorted({mp["size"] for mp in maps}))
+    entries.append((title, "fig6_damage_maps.png",
+                    f"One realization of D = {shown} per rate: the facets cut by the "
+                    "mid-plane x₃ = b/2, i.e. the cell walls in that plane, coloured by their "
+                    "damage ω at peak load (darker: more damaged), as in the paper's Fig. 6. "
+                    "The mesostructure is generated again from the record's seed."))
+    final = [dict(mp, damage=mp["damage_final"],
+                  damaged_fraction=mp["damaged_fraction_final"]) for mp in maps
+             if "damage_final" in mp]
+    if final:
+        figures.damage_maps(final, out / "fig6_damage_final.png", when="at the end of the run")
+        entries.append(("Damage at the end of the run (Fig. 6, after the peak)",
+                        "fig6_damage_final.png",
+                        "The same realizations and facets, coloured by their damage when the "
+                        "run stopped: at low rates the localised band of the peak has become "
+                        "one macroscopic crack, at high rates the damage stays spread over the "
+                        "specimen."))
+
+
+_KEPT = {"first": "realization 0 of each cell", "all": "every realization",
+         "none": "no realization"}
+
+
+def _values(values, unit: str, scale: float = 1.0) -> str:
+    return ", ".join(f"{v * scale:g}" for v in values) + f" {unit}"
+
+
+def _when(iso: str | None) -> str:
+    """ISO 8601 (as in the manifest) as "YYYY-MM-DD HH:MM UTC"."""
+    from datetime import datetime, timezone
+
+    try:
+        t = datetime.fromisoformat(str(iso))
+    except ValueError:
+        return str(iso)
+    if t.tzinfo is None:  # the store writes UTC
+        t = t.replace(tzinfo=timezone.utc)
+    return t.astimezone(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
+
+
+def store_description(spec, manifest: dict, table: dict) -> list[str]:
+    """Sentences saying what a store holds: its cells, realizations, writer and dates.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    manifest : dict
+        The store's ``manifest.json``.
+    table : dict
+        :meth:`Store.table` (one row per recorded task).
+    """
+    status = np.asarray(table["status"]).astype(str)
+    n_cells = len(spec.sizes) * len(spec.rates)
+    done = int(np.sum(status == "done"))
+    failed = int(np.sum(status == "failed"))
+    per_cell = np.zeros((len(spec.sizes), len(spec.rates)), int)
+    np.add.at(per_cell, (np.asarray(table["size_index"])[status == "done"],
+                         np.asarray(table["rate_index"])[status == "done"]), 1)
+    complete = int(np.sum(per_cell >= spec.realizations))
+    runs = manifest.get("runs") or []
+    wall = sum(float(r.get("wall_s") or 0.0) for r in runs)
+    return [
+        f"Campaign “{spec.name}”: {len(spec.sizes)} sizes D = {_values(spec.sizes, 'µm', 1e6)}"
+        f" × {len(spec.rates)} strain rates {_values(spec.rates, '/s')} = {n_cells} cells, "
+        f"{spec.realizations} realizations per cell planned ({spec.n_tasks} simulations); "
+        f"specimens D × D × {spec.thickness * 1e6:g} µm, l_min = {spec.l_min * 1e6:g} µm.",
+        f"Recorded: {done} realizations done ({per_cell.min()}–{per_cell.max()} per cell, "
+        f"{complete} of {n_cells} cells complete), {failed} failed; facet fields kept for "
+        f"{_KEPT.get(spec.keep_fields, spec.keep_fields)}.",
+        f"Written by ratescale {manifest.get('package_version', '?')}; created "
+        f"{_when(manifest.get('created_utc'))}, last updated "
+        f"{_when(manifest.get('updated_utc'))}; {len(runs)} campaign "
+        f"run{'s' if len(runs) != 1 else ''}, "
+        f"{_duration(wall)} of wall time in all.",
+    ]
+
+
+def _page(about, summary, entries, fit_md, notes, has_model, store_path) -> str:
     rows = []
     for i, r in enumerate(summary.rates):
         for j, d in enumerate(summary.sizes):
@@ -325,6 +416,7 @@ def _page(store, summary, entries, fit_md, notes, has_model) -> str:
     if has_model:
         links += ' · <a href="model.json">model.json</a>'
     notes_html = "".join(f"<li>{html.escape(n)}</li>" for n in notes)
+    about_html = "".join(f"<li>{html.escape(a)}</li>" for a in about)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>ratescale report</title>
@@ -337,8 +429,9 @@ td:last-child {{ text-align: left; }}
 .cap {{ color: #444; font-size: 0.9em; }} .missing {{ color: #a33; }}
 </style></head><body>
 <h1>ratescale report</h1>
-<p>Store: <code>{html.escape(str(store.path))}</code></p>
-<ul>{notes_html}</ul>
+<p>Store: <code>{html.escape(store_path)}</code></p>
+<ul class=about>{about_html}</ul>
+{f"<ul class=notes>{notes_html}</ul>" if notes_html else ""}
 <h2>Contents</h2><ol>{toc}<li><a href="#summary">Summary table</a></li>
 <li><a href="#fit">Fit report</a></li></ol>
 {''.join(body)}

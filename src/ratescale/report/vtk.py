@@ -1,9 +1,15 @@
 """VTU output of a mesostructure for ParaView: polyhedral cells and facet polygons.
 
 A small VTK XML writer (UnstructuredGrid, inline base64 binary, UInt64 headers): the
-polyhedra use the VTK_POLYHEDRON (42) layout with ``faces``/``faceoffsets`` arrays, which
-ParaView reads and which ``meshio.read`` reads back (the tests do). meshio's own writer would
-need a Python list per polyhedron, too slow for 3 x 10^4 cells.
+polyhedra use the VTK_POLYHEDRON (42) layout with ``faces``/``faceoffsets`` arrays. Both files
+are read by VTK's ``vtkXMLUnstructuredGridReader`` (what ParaView uses) and by ``meshio.read``;
+the tests check both. meshio's own writer would need a Python list per polyhedron, too slow
+for 3 x 10^4 cells.
+
+meshio (5.3) splits polyhedra into blocks by vertex count (``polyhedron10``, ...) in the order
+the counts first appear, but splits the cell data by vertex count in ascending order; the two
+agree only when the cells come in ascending vertex count. ``write_cells_vtu`` therefore writes
+the cells in that order (stable), and the ``body`` array gives each cell's body index.
 """
 
 from __future__ import annotations
@@ -90,7 +96,8 @@ def write_cells_vtu(path, meso, cell_data: dict | None = None) -> pathlib.Path:
         Needs ``meso.cells`` (from ``meso.geometry``).
     cell_data : dict[str, (n,) or (n, k) array], optional
         Per-body values; ``volume`` [m^3], ``body`` (index) and ``on_face`` (number of specimen
-        faces the nucleus lies on) are always written.
+        faces the nucleus lies on) are always written. The cells are written in ascending
+        vertex count (see the module docstring); ``body`` maps each back to its body.
 
     Returns
     -------
@@ -131,11 +138,29 @@ def write_cells_vtu(path, meso, cell_data: dict | None = None) -> pathlib.Path:
     # connectivity: the distinct points of each cell
     key = np.unique(np.repeat(cell, k).astype(np.int64) * c["vertices"].shape[0] + ent)
     conn_cell, conn = key // c["vertices"].shape[0], key % c["vertices"].shape[0]
-    offsets = np.cumsum(np.bincount(conn_cell, minlength=n))
+    n_points = np.bincount(conn_cell, minlength=n)
+    # ascending vertex count, the order in which meshio attaches cell data (module docstring)
+    order = np.argsort(n_points, kind="stable")
+    conn, offsets = _ragged_take(conn, n_points, order)
+    stream, faceoffsets = _ragged_take(stream, per_cell, order)
     cells_xml = (_data_array("connectivity", conn) + _data_array("offsets", offsets)
                  + _data_array("types", np.full(n, VTK_POLYHEDRON, np.uint8))
                  + _data_array("faces", stream) + _data_array("faceoffsets", faceoffsets))
-    return _write_grid(path, c["vertices"], cells_xml, n, data)
+    return _write_grid(path, c["vertices"], cells_xml, n,
+                       {name: values[order] for name, values in data.items()})
+
+
+def _ragged_take(values: np.ndarray, lengths: np.ndarray, order: np.ndarray):
+    """Segments of ``values`` (consecutive, of ``lengths``) concatenated in ``order``.
+
+    Returns the values and the end offset of each segment in the new layout.
+    """
+    starts = np.cumsum(lengths) - lengths
+    taken = lengths[order]
+    ends = np.cumsum(taken)
+    # new position p of segment s maps to old position starts[s] + (p - new start of s)
+    shift = np.repeat(starts[order] - (ends - taken), taken)
+    return values[np.arange(shift.size) + shift], ends
 
 
 def write_facets_vtu(path, meso, facet_data: dict | None = None) -> pathlib.Path:
