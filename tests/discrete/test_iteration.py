@@ -12,6 +12,11 @@ from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.simulate import loading, simulate
 from ratescale.meso.geometry import generate
 
+from _tolerances import iteration_scatter
+
+# Once per available sparse back-end (conftest.py).
+pytestmark = pytest.mark.usefixtures("sparse_backend")
+
 
 def _spd(n, rng, spread=100.0):
     Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
@@ -103,12 +108,14 @@ def test_mass_ratio_scales_as_one_over_dt_squared():
 @pytest.mark.parametrize("rate", [1.0, 1e4])
 def test_auto_iteration_gives_the_same_curve_as_the_factor(rate):
     # Both iterations solve the same Newmark equations to the same tolerance; peak stresses agree
-    # to the tolerance-induced scatter, and the automatic choice used the Jacobi path at 1e4/s.
+    # within the scatter that tolerance allows, and the automatic choice used the Jacobi path at
+    # 1e4/s.
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
     law = FacetLaw.build(default_material(), meso.facet_length)
     a = simulate(meso, law, rate, SolverOptions(iteration="modified_newton"))
     b = simulate(meso, law, rate, SolverOptions(iteration="auto"))
-    assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=2e-3)
+    tol = SolverOptions().tolerance
+    assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=iteration_scatter(tol, a, b))
     if rate == 1e4:
         assert b.info["jacobi_steps"] > 0.9 * b.info["steps"]
         assert b.info["factorizations"] == 0
@@ -116,25 +123,37 @@ def test_auto_iteration_gives_the_same_curve_as_the_factor(rate):
         assert r.summary()["stop_reason"] == "softened"
 
 
+@pytest.fixture(scope="module")
+def breaking_specimen():
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
+    return meso, FacetLaw.build(default_material(), meso.facet_length)
+
+
+@pytest.fixture(scope="module")
+def breaking_reference(breaking_specimen):
+    """The same run with SuperLU in double precision: another library's factor of the same
+    effective matrices, independent of the back-end under test."""
+    return simulate(*breaking_specimen, 1.0, SolverOptions(backend="splu", max_steps=3000))
+
+
 @pytest.mark.parametrize("precision", ["double", "single"])
-def test_a_factor_that_makes_no_progress_is_rebuilt(precision):
+def test_a_factor_that_makes_no_progress_is_rebuilt(precision, sparse_backend, breaking_specimen,
+                                                    breaking_reference):
     # This specimen, once broken, used to be stepped at 2 ns until max_steps with a
     # single-precision factor: every longer step stalled at a residual of 1 on the factor of
-    # the intact specimen, which the lowest-mode reuse rule still accepted. Both precisions now
-    # stop like the double-precision run (~680 steps) with the same strength.
-    from ratescale.discrete import pardiso
-
-    if precision == "single" and not pardiso.available():
-        # MKL is a dependency on x86-64 only; elsewhere the solver runs CHOLMOD or SuperLU in
-        # double precision, which the "double" case tests.
-        pytest.skip("no MKL PARDISO on this machine (the mkl wheel is x86-64 only), and "
-                    "single precision exists only with it")
-    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
-    law = FacetLaw.build(default_material(), meso.facet_length)
-    r = simulate(meso, law, 1.0, SolverOptions(factor_precision=precision, max_steps=3000))
+    # the intact specimen, which the lowest-mode reuse rule still accepted. Every back-end and
+    # precision now stops in ~680 steps with the strength of the reference run.
+    if precision == "single" and sparse_backend != "pardiso":
+        pytest.skip("single precision exists only with MKL PARDISO")
+    r = simulate(*breaking_specimen, 1.0, SolverOptions(factor_precision=precision,
+                                                         max_steps=3000))
     s = r.summary()
     assert s["stop_reason"] == "softened" and s["steps"] < 1000
-    assert r.nominal_strength == pytest.approx(123.568e6, rel=1e-4)
+    ref = breaking_reference
+    assert ref.summary()["stop_reason"] == "softened" and ref.summary()["steps"] < 1000
+    tol = SolverOptions().tolerance
+    assert r.nominal_strength == pytest.approx(ref.nominal_strength,
+                                               rel=iteration_scatter(tol, r, ref))
 
 
 def test_fused_kernel_equals_sparse_products_and_law():

@@ -10,6 +10,9 @@ from ratescale.meso.lattice import cubic_lattice
 
 from _discrete_elastic import ElasticLaw
 
+# Once per available sparse back-end (conftest.py).
+pytestmark = pytest.mark.usefixtures("sparse_backend")
+
 E0, RHO = 530e9, 3260.0
 
 
@@ -45,18 +48,34 @@ def test_elastic_energy_conserved_over_long_run(iteration):
     dt = period / 40
     integ, states = _free_vibration(meso, dt, 20 * period, SolverOptions(iteration=iteration))
     energies = np.array([_energy(integ, s) for s in states])
-    # Average acceleration conserves the energy of a linear system exactly. The issue asks for
-    # <= 0.1 %. With the sparse factor of this linear system the step equations are solved
-    # exactly, so only rounding is left; the block-Jacobi iteration ("auto" takes it at this
-    # mass-dominated Δt) stops at the 1e-5 relative residual, which bounds the drift instead.
-    drift = np.max(np.abs(energies - energies[0])) / energies[0]
-    assert drift <= 1e-3
+    drift = np.abs(energies - energies[0]) / energies[0]
+    # Average acceleration conserves the energy of a linear system exactly when each step's
+    # equations are solved exactly. What a step leaves is the residual r = M a + K u (no
+    # prescribed DOFs here), and then, exactly (from u₁ − u₀ = ½Δt (v₀ + v₁) and
+    # v₁ − v₀ = ½Δt (a₀ + a₁)),
+    #     E₁ − E₀ = ½ (u₁ − u₀)·(r₀ + r₁).
+    # How small r is depends on the iteration and the factor: to rounding with a double
+    # factor, to the iteration tolerance with a single-precision factor (PARDISO's default) or
+    # the block-Jacobi path ("auto" takes it at this mass-dominated Δt). So the test checks the
+    # identity, which holds for every back-end and precision, and the issue's 0.1 % bound.
+    residuals = [integ.M @ s.a + s.f_int for s in states]
+    residual_work = np.concatenate([[0.0], np.cumsum(
+        [0.5 * (b.u - a.u) @ (ra + rb)
+         for a, b, ra, rb in zip(states, states[1:], residuals, residuals[1:])])])
+    # Rounding of the energies and of the residual work: each is a sum over the n DOFs or
+    # facets, accurate to n·ε of the energy (the dot-product bound γ_n), once per step.
+    n_steps, n = len(states) - 1, integ.n_dof
+    rounding = n_steps * n * np.finfo(float).eps
+    assert np.max(np.abs(energies - energies[0] - residual_work)) <= rounding * energies[0]
+    # Each accepted step met ‖r‖ ≤ tol·F_ref, F_ref = max(‖f_int‖, ‖M a‖).
+    for s, r in zip(states[1:], residuals[1:]):
+        f_ref = max(np.linalg.norm(s.f_int), np.linalg.norm(integ.M @ s.a))
+        assert np.linalg.norm(r) <= integ.options.tolerance * f_ref
+    assert drift.max() <= 1e-3
     if iteration == "modified_newton":
         assert integ.stats.jacobi_steps == 0
-        assert drift <= 1e-6  # the scheme's own prediction, much tighter than the requirement
     else:
-        assert integ.stats.jacobi_steps == len(states) - 1
-        assert drift <= 10 * integ.options.tolerance
+        assert integ.stats.jacobi_steps == n_steps
 
 
 def test_time_step_halving_converges_at_second_order():

@@ -19,9 +19,12 @@ from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.simulate import loading, simulate
 from ratescale.meso.geometry import generate
 
+# Once per available sparse back-end (conftest.py).
+pytestmark = pytest.mark.usefixtures("sparse_backend")
+
 
 @pytest.fixture(scope="module")
-def specimen():
+def specimen(sparse_backend):
     meso = generate((50e-6, 50e-6, 10e-6), 6e-6, np.random.default_rng(5))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, 1.0)
@@ -106,6 +109,49 @@ def test_bound_has_its_own_factor(specimen):
     np.testing.assert_array_equal(again.state.u, first.state.u)
 
 
+def _assert_later_stress_within_the_stop_bound(short, full):
+    """What the run that went on did after the separated stop: σ_a stayed within the bound the
+    stop certified (static part + ringing part), and that bound is below σ_N, so σ_N cannot
+    change. The bound is exact arithmetic on the state at the stop (a static solve in double
+    precision and two energy sums), with the damage frozen there; later damage only lowers
+    both parts. Rounding of those sums is ~1e-12 relative, far inside the inequalities."""
+    s = short.summary()
+    sigma_n = s["nominal_strength_pa"]
+    bound = s["separation_static_stress_pa"] + s["separation_ringing_stress_pa"]
+    assert s["separation_static_stress_pa"] < 0.5 * sigma_n
+    assert bound < sigma_n
+    c = full.curves()
+    later = c["time_s"] > short.curves()["time_s"][-1]
+    assert later.any()
+    assert np.max(np.abs(c["stress_pa"][later])) <= bound
+
+
+def test_ringing_bound_is_cauchy_schwarz_on_the_fabric_stress(specimen):
+    # |σ_a(u)| ≤ √(2 W_el(u) S(ω)) for any displacement and damage: with ĝ = 0 and v = 0,
+    # ringing_energy is the elastic energy ½ uᵀK(ω)u, and σ_a the fabric stress of the secant
+    # tractions t = (1 − ω) D e.
+    from ratescale.discrete.kinematics import nominal_stress_weights
+    from ratescale.discrete.newmark import State
+
+    meso, law, integ, dofs, pulled = specimen
+    rng = np.random.default_rng(1)
+    w_sigma = nominal_stress_weights(meso)
+    facet_weight = (meso.facet_area * meso.facet_length)[:, None]
+    for _ in range(5):
+        omega = rng.uniform(0, 1, meso.n_facets) * (rng.random(meso.n_facets) < 0.5)
+        u = rng.standard_normal(6 * meso.n_bodies) * 1e-9
+        zero = np.zeros_like(u)
+        state = State(0.0, u, zero, zero, None, None, None, zero)
+        energy = integ.ringing_energy(state, zero, 0.0, 0.0, omega)
+        stiffness = integ._weights(omega).reshape(-1, 3)
+        traction = stiffness / facet_weight * (integ.B @ u).reshape(-1, 3)
+        sigma = float(np.sum(w_sigma * traction))
+        s_omega = float(np.sum(w_sigma**2 * stiffness / facet_weight**2))
+        # (1 + 1e-12: the three sums round at ~n·ε ≈ 1e-13 relative for these few thousand
+        # facets.)
+        assert abs(sigma) <= np.sqrt(2 * energy * s_omega) * (1 + 1e-12)
+
+
 def test_separated_stop_keeps_the_strength():
     # A long bar with a weaker plane at mid-length: at 1/s it snaps through soon after the peak,
     # long before ε_a reaches 1.2·ε(max).
@@ -119,11 +165,7 @@ def test_separated_stop_keeps_the_strength():
     assert full.summary()["stop_reason"] == "softened"
     assert short.summary()["steps"] < full.summary()["steps"]
     assert short.nominal_strength == full.nominal_strength
-    # What the run that went on did after the separated stop: never back to half the peak.
-    c = full.curves()
-    later = c["time_s"] > short.curves()["time_s"][-1]
-    assert later.any()
-    assert np.max(c["stress_pa"][later]) < 0.5 * full.nominal_strength
+    _assert_later_stress_within_the_stop_bound(short, full)
     # The broken plane is where the damage is.
     assert np.mean(short.fields()["damage_final"][plane]) > 0.5
 
@@ -139,6 +181,4 @@ def test_separated_stop_on_a_random_200um_specimen():
                                 options=SolverOptions(stop_separated=False))
     assert short.summary()["stop_reason"] == "separated"
     assert short.nominal_strength == full.nominal_strength
-    c = full.curves()
-    later = c["time_s"] > short.curves()["time_s"][-1]
-    assert np.max(c["stress_pa"][later]) < 0.5 * full.nominal_strength
+    _assert_later_stress_within_the_stop_bound(short, full)

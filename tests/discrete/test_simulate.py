@@ -11,10 +11,14 @@ from ratescale.errors import ConvergenceError, InputError
 from ratescale.meso.lattice import cubic_lattice
 
 from _discrete_elastic import ElasticLaw
+from _tolerances import iteration_scatter
+
+# Once per available sparse back-end (conftest.py).
+pytestmark = pytest.mark.usefixtures("sparse_backend")
 
 
 @pytest.fixture(scope="module")
-def fast_run():
+def fast_run(sparse_backend):
     # 50 µm at 1e4/s: a few hundred steps, well under a second.
     return simulate_realization(size=50e-6, strain_rate=1e4, seed=11)
 
@@ -88,7 +92,8 @@ def test_pcg_iteration_gives_same_peak():
     law = FacetLaw.build(default_material(), meso.facet_length)
     a = simulate(meso, law, 1e4, SolverOptions())
     b = simulate(meso, law, 1e4, SolverOptions(iteration="pcg"))
-    assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=1e-3)
+    tol = SolverOptions().tolerance
+    assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=iteration_scatter(tol, a, b))
 
 
 def test_convergence_error_says_where():

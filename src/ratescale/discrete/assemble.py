@@ -84,7 +84,7 @@ class EffectivePattern:
     each facet's 12×12 block has a fixed place in the data array. The stiffness part of the data
     is kept between calls, and a call re-adds only the facets whose weights changed (their
     weight change times their blocks): after a few steps of a quasi-static run a few hundred of
-    ~180,000 facets at 800 µm, where the full batched product had cost a third of each
+    ~180,000 facets at 800 µm, where the full batched product costs a third of each
     refactorisation.
 
     Parameters

@@ -153,6 +153,8 @@ class Integrator:
         # Double-precision factor of the static matrix of static_stiffness_bound (own one: the
         # K_eff factor may be single precision, and keeping it saves a refactorisation).
         self._static_factor = None
+        # ĝ of the last static_stiffness_bound: the static response to a unit grip motion.
+        self.static_unit_response = None
         # Set by a factor-path attempt that made no progress at all with a factor built at
         # older damage: the next factor-path attempt rebuilds it first.
         self._factor_outdated = False
@@ -469,7 +471,20 @@ class Integrator:
         u = g.copy()
         u[self.free] = -self._static_factor.solve(stiffness(g)[self.free])
         self.stats.solves += 1
+        self.static_unit_response = u
         return float(np.sum(stiffness(u)[pulled]))
+
+    def ringing_energy(self, state: State, unit_response: np.ndarray, grip_displacement: float,
+                       grip_velocity: float, omega: np.ndarray) -> float:
+        """Energy [J] of the motion about static equilibrium: with u_s = δ·ĝ (``unit_response``
+        ĝ, the static response to a unit grip displacement, at damage ``omega``), u_d = u − u_s
+        and v_d = v − δ̇·ĝ, ½ v_dᵀ M v_d + ½ u_dᵀ K(ω) u_d. With the damage frozen, u_s moves
+        at constant velocity with zero acceleration and u_d is a free vibration that keeps this
+        energy; further damage only removes stiffness."""
+        u_d = state.u - grip_displacement * unit_response
+        v_d = state.v - grip_velocity * unit_response
+        e_d = self.B @ u_d
+        return 0.5 * float(v_d @ (self.M @ v_d)) + 0.5 * float(e_d @ (self._weights(omega) * e_d))
 
     # -- observables -------------------------------------------------------------------------
     def reaction(self, state: State) -> np.ndarray:
@@ -507,7 +522,7 @@ class _Anderson:
 
     The differences live in ring buffers and their Gram matrix is updated one row per
     iteration, so an iteration costs about three passes over ``depth`` vectors (no copies):
-    at depth 16 the earlier stack-and-multiply form cost as much as a facet-law evaluation and
+    at depth 16 stacking the history and multiplying costs as much as a facet-law evaluation and
     two sparse products together.
     """
 

@@ -66,7 +66,7 @@ class SolverOptions:
         fused facet pass inside the run; numpy's own BLAS stays at one thread (its idle threads
         would spin beside the solver's). 0 leaves every pool as it is. Campaigns run one
         realization per core with 1; a single large run on an idle 2-core machine gains from 2
-        (800 µm, 1/s: 490 s with 2, see ``docs/solver.md``).
+        (800 µm, 1/s: 490 s with 2, 698 s with 1; ``docs/solver.md``, "Performance").
     start : str
         Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
         scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).
@@ -79,23 +79,25 @@ class SolverOptions:
         Applied strain per base step (dimensionless).
     damage_increment : float
         Largest damage increase of one facet in one accepted step; larger ones are redone with
-        a shorter step. 0.5 (was 0.2, 0.1 before that): σ_N within 8e-5 at 50 and 100 µm over
-        seeds and unchanged at 200 µm, runs 20–35 % shorter at 1/s from 100 µm on
-        (``docs/decisions/solver.md``, "Fourth session").
+        a shorter step. 0.5: against 0.2, σ_N within 8e-5 at 50 and 100 µm over seeds and
+        unchanged at 200 µm, runs 20–35 % shorter at 1/s from 100 µm on
+        (``docs/decisions/solver.md``, "Damage limit per step").
     damage_increment_after_drop : float
         The same limit once σ_a < ``stop_drop`` · max σ_a (until σ_a climbs back): the peak is
         behind and the run only has to reach the stop strain. 1.0 lifts the damage control
-        there (steps are then limited by convergence alone); 200 µm, 1/s: 1 628 → 934 steps,
-        same σ_N (``docs/decisions/solver.md``).
+        there (steps are then limited by convergence alone); 200 µm, 1/s: 934 steps against
+        1 628 with the limit kept, same σ_N (``docs/decisions/solver.md``, "Damage control
+        after the drop").
     grow_after : int
-        Calm steps after which the step is doubled again (never above ``dt0``). 1 (was 4): with
-        stalled steps given up early a failed growth is cheap, and growing back from a
-        localisation event took ~30 steps at 4 per level (``docs/decisions/solver.md``).
+        Calm steps after which the step is doubled again (never above ``dt0``). 1: with
+        stalled steps given up early a failed growth is cheap, while growing back from a
+        localisation event takes ~30 steps at 4 per level (``docs/decisions/solver.md``,
+        "Growth of Δt").
     grow_wait_max : int
         Each failed attempt to grow doubles the calm steps required before the next one, up
-        to this many. (A cap of 1024 kept the broken 800 µm specimen, and a 200 µm one with
-        early stall detection, at sub-nanosecond steps for thousands of steps, where one
-        cheap failed attempt per 64 steps costs a few per cent.)
+        to this many. A cap of 1024 keeps a broken 800 µm specimen at sub-nanosecond steps
+        for thousands of steps; one cheap failed attempt per 64 steps costs a few per cent
+        (``docs/decisions/solver.md``, "Growth of Δt").
     dt : float or None
         Fixed time step [s]; disables the automatic rule and the damage control (tests, studies).
     max_strain : float
@@ -111,9 +113,10 @@ class SolverOptions:
         network provably cannot carry that stress again before the stop strain: the static
         stiffness bound of :meth:`Integrator.static_stiffness_bound` times the grip
         displacement at ``stop_strain_factor`` · ε(max) stays below ``stop_drop`` · max σ_a ·
-        L·b. The spec's rule would then stop at that strain with the same σ_N (in statics);
-        without this a broken quasi-static specimen rings for tens of µs at nanosecond steps
-        (``docs/decisions/solver.md``, "Fourth session").
+        L·b, and the ringing of the broken specimen about its static response cannot lift σ_a
+        back to σ_N (energy bound; ``docs/solver.md``, "Separation stop"). σ_N is then the one
+        the spec's rule would report; without this a broken quasi-static specimen rings for
+        tens of µs at nanosecond steps (``docs/decisions/solver.md``, "Separation stop").
     backend : str
         Sparse factorisation: ``"auto"`` (MKL PARDISO when ``libmkl_rt`` loads, else CHOLMOD
         when importable, else SuperLU), ``"pardiso"``, ``"cholmod"`` or ``"splu"``
@@ -122,8 +125,9 @@ class SolverOptions:
         Precision of the stored factor of K_eff and its solves: ``"auto"`` (single with PARDISO,
         double otherwise), ``"double"`` or ``"single"`` (PARDISO only). The residual stays in
         double, so single precision can cost iterations, not accuracy: 400 µm, 1/s, 8 998
-        against 8 854 iterations, 199 against 286 s, σ_N 85.53 against 85.51 MPa. The static
-        bound of ``stop_separated`` always uses a double-precision factor.
+        against 8 854 iterations, 199 against 286 s, σ_N 85.53 against 85.51 MPa
+        (``docs/decisions/solver.md``, "Factor precision"). The static bound of
+        ``stop_separated`` always uses a double-precision factor.
     iteration : str
         ``"auto"`` (default: block-Jacobi-preconditioned iterations, no factorisation, in steps
         whose mass term dominates — median c·m/k ≥ ``jacobi_mass_ratio`` — and the factor in
@@ -132,10 +136,10 @@ class SolverOptions:
         preconditioned by the factor).
     jacobi_mass_ratio : float
         Threshold of the median over bodies of c·m/k (c = 1/(βΔt²), k the undamaged
-        translational stiffness of the body) above which ``"auto"`` uses block Jacobi. 0.1
-        (was 1): at c·m/k = 0.13 Jacobi needs ~28 iterations against ~17 with the factor, but
-        at 800 µm one costs 0.05 s against 0.19 s; 400 µm, 1/s: 298 against 348 s, 200 µm:
-        equal (``docs/decisions/solver.md``, "Fourth session").
+        translational stiffness of the body) above which ``"auto"`` uses block Jacobi. 0.1:
+        at c·m/k = 0.13 Jacobi needs ~28 iterations against ~17 with the factor, but at
+        800 µm one costs 0.05 s against 0.19 s; 400 µm, 1/s: 298 s against 348 s with the
+        threshold 1, 200 µm: equal (``docs/decisions/solver.md``, "Block-Jacobi path").
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
     grip : str

@@ -76,14 +76,36 @@ def _grow_wait_after(wait: int, just_grown: bool, held: bool, options: SolverOpt
     return min(2 * wait, options.grow_wait_max)
 
 
-def _separated(integ: Integrator, omega: np.ndarray, pulled: np.ndarray, D: float, area: float,
-               peak_sigma: float, peak_strain: float, options: SolverOptions) -> bool:
-    """Whether the network with damage ``omega`` cannot reach stop_drop·σ_N again in statics
-    before the spec's stop strain: K_bound·δ_stop < stop_drop·σ_N·area with
-    δ_stop = stop_strain_factor·ε(max)·D (see :meth:`Integrator.static_stiffness_bound`)."""
+def _separated(integ: Integrator, state, pulled: np.ndarray, D: float, area: float,
+               strain_rate: float, peak_sigma: float, peak_strain: float,
+               w_sigma: np.ndarray, options: SolverOptions) -> tuple[bool, float, float]:
+    """Whether the run may stop: the network with the damage of ``state`` cannot reach
+    stop_drop·σ_N again in statics before the spec's stop strain, K_bound·δ_stop <
+    stop_drop·σ_N·area with δ_stop = stop_strain_factor·ε(max)·D (see
+    :meth:`Integrator.static_stiffness_bound`), and σ_static + σ_ring < σ_N.
+
+    Also returns the two parts of the bound on σ_a after this state (docs/solver.md,
+    "Separation stop"): the static part σ_static = K_bound·δ_stop/area, and the ringing part
+    σ_ring = √(2 E_d S), the largest fabric stress that the energy E_d of the motion about
+    static equilibrium (:meth:`Integrator.ringing_energy`) can produce: σ_a = Σ_f w_f·t_f with
+    t_f = (1 − ω_f) D e_f, so by Cauchy–Schwarz |σ_a| ≤ √(2 W_el S) with
+    S = Σ_f Σ_a w_fa² (1 − ω_f) D_a / (A_f l_f) and W_el the elastic energy.
+    """
+    omega = state.law_state.omega
     bound = integ.static_stiffness_bound(omega, pulled)
     delta_stop = options.stop_strain_factor * peak_strain * D
-    return bound * delta_stop < options.stop_drop * peak_sigma * area
+    static_stress = bound * delta_stop / area
+    stiffness = integ._weights(omega).reshape(-1, 3)  # A l (1 − ω) D per facet and direction
+    facet_weight = (integ.meso.facet_area * integ.meso.facet_length)[:, None]
+    s_omega = float(np.sum(w_sigma**2 * stiffness / facet_weight**2))
+    grip = float(np.mean(state.u[pulled]))
+    energy = integ.ringing_energy(state, integ.static_unit_response, grip, strain_rate * D, omega)
+    ringing_stress = float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
+    # The stop needs both: the spec's stop strain unreachable in statics, and σ_N out of reach
+    # of the static part and the ringing together, so that σ_N cannot change.
+    separated = (static_stress < options.stop_drop * peak_sigma
+                 and static_stress + ringing_stress < peak_sigma)
+    return separated, static_stress, ringing_stress
 
 
 def simulate(meso: Mesostructure, law, strain_rate: float,
@@ -120,8 +142,8 @@ def simulate(meso: Mesostructure, law, strain_rate: float,
             stack.enter_context(threadpool_limits(limits={"libscipy_openblas": 1}))
         # The facet-law kernel's idle numba threads spin like OpenBLAS's do: on a loaded 2-core
         # machine one thread made a 200 µm quasi-static run 1.6x faster (218 s -> 139 s, same
-        # σ_N to 4e-8; docs/decisions/solver.md). With more, the strain/law/force pass splits
-        # its facets into one range per thread.
+        # σ_N to 4e-8; docs/decisions/solver.md, "Threads"). With more, the strain/law/force
+        # pass splits its facets into one range per thread.
         numba_threads = numba.get_num_threads()
         numba.set_num_threads(min(options.blas_threads, numba.config.NUMBA_NUM_THREADS))
         stack.callback(numba.set_num_threads, numba_threads)
@@ -210,6 +232,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     # Separation checks (one factorisation each) after the drop: at the first dropped step,
     # then after as many steps again as have passed since (a handful of checks per run).
     next_check, first_drop = None, None
+    static_stress = ringing_stress = float("nan")  # of the separated stop, if any
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
@@ -280,8 +303,10 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             first_drop = steps if first_drop is None else first_drop
             if next_check is None or steps >= next_check:
                 next_check = steps + max(8, steps - first_drop)
-                if _separated(integ, state.law_state.omega, hi_dofs, D, area, peak_sigma,
-                              peak_strain, opts):
+                separated, static_stress, ringing_stress = _separated(
+                    integ, state, hi_dofs, D, area, strain_rate, peak_sigma, peak_strain,
+                    w_sigma, opts)
+                if separated:
                     stop_reason = "separated"
                     break
         if strain >= opts.max_strain:
@@ -311,6 +336,8 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         energy_error_max=energy_error_max, initial_kinetic_energy_j=kinetic0,
         external_work_j=external_work, dissipated_energy_j=last[7],
         wall_s=time.perf_counter() - wall_start,
+        separation_static_stress_pa=static_stress if stop_reason == "separated" else float("nan"),
+        separation_ringing_stress_pa=ringing_stress if stop_reason == "separated" else float("nan"),
     )
     fields = dict(facet_centroid=np.array(meso.facet_centroid), damage_at_peak=damage_at_peak,
                   damage_final=np.array(state.law_state.omega, copy=True))
