@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import datetime
 import json
 import os
 import pathlib
 import platform
+import shlex
 import statistics
+import sys
 import time
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results"
@@ -48,9 +51,18 @@ def best_time(fn, repeat: int = 15, warmup: int = 1) -> float:
     return min(run_times(fn, repeat, warmup))
 
 
+def provenance() -> dict:
+    """The command line that produced a result, the UTC date and the machine."""
+    script = pathlib.Path(sys.argv[0]).name
+    command = " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, sys.argv[1:])])
+    return {"command": command,
+            "date": datetime.datetime.now(datetime.timezone.utc).date().isoformat(),
+            "machine": machine()}
+
+
 def save(name: str, payload: dict) -> pathlib.Path:
-    """Write ``payload`` (plus the machine description) to ``results/<name>.json``."""
+    """Write ``payload`` with its command, date and machine to ``results/<name>.json``."""
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"{name}.json"
-    path.write_text(json.dumps({"machine": machine(), **payload}, indent=2, default=float))
+    path.write_text(json.dumps({**provenance(), **payload}, indent=2, default=float))
     return path

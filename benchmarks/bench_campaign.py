@@ -274,20 +274,6 @@ def main(argv: list[str]) -> int:
                 print(f"| paper grid, {size}: mean task {row['mean_task_s']:.1f} s | "
                       f"{row['core_hours']:.1f} core-h |")
             print(f"| paper grid (3500 tasks), estimate | {cost['core_hours']:.0f} core-hours |")
-    if args.no_demo:
-        # Keep the demo and cost numbers of an earlier full run, marked as such.
-        import json
-
-        from _common import RESULTS
-
-        try:
-            old = json.loads((RESULTS / "campaign.json").read_text())
-        except (OSError, ValueError):
-            old = {}
-        for key in ("demo_wall_s", "demo_tasks", "demo_failed", "demo_cpu_s", "paper_cost"):
-            if key in old:
-                results[key] = old[key]
-                results.setdefault("carried_over_from_earlier_full_run", []).append(key)
     path = save("campaign", results)
     print(f"\nwrote {path}")
     return 0

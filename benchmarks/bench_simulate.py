@@ -1,19 +1,23 @@
 """Wall time and peak memory of one simulated realization versus specimen size and rate.
 
-Each case runs in its own subprocess (so that the peak resident memory, CHOLMOD's included, is
-that case's alone) with the default solver options; cases that exceed ``--timeout`` seconds are
-reported as such. Prints a table, fits the exponent of wall time against the number of bodies
-per rate, writes ``benchmarks/results/simulate.json``.
+Each case runs in its own subprocess (so that the peak resident memory, the sparse factor's
+included, is that case's alone) with the default solver options; cases that exceed ``--timeout``
+seconds are reported as such. Prints a table and fits the exponent of wall time against the
+number of bodies per rate.
 
     python benchmarks/bench_simulate.py [--sizes 50,100,200,400,800] [--rates 1,1e4]
                                         [--seed 1] [--timeout 900] [--max-strain X]
                                         [--threads 1] [--option KEY=VALUE ...] [--note TEXT]
 
+Results go to ``benchmarks/results/simulate.json``, a list of runs, each with its command, date,
+machine, note and cases. A run replaces the stored run with the same sizes, rates, seed,
+threads, options and ``--max-strain``, and leaves the others; ``--name`` writes another file.
+
 ``--max-strain`` truncates the runs (for a partial measurement of the largest sizes); the table
-then says so. ``--threads`` sets ``SolverOptions.blas_threads`` (BLAS, OpenMP and numba threads
-of the one run; campaigns run one realization per core with 1). Timings come from a 2-core
-machine often shared with other work, and the sparse solves are bound by memory bandwidth: a
-second simulation on the other core makes an 800 µm solve ~1.5x slower. Say which in ``--note``.
+then says so. ``--threads`` sets ``SolverOptions.blas_threads`` (the sparse solver's threads and
+the facet pass of the one run; campaigns run one realization per core with 1). The sparse solves
+are bound by memory bandwidth: a second simulation on the other core of a 2-core machine makes an
+800 µm solve ~1.5x slower. Say in ``--note`` whether the machine was otherwise idle.
 ``--option backend=cholmod`` (repeatable) sets any other ``SolverOptions`` field; numbers and
 true/false are parsed as JSON, everything else is a string.
 """
@@ -27,7 +31,7 @@ import sys
 
 import numpy as np
 
-from _common import save
+from _common import RESULTS, provenance
 
 CHILD = r"""
 import json, resource, sys, time
@@ -81,11 +85,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--max-strain", type=float, default=None)
-    ap.add_argument("--name", default="simulate")
+    ap.add_argument("--name", default="simulate",
+                    help="results file benchmarks/results/NAME.json (default: simulate)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                     help="another SolverOptions field, e.g. backend=cholmod (repeatable)")
-    ap.add_argument("--note", default="2-core machine shared with other engineers' tests")
+    ap.add_argument("--note", default="",
+                    help="conditions of the run, e.g. 'alone on the machine'")
     args = ap.parse_args()
     options = dict(_parse_option(text) for text in args.option)
     sizes = [float(s) * 1e-6 for s in args.sizes.split(",")]
@@ -116,10 +122,35 @@ def main() -> None:
             slope = np.polyfit(np.log([r["n_bodies"] for r in ok]), np.log([r["wall_s"] for r in ok]), 1)[0]
             fits[str(rate)] = float(slope)
             print(f"rate {rate:g}/s: wall time ~ bodies^{slope:.2f}")
-    path = save(args.name, {"cases": rows, "time_exponent_vs_bodies": fits,
-                            "seed": args.seed, "max_strain": args.max_strain,
-                            "threads": args.threads, "options": options, "note": args.note})
+    run = {**provenance(), "note": args.note, "seed": args.seed, "threads": args.threads,
+           "options": options, "max_strain": args.max_strain,
+           "time_exponent_vs_bodies": fits, "cases": rows}
+    path = record(args.name, run, sizes=sizes, rates=rates)
     print(f"wrote {path}")
+
+
+def _key(run: dict, sizes=None, rates=None) -> tuple:
+    """What a run measures: sizes, rates, seed, threads, options, max_strain."""
+    if sizes is None:
+        sizes = sorted({c["size_m"] for c in run["cases"]})
+        rates = sorted({c["rate"] for c in run["cases"]})
+    return (tuple(sorted(sizes)), tuple(sorted(rates)), run["seed"], run["threads"],
+            json.dumps(run["options"], sort_keys=True), run["max_strain"])
+
+
+def record(name: str, run: dict, *, sizes, rates):
+    """Add ``run`` to ``results/<name>.json``, replacing the stored run that measured the same."""
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    try:
+        stored = json.loads(path.read_text())
+        stored["runs"]
+    except (OSError, ValueError, KeyError, TypeError):
+        stored = {"benchmark": "benchmarks/bench_simulate.py", "runs": []}
+    key = _key(run, sizes, rates)
+    stored["runs"] = [r for r in stored["runs"] if _key(r) != key] + [run]
+    path.write_text(json.dumps(stored, indent=2, default=float))
+    return path
 
 
 if __name__ == "__main__":

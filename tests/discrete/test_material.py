@@ -1,4 +1,4 @@
-"""Material parameters and the material TOML file (spec §7, issue 4 'Bad input')."""
+"""Material parameters and the material TOML file (spec §7; bad input)."""
 
 import math
 

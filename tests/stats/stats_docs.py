@@ -1,6 +1,6 @@
 """Model documents shared by the statistics tests."""
 
-# The example model file of issue 2, verbatim.
+# The example model file of the model-format documentation, verbatim.
 ISSUE_DOC = {
     "format": "ratescale-model/1",
     "static_rve": {"l0": 2.0e-5, "m": 30, "p_gr": 5e-4, "mu": 1.3e8, "delta": 2.6e7},

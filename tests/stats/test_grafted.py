@@ -115,7 +115,7 @@ def _mp_cdf_sf(d, x):
 
 
 def test_deep_tail_relative_accuracy(dist):
-    """Relative error ≤ 1e-8 of cdf and sf for probabilities down to 1e-12 (issue 2)."""
+    """Relative error ≤ 1e-8 of cdf and sf for probabilities down to 1e-12."""
     probs = np.logspace(-12, -1, 23)
     for x in dist.ppf(probs):
         ref_cdf, _ = _mp_cdf_sf(dist, x)

@@ -310,7 +310,7 @@ def test_high_rate_asymptote_eq27(model):
 def test_single_rve_moments_equal_the_closed_form(p_gr, m0, tail):
     """D < l0s: n < 1 and n_b = 1, so P_f = P1 and the panel quadrature of Eqs. (9), (10) must
     give the closed-form grafted moments (checked against quad in test_grafted). For m < 1
-    the tail panels span decades in σ unless refined (was 3e-5 wrong at m = 0.1)."""
+    the tail panels span decades in σ unless refined (unrefined panels are 3e-5 off at m = 0.1)."""
     st = StaticRVE(l0=1e-5, m=m0, p_gr=p_gr, mu=1e8, delta=2e7)
     s = RateDependentWeakestLink(static_rve=st, rate_functions=RateFunctions.constant(1e-5),
                                  tail=tail).strength(size=5e-6, rate=1.0)

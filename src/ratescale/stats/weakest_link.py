@@ -295,7 +295,7 @@ class WeakestLinkStrength(LogQuantiles):
     n_b: float
     n_f: int
 
-    # parameters of the RVE distribution, with the names of the issue
+    # parameters of the RVE distribution, with the names of the specification
     @property
     def m(self) -> float:
         """Weibull modulus of the RVE tail, Eq. (5)."""
