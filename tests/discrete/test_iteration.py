@@ -112,8 +112,8 @@ def test_auto_iteration_gives_the_same_curve_as_the_factor(rate):
     # 1e4/s.
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
     law = FacetLaw.build(default_material(), meso.facet_length)
-    a = simulate(meso, law, rate, SolverOptions(iteration="modified_newton"))
-    b = simulate(meso, law, rate, SolverOptions(iteration="auto"))
+    a = simulate(meso, law, rate, SolverOptions(integrator="implicit", iteration="modified_newton"))
+    b = simulate(meso, law, rate, SolverOptions(integrator="implicit", iteration="auto"))
     tol = SolverOptions().tolerance
     assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=iteration_scatter(tol, a, b))
     if rate == 1e4:

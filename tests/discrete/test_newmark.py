@@ -3,36 +3,18 @@
 import numpy as np
 import pytest
 
+from ratescale.discrete.explicit import CentralDifference
 from ratescale.discrete.newmark import Integrator
 from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.simulate import simulate
 from ratescale.meso.lattice import cubic_lattice
 
-from _discrete_elastic import ElasticLaw
+from _discrete_elastic import ElasticLaw, free_vibration as _free_vibration
 
 # Once per available sparse back-end (conftest.py).
 pytestmark = pytest.mark.usefixtures("sparse_backend")
 
 E0, RHO = 530e9, 3260.0
-
-
-def _free_vibration(meso, dt, t_end, options=SolverOptions()):
-    law = ElasticLaw(meso.n_facets)
-    integ = Integrator(meso, law, np.array([], dtype=np.int64), np.array([]), options)
-    v0 = np.zeros(6 * meso.n_bodies)
-    x = meso.nuclei / meso.size
-    # Smooth initial velocity exciting stretching, shear and rotation of the bodies.
-    v0[0::6] = np.sin(np.pi * x[:, 0]) * np.cos(np.pi * x[:, 1])
-    v0[1::6] = 0.5 * np.sin(np.pi * x[:, 1]) * x[:, 0]
-    v0[5::6] = 1e4 * np.cos(np.pi * x[:, 0])
-    state = integ.initial_state(v0)
-    states = [state]
-    for _ in range(int(round(t_end / dt))):
-        out = integ.step(state, dt)
-        assert out.state is not None
-        state = out.state
-        states.append(state)
-    return integ, states
 
 
 def _energy(integ, st):
@@ -78,18 +60,22 @@ def test_elastic_energy_conserved_over_long_run(iteration):
         assert integ.stats.jacobi_steps == n_steps
 
 
-def test_time_step_halving_converges_at_second_order():
+@pytest.mark.parametrize("scheme", ["implicit", "explicit"])
+def test_time_step_halving_converges_at_second_order(scheme):
+    # Average acceleration and central differences are both second order. (The largest step,
+    # t_end/10 = 1.6e-10 s, is below this lattice's explicit limit 2/ω_max.)
     meso = cubic_lattice((5, 4, 3), 5e-6)
     t_end = 20e-6 / np.sqrt(E0 / RHO)
     dts = t_end / np.array([10, 20, 40, 80])
-    finals = [_free_vibration(meso, dt, t_end)[1][-1].u for dt in dts]
-    ref = _free_vibration(meso, t_end / 640, t_end)[1][-1].u
+    finals = [_free_vibration(meso, dt, t_end, scheme=scheme)[1][-1].u for dt in dts]
+    ref = _free_vibration(meso, t_end / 640, t_end, scheme=scheme)[1][-1].u
     err = np.array([np.linalg.norm(u - ref) for u in finals])
     slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
     assert slope == pytest.approx(2.0, abs=0.15)
 
 
-def test_wave_arrival_matches_elastic_wave_speed():
+@pytest.mark.parametrize("scheme", ["implicit", "explicit"])
+def test_wave_arrival_matches_elastic_wave_speed(scheme):
     a = 5e-6
     meso = cubic_lattice((81, 2, 2), a)
     c = np.sqrt(E0 / RHO)  # longitudinal waves along a chain of cubes: modulus E0
@@ -105,12 +91,13 @@ def test_wave_arrival_matches_elastic_wave_speed():
     prescribed = np.concatenate([6 * lo, 6 * hi, others])
     vel = np.concatenate([np.zeros(lo.size), np.full(hi.size, v0), np.zeros(others.size)])
     integ = Integrator(meso, ElasticLaw(meso.n_facets), prescribed, vel)
+    stepper = integ if scheme == "implicit" else CentralDifference(integ)
     state = integ.initial_state()
     dt = 0.05 * a / c
     times, reaction = [0.0], [0.0]
     area = meso.size[1] * meso.size[2]
     while state.t < 1.6 * D / c:
-        state = integ.step(state, dt).state
+        state = stepper.step(state, dt).state
         times.append(state.t)
         reaction.append(-np.sum(integ.reaction(state)[: lo.size]) / area)
     times, reaction = np.array(times), np.array(reaction)

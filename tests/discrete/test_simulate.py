@@ -90,8 +90,8 @@ def test_pcg_iteration_gives_same_peak():
 
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(8))
     law = FacetLaw.build(default_material(), meso.facet_length)
-    a = simulate(meso, law, 1e4, SolverOptions())
-    b = simulate(meso, law, 1e4, SolverOptions(iteration="pcg"))
+    a = simulate(meso, law, 1e4, SolverOptions(integrator="implicit"))
+    b = simulate(meso, law, 1e4, SolverOptions(integrator="implicit", iteration="pcg"))
     tol = SolverOptions().tolerance
     assert b.nominal_strength == pytest.approx(a.nominal_strength, rel=iteration_scatter(tol, a, b))
 

@@ -35,8 +35,13 @@ def simulate_cmd(
                                 help="Threads of the sparse solver and the facet pass (1: one "
                                      "core, as campaigns run; 2 made an 800 µm quasi-static run "
                                      "1.4x faster on a 2-core machine, 698 -> 490 s)."),
+    integrator: str = typer.Option(
+        "auto", "--integrator",
+        help="Time integration: auto (explicit central differences from ~1e3/s on, implicit "
+             "Newmark below), implicit or explicit."),
 ) -> None:
-    """Simulate one specimen in uniaxial tension (discrete model, implicit dynamics)."""
+    """Simulate one specimen in uniaxial tension (discrete model, explicit or implicit
+    dynamics)."""
     import json
     import pathlib
 
@@ -57,7 +62,7 @@ def simulate_cmd(
         mat = load_material(material)
     if threads < 1:
         raise InputError(f"--threads {threads} must be at least 1")
-    options = SolverOptions(dt_scale=dt_scale, blas_threads=threads)
+    options = SolverOptions(dt_scale=dt_scale, blas_threads=threads, integrator=integrator)
     meso, law, info = build_realization(size=(D, D, parse_size(thickness)), seed=seed,
                                         l_min=parse_size(lmin), material=mat,
                                         uniform_field=uniform_field)
@@ -116,6 +121,8 @@ def simulate_cmd(
         f"steps / iterations     {summary['steps']} / {summary['iterations']} "
         f"({summary['factorizations']} factorisations, {summary.get('jacobi_steps', 0)} "
         f"block-Jacobi steps, {summary['cuts']} cuts, {summary.get('stalls', 0)} of them stalled)",
+        f"integrator             {summary['integrator']} (Δt0 {summary['dt0_s']:.3g} s, explicit "
+        f"limit 2/ω_max {summary['dt_crit_s']:.3g} s)",
         f"stopped                {stopped}",
         f"energy balance error   {summary['energy_error']:.2e}",
         f"wall time              {summary['wall_s']:.2f} s",

@@ -29,6 +29,7 @@ _INITIAL = ("strain_rate", "rest")
 _ENERGY = ("step", "first")
 _START = ("extrapolate", "predictor")
 _GRIPS = ("clamped", "free")
+INTEGRATORS = ("auto", "implicit", "explicit")
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,8 @@ class SolverOptions:
         How many times the step may be halved below ``dt0``; a step that fails at that size
         raises :class:`ratescale.errors.ConvergenceError`.
     dt_scale : float
-        Multiplies the automatic base step (``check_dt`` reruns with half of it).
+        Multiplies the automatic base step, implicit or explicit (``check_dt`` reruns with half
+        of it).
     strain_increment : float
         Applied strain per base step (dimensionless).
     damage_increment : float
@@ -140,6 +142,16 @@ class SolverOptions:
         at c·m/k = 0.13 Jacobi needs ~28 iterations against ~17 with the factor, but at
         800 µm one costs 0.05 s against 0.19 s; 400 µm, 1/s: 298 s against 348 s with the
         threshold 1, 200 µm: equal (``docs/decisions/solver.md``, "Block-Jacobi path").
+    integrator : str
+        Time integration: ``"auto"`` (default: explicit central differences when the implicit
+        base step is at most ``explicit_step_ratio`` times the explicit step, i.e. at every
+        rate from ~10³/s on, implicit Newmark otherwise), ``"implicit"`` or ``"explicit"``
+        (:mod:`ratescale.discrete.explicit`; docs/decisions/solver.md, "Explicit or
+        implicit").
+    explicit_safety : float
+        The explicit step is this fraction of Δt_crit = 2/ω_max of the intact network (< 1).
+    explicit_step_ratio : float
+        ``"auto"`` goes explicit when Δt0 ≤ this · ``explicit_safety`` · Δt_crit.
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
     grip : str
@@ -178,12 +190,16 @@ class SolverOptions:
     factor_precision: str = "auto"
     iteration: str = "auto"
     jacobi_mass_ratio: float = 0.1
+    integrator: str = "auto"
+    explicit_safety: float = 0.9
+    explicit_step_ratio: float = 8.0
     initial_velocity: str = "strain_rate"
     grip: str = "clamped"
 
     def __post_init__(self) -> None:
         positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment",
-                "damage_increment_after_drop", "max_strain")
+                "damage_increment_after_drop", "max_strain", "explicit_safety",
+                "explicit_step_ratio")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
@@ -222,7 +238,7 @@ class SolverOptions:
         for name, allowed in (("backend", BACKENDS), ("factor_precision", PRECISIONS),
                               ("iteration", _ITERATIONS),
                               ("initial_velocity", _INITIAL), ("energy_reference", _ENERGY), ("start", _START),
-                              ("grip", _GRIPS)):
+                              ("grip", _GRIPS), ("integrator", INTEGRATORS)):
             if getattr(self, name) not in allowed:
                 raise InputError(
                     f"solver option {name}={getattr(self, name)!r}; allowed: {', '.join(allowed)}")

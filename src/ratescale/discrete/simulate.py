@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from ratescale.discrete.explicit import CentralDifference
 from ratescale.discrete.kinematics import nominal_stress_weights
 from ratescale.discrete.newmark import Integrator
 from ratescale.discrete.options import SolverOptions
@@ -106,6 +107,37 @@ def _separated(integ: Integrator, state, pulled: np.ndarray, D: float, area: flo
     separated = (static_stress < options.stop_drop * peak_sigma
                  and static_stress + ringing_stress < peak_sigma)
     return separated, static_stress, ringing_stress
+
+
+#: An explicit run whose energy balance (W_ext + T_0 = T + Σ W_f) is off by more than this
+#: fraction of the work done has gone unstable: a stable run's error is O((Δt ω)²) of the
+#: energy in the highest modes, ~1e-3 (docs/solver.md), while an unstable mode grows by a
+#: factor of ~e per step and crosses any such limit within a few dozen steps.
+_EXPLICIT_ENERGY_LIMIT = 0.1
+
+
+def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
+    """The explicit scheme (or None for implicit steps) and Δt_crit [s] (NaN if not needed).
+
+    ``"auto"``: explicit when the implicit base step is at most ``explicit_step_ratio`` times
+    the explicit one (docs/decisions/solver.md, "Explicit or implicit"); a fixed ``dt`` keeps
+    the implicit scheme unless ``integrator="explicit"`` asks otherwise.
+    """
+    if options.integrator == "implicit" or (options.integrator == "auto"
+                                            and options.dt is not None):
+        return None, float("nan")
+    scheme = CentralDifference(integ)
+    dt_crit = scheme.critical_time_step()
+    if options.integrator == "explicit":
+        return scheme, dt_crit
+    use = dt0 <= options.explicit_step_ratio * options.explicit_safety * dt_crit
+    return (scheme if use else None), dt_crit
+
+
+def _unstable(state, steps: int, dt: float, dt_crit: float, why: str) -> str:
+    return (f"explicit integration went unstable at t = {state.t:.6g} s (step {steps + 1}): "
+            f"{why}; dt = {dt:.4g} s against the stability limit dt_crit = 2/omega_max = "
+            f"{dt_crit:.4g} s (keep dt below it, e.g. explicit_safety < 1)")
 
 
 def simulate(meso: Mesostructure, law, strain_rate: float,
@@ -199,7 +231,13 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     weight = meso.facet_area * meso.facet_length
 
     dt0 = base_time_step(strain_rate, opts)
-    adaptive = opts.dt is None
+    explicit, dt_crit = _choose_scheme(integ, dt0, opts)
+    if explicit is not None:
+        # Central differences at a fixed step: no iterations, no damage control (the stable
+        # step is far below what the damage rule would ask for).
+        dt0 = (float(opts.dt) if opts.dt is not None
+               else opts.dt_scale * opts.explicit_safety * dt_crit)
+    adaptive = opts.dt is None and explicit is None
     level, calm = 0, 0
     grow_wait, just_grown = opts.grow_after, False
     steps = cuts = rejections = 0
@@ -236,7 +274,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
-        outcome = integ.step(state, dt)
+        outcome = (integ if explicit is None else explicit).step(state, dt)
+        if outcome.state is None and explicit is not None:
+            raise ConvergenceError(_unstable(state, steps, dt, dt_crit, outcome.reason))
         if outcome.state is None:
             cuts += 1
             grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, False, opts), False
@@ -278,8 +318,11 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         max_level = max(max_level, level)
         sigma, strain, kin, total_work = record(state, reaction, state.law_state.omega)
         scale = max(external_work + kinetic0, 1e-300)
-        energy_error_max = max(energy_error_max,
-                               abs(external_work + kinetic0 - kin - total_work) / scale)
+        energy_error = abs(external_work + kinetic0 - kin - total_work) / scale
+        energy_error_max = max(energy_error_max, energy_error)
+        if explicit is not None and energy_error > _EXPLICIT_ENERGY_LIMIT:
+            raise ConvergenceError(_unstable(state, steps, dt, dt_crit,
+                                             f"energy balance off by {energy_error:.3g}"))
         if sigma > peak_sigma:
             peak_sigma, peak_strain = sigma, strain
             damage_at_peak = np.array(state.law_state.omega, copy=True)
@@ -332,6 +375,8 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         stalls=integ.stats.stalls,
         cuts=cuts, rejections=rejections, dt0_s=dt0, dt_min_s=dt0 / 2.0**max_level,
         backend=integ.backend, iteration=opts.iteration, stop_reason=stop_reason,
+        integrator="implicit" if explicit is None else "explicit",
+        explicit_steps=0 if explicit is None else explicit.steps, dt_crit_s=dt_crit,
         energy_error=abs(external_work + kinetic0 - last[5] - float(np.sum(facet_work))) / final_scale,
         energy_error_max=energy_error_max, initial_kinetic_energy_j=kinetic0,
         external_work_j=external_work, dissipated_energy_j=last[7],

@@ -1,0 +1,123 @@
+"""The explicit central-difference scheme: its conserved energy, its stability limit, the
+accelerations of gripped bodies, the automatic choice, and its answers against the implicit
+scheme. (Second-order convergence and the wave arrival are in test_newmark.py, for both.)"""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from ratescale.discrete.explicit import CentralDifference
+from ratescale.discrete.law import FacetLaw
+from ratescale.discrete.material import default_material
+from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.simulate import loading, simulate
+from ratescale.errors import ConvergenceError, InputError
+from ratescale.meso.geometry import generate
+from ratescale.meso.lattice import cubic_lattice
+
+from _discrete_elastic import ElasticLaw, free_vibration
+
+E0, RHO = 530e9, 3260.0
+
+
+def test_modified_energy_is_kept_and_bounds_the_energy():
+    # For M ü + K u = 0, central differences keep H = ½vᵀMv + ½uᵀKu − (Δt²/8) aᵀMa exactly, and
+    # 0 ≤ E − H = (Δt²/8) aᵀMa ≤ (Δt ω_max)²/4 · ½uᵀKu, since aᵀMa = uᵀK M⁻¹K u ≤ ω_max² uᵀKu.
+    # So the true energy E stays in [H, H / (1 − (Δt ω_max)²/4)] for ever: bounded, no drift.
+    meso = cubic_lattice((6, 5, 3), 5e-6)
+    probe = CentralDifference(Integrator(meso, ElasticLaw(meso.n_facets),
+                                         np.array([], dtype=np.int64), np.array([])))
+    omega_max = probe.highest_frequency()
+    dt = 0.9 * 2.0 / omega_max
+    period = 2 * 25e-6 / np.sqrt(E0 / RHO)
+    integ, states = free_vibration(meso, dt, 20 * period, scheme="explicit")
+    kinetic = np.array([integ.kinetic_energy(s) for s in states])
+    elastic = np.array([0.5 * float(s.u @ s.f_int) for s in states])
+    correction = np.array([dt * dt / 8 * float(s.a @ (integ.M @ s.a)) for s in states])
+    energy = kinetic + elastic
+    modified = energy - correction
+    # Rounding: each sum over the n DOFs is exact to n·ε of the energy, once per step.
+    rounding = len(states) * integ.n_dof * np.finfo(float).eps
+    assert np.ptp(modified) <= rounding * modified[0]
+    # The Lanczos ω_max is within 1e-4 of the true one (from below), hence the 1e-3 margin.
+    ratio = (dt * omega_max) ** 2 / 4 * (1 + 1e-3)
+    assert np.all(energy >= modified * (1 - rounding))
+    assert np.all(energy <= modified / (1 - ratio))
+    assert np.all(elastic[1:] > 0)
+
+
+def test_highest_frequency_matches_the_dense_eigenproblem():
+    meso = generate((30e-6, 30e-6, 10e-6), 6e-6, np.random.default_rng(4))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    dofs, vel = loading(meso, 1e4)
+    integ = Integrator(meso, law, dofs, vel)
+    f = integ.free
+    K = (integ.BT @ (integ._weights(None)[:, None] * integ.B.toarray()))[np.ix_(f, f)]
+    M = integ.M.toarray()[np.ix_(f, f)]
+    import scipy.linalg
+
+    exact = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True)[-1])
+    assert CentralDifference(integ).highest_frequency() == pytest.approx(exact, rel=1e-4)
+
+
+def test_gripped_body_accelerations_solve_the_constrained_equations():
+    # u1 and the rotations of the gripped nuclei are prescribed (zero acceleration): the free
+    # accelerations must solve M_ff a_f = −f_f of the global mass matrix, which couples a body's
+    # translations and rotations through its consistent 6×6 block.
+    meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(2))
+    law = FacetLaw.build(default_material(), meso.facet_length)
+    dofs, vel = loading(meso, 1e4, "clamped")
+    integ = Integrator(meso, law, dofs, vel)
+    f_int = np.random.default_rng(0).standard_normal(integ.n_dof)
+    a = CentralDifference(integ).acceleration(f_int)
+    free = integ.free
+    exact = spla.spsolve(integ.M[free][:, free].tocsc(), -f_int[free])
+    np.testing.assert_allclose(a[free], exact, rtol=1e-10, atol=1e-10 * np.abs(exact).max())
+    assert np.all(a[dofs] == 0.0)
+
+
+def _specimen(seed=8, size=40e-6):
+    meso = generate((size, size, 10e-6), 6e-6, np.random.default_rng(seed))
+    return meso, FacetLaw.build(default_material(), meso.facet_length)
+
+
+def test_a_step_above_the_limit_is_reported_not_silently_wrong():
+    meso, law = _specimen()
+    dofs, vel = loading(meso, 1e4)
+    dt_crit = CentralDifference(Integrator(meso, law, dofs, vel)).critical_time_step()
+    with pytest.raises(ConvergenceError, match=r"unstable.*dt_crit"):
+        simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt=1.5 * dt_crit))
+    # ... while 0.95 of it runs to the end.
+    r = simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt=0.95 * dt_crit))
+    assert r.summary()["stop_reason"] == "softened"
+
+
+@pytest.mark.parametrize("rate", [1e3, 1e4, 1e5])
+def test_explicit_and_implicit_give_the_same_strength(rate):
+    # The two schemes integrate the same equations to second order in Δt with different steps,
+    # so they differ by discretisation error, not rounding: the specification's bound for one
+    # realization is 0.5 % (the 20-seed means: benchmarks/validate_explicit.py).
+    meso, law = _specimen()
+    implicit = simulate(meso, law, rate, SolverOptions(integrator="implicit"))
+    explicit = simulate(meso, law, rate, SolverOptions(integrator="explicit"))
+    s = explicit.summary()
+    assert s["integrator"] == "explicit" and s["iterations"] == 0
+    assert s["stop_reason"] == implicit.summary()["stop_reason"] == "softened"
+    assert explicit.nominal_strength == pytest.approx(implicit.nominal_strength, rel=5e-3)
+
+
+def test_auto_chooses_by_the_step_ratio():
+    meso, law = _specimen()
+    assert simulate(meso, law, 1e4, SolverOptions()).summary()["integrator"] == "explicit"
+    slow = simulate(meso, law, 1.0, SolverOptions()).summary()
+    assert slow["integrator"] == "implicit" and slow["dt_crit_s"] > 0
+    assert simulate(meso, law, 1e4, SolverOptions(integrator="implicit")).summary()[
+        "integrator"] == "implicit"
+
+
+def test_unknown_integrator_is_an_input_error():
+    with pytest.raises(InputError, match="integrator"):
+        SolverOptions(integrator="leapfrog")
+    with pytest.raises(InputError, match="explicit_safety"):
+        SolverOptions(explicit_safety=0)
