@@ -158,7 +158,7 @@ def test_a_factor_that_makes_no_progress_is_rebuilt(precision, sparse_backend, b
 
 def test_fused_kernel_equals_sparse_products_and_law():
     # One pass over the facets must give B u, the law and Bᵀ(A l t) of the separate path.
-    from ratescale.discrete.kinematics import strain_blocks, strain_operator
+    from ratescale.discrete.kinematics import facet_geometry, strain_operator
 
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(11))
     h = np.exp(0.3 * np.random.default_rng(1).standard_normal(meso.n_facets))
@@ -172,13 +172,12 @@ def test_fused_kernel_equals_sparse_products_and_law():
     omega0 = rng.uniform(0.0, 0.5, meso.n_facets)
     state = type(state)(state.e_n_max + 2e-4, state.e_t_max + 1e-4, omega0)
     B = strain_operator(meso)
-    blocks, dofs = strain_blocks(meso)
+    geometry = facet_geometry(meso)
     weight = meso.facet_area * meso.facet_length
     strain_ref = (B @ u).reshape(-1, 3)
     traction_ref, trial_ref = law.evaluate(strain_ref, state)
     f_ref = B.T @ (weight[:, None] * traction_ref).ravel()
-    strain, traction, trial, f_int = law.evaluate_with_forces(
-        u, np.ascontiguousarray(dofs, np.int64), blocks, weight, state)
+    strain, traction, trial, f_int = law.evaluate_with_forces(u, geometry, weight, state)
     assert np.allclose(strain, strain_ref, rtol=1e-12, atol=1e-12 * np.abs(strain_ref).max())
     assert np.allclose(traction, traction_ref, rtol=1e-9, atol=1e-9 * np.abs(traction_ref).max())
     assert np.allclose(trial.omega, trial_ref.omega, rtol=1e-9, atol=1e-12)
@@ -188,9 +187,10 @@ def test_fused_kernel_equals_sparse_products_and_law():
     # the forces to the rounding of the changed summation order.
     from ratescale.discrete.law import _fused_kernel
 
-    args = (u, np.ascontiguousarray(dofs, np.int64), blocks, weight, state.e_n_max,
+    g = geometry
+    args = (u, g.bodies, g.frame, g.arm_i, g.arm_j, g.inv_length, weight, state.e_n_max,
             state.e_t_max, state.omega, law.ft, law.Kt, law.n_t, law.E0, law.alpha, law.eta,
-            law.mu, law.psi0)
+            law.mu, law.psi0, law.elastic_ratio)
     one = _fused_kernel(*args, 1)
     np.testing.assert_array_equal(one[5], f_int)
     for chunks in (2, 3):
@@ -214,7 +214,7 @@ def test_block_jacobi_update_equals_a_fresh_build():
     updated = integ._jacobi
     updated.prepare(dt, integ._weights(omega0))
     updated.prepare(dt, integ._weights(omega1))
-    fresh = _BlockJacobi(meso, integ._blocks, integ.free, integ._weights(None))
+    fresh = _BlockJacobi(meso, integ._strain_blocks[0], integ.free, integ._weights(None))
     fresh.prepare(dt, integ._weights(omega1))
     assert np.allclose(updated._K, fresh._K, rtol=1e-12, atol=1e-12 * np.abs(fresh._K).max())
     assert np.allclose(updated._inv, fresh._inv, rtol=1e-9, atol=1e-9 * np.abs(fresh._inv).max())

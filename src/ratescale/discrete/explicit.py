@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete.newmark import Integrator, State, StepOutcome
+from ratescale.discrete.sums import body_products
 
 
 def free_mass_blocks(mass: np.ndarray, free_components: np.ndarray, transform) -> np.ndarray:
@@ -82,8 +83,7 @@ class CentralDifference:
 
     def acceleration(self, f_int: np.ndarray) -> np.ndarray:
         """a = M⁻¹(−f_int) on the free DOFs, 0 on the prescribed ones (6n,)."""
-        n = self.integ.meso.n_bodies
-        return np.einsum("kij,kj->ki", self._inverse_mass, -f_int.reshape(n, 6)).ravel()
+        return -body_products(self._inverse_mass, f_int)
 
     def step(self, state: State, dt: float) -> StepOutcome:
         """One central-difference step of ``dt`` from ``state`` (never modifies it)."""
@@ -101,16 +101,17 @@ class CentralDifference:
         new = State(state.t + dt, u, v, a, trial, strain, traction, f_int, u - state.u, dt)
         return StepOutcome(new, 0, 0.0)
 
-    def highest_frequency(self, tolerance: float = 1e-4) -> float:
+    def highest_frequency(self, tolerance: float = 1e-3) -> float:
         """ω_max [rad/s] of the intact network on the free DOFs (Lanczos, ``eigsh``).
 
-        The Ritz value approaches λ_max = ω_max² from below; with ``tolerance`` 1e-4 it is
-        within ~1e-4 of it, far inside the margin of :meth:`critical_time_step`'s safety factor.
+        The Ritz value approaches λ_max = ω_max² from below; with ``tolerance`` 1e-3 it is
+        within ~1e-3 of it (ω_max within 5e-4), far inside the margin of the explicit step's
+        safety factor (0.9). Each Lanczos product is one elastic force pass
+        (:meth:`Integrator.stiffness_product`).
         """
         if self._omega_max is None:
             integ = self.integ
             free = integ.free
-            w = integ._weights(None)
             n_dof = integ.n_dof
             n = integ.meso.n_bodies
             # Symmetric form L⁻¹ K L⁻ᵀ with M_ff = L Lᵀ body by body: λ(M⁻¹K) = λ(L⁻¹KL⁻ᵀ).
@@ -121,7 +122,7 @@ class CentralDifference:
                 y = np.zeros(n_dof)
                 y[free] = x
                 y = np.einsum("kji,kj->ki", chol, y.reshape(n, 6)).ravel()  # L⁻ᵀ x
-                Ky = integ.BT @ (w * (integ.B @ y))
+                Ky = integ.stiffness_product(y)
                 z = np.einsum("kij,kj->ki", chol, Ky.reshape(n, 6)).ravel()  # L⁻¹ K L⁻ᵀ x
                 return z[free]
 

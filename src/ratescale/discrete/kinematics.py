@@ -10,6 +10,8 @@ forces are ``f_int = Bᵀ (A·l·t)`` with t the facet tractions in the facet fr
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -39,6 +41,42 @@ def strain_blocks(meso: Mesostructure) -> tuple[np.ndarray, np.ndarray]:
     values = np.concatenate(blocks, axis=2)
     dofs = np.concatenate([6 * i[:, None] + np.arange(6), 6 * j[:, None] + np.arange(6)], axis=1)
     return values, dofs
+
+
+@dataclass(frozen=True)
+class FacetGeometry:
+    """What one facet's strain and forces need, in the lean form the fused kernel streams:
+    e_f = (1/l_f) R_f (u_j + θ_j × r_j − u_i − θ_i × r_i), the same numbers as
+    :func:`strain_blocks` (to rounding) from 16 floats and 2 indices per facet instead of 36
+    floats and 12 indices.
+
+    Attributes
+    ----------
+    bodies : (m, 2) int64
+        Bodies i, j of each facet.
+    frame : (m, 3, 3) float
+        Rows n, l, m of the facet frame.
+    arm_i, arm_j : (m, 3) float
+        Facet centroid minus the nucleus of body i, of body j [m].
+    inv_length : (m,) float
+        1/l_ij [1/m].
+    """
+
+    bodies: np.ndarray
+    frame: np.ndarray
+    arm_i: np.ndarray
+    arm_j: np.ndarray
+    inv_length: np.ndarray
+
+
+def facet_geometry(meso: Mesostructure) -> FacetGeometry:
+    """The :class:`FacetGeometry` of ``meso`` (contiguous arrays, ready for numba)."""
+    bodies = np.ascontiguousarray(meso.facet_bodies, dtype=np.int64)
+    c = meso.facet_centroid
+    return FacetGeometry(bodies, np.ascontiguousarray(meso.facet_frame, dtype=np.float64),
+                         np.ascontiguousarray(c - meso.nuclei[bodies[:, 0]]),
+                         np.ascontiguousarray(c - meso.nuclei[bodies[:, 1]]),
+                         np.ascontiguousarray(1.0 / meso.facet_length))
 
 
 def strain_operator(meso: Mesostructure) -> sp.csr_matrix:

@@ -22,6 +22,7 @@ oracle for the tests.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -177,6 +178,11 @@ class FacetLaw:
         )
 
     @property
+    def elastic_ratio(self) -> float:
+        """:func:`elastic_ratio` of this law's constants."""
+        return elastic_ratio(self.eta, self.mu, self.alpha, self.psi0)
+
+    @property
     def n_facets(self) -> int:
         """Number of facets m."""
         return self.lengths.size
@@ -227,7 +233,7 @@ class FacetLaw:
         """
         strain = self._check(strain, state)
         args = (strain, state.e_n_max, state.e_t_max, state.omega, self.ft, self.Kt, self.n_t,
-                self.E0, self.alpha, self.eta, self.mu, self.psi0)
+                self.E0, self.alpha, self.eta, self.mu, self.psi0, self.elastic_ratio)
         threads = numba.get_num_threads()
         if self.n_facets < PARALLEL_MIN_FACETS and threads > 1:
             # The prange kernel on one thread beats a plain range loop (measured ~2x, see
@@ -242,23 +248,23 @@ class FacetLaw:
         return traction, FacetState(en, et, om)
 
     def evaluate_with_forces(
-        self, u: np.ndarray, dofs: np.ndarray, blocks: np.ndarray, weight: np.ndarray,
-        state: FacetState,
+        self, u: np.ndarray, geometry, weight: np.ndarray, state: FacetState,
     ) -> tuple[np.ndarray, np.ndarray, FacetState, np.ndarray]:
         """Strains, tractions, trial history and internal forces from the DOFs in one pass.
 
         The same numbers as ``e = B u``, :meth:`evaluate`, ``f = Bᵀ(A l t)`` (to rounding), in
-        one loop over the facets that reads each facet's strain block once: at 800 µm the two
-        sparse products alone stream ~150 MB per iteration, this ~50 MB. With more than one
-        numba thread (and at least ``PARALLEL_MIN_FACETS`` facets) the facets are split into one
-        contiguous range per thread, each with its own force vector.
+        one loop over the facets: each facet reads its two bodies' DOFs, its frame, lever arms
+        and 1/l (:class:`ratescale.discrete.kinematics.FacetGeometry`, ~200 B with its history
+        and law constants) and scatters its force and moments to the two bodies. With more than
+        one numba thread (and at least ``PARALLEL_MIN_FACETS`` facets) the facets are split into
+        one contiguous range per thread, each with its own force vector.
 
         Parameters
         ----------
         u : (6n,) float
             DOFs [m, rad].
-        dofs, blocks : (m, 12) int, (m, 3, 12) float
-            :func:`ratescale.discrete.kinematics.strain_blocks`.
+        geometry : FacetGeometry
+            :func:`ratescale.discrete.kinematics.facet_geometry`.
         weight : (m,) float
             A·l of every facet [m³].
         state : FacetState
@@ -271,15 +277,17 @@ class FacetLaw:
         f_int : (6n,) float
         """
         m = self.n_facets
-        if (state.omega.shape != (m,) or dofs.shape != (m, 12) or blocks.shape != (m, 3, 12)
-                or weight.shape != (m,)):
+        bodies = geometry.bodies
+        if (state.omega.shape != (m,) or bodies.shape != (m, 2) or weight.shape != (m,)
+                or geometry.frame.shape != (m, 3, 3)):
             raise InputError(f"facet state/kinematics do not match the law's {m} facets")
-        if m and not (0 <= dofs.min() and dofs.max() < u.size):
+        if m and not (0 <= bodies.min() and 6 * bodies.max() + 6 <= u.size):
             # numba does not check bounds: a short u would be read (and forces written) past it
-            raise InputError(f"facet DOFs reach {dofs.max()} but u has {u.size} entries")
-        args = (np.ascontiguousarray(u, dtype=np.float64), dofs, blocks, weight, state.e_n_max,
+            raise InputError(f"facet bodies reach {bodies.max()} but u has {u.size} entries")
+        args = (np.ascontiguousarray(u, dtype=np.float64), bodies, geometry.frame,
+                geometry.arm_i, geometry.arm_j, geometry.inv_length, weight, state.e_n_max,
                 state.e_t_max, state.omega, self.ft, self.Kt, self.n_t, self.E0, self.alpha,
-                self.eta, self.mu, self.psi0)
+                self.eta, self.mu, self.psi0, self.elastic_ratio)
         threads = numba.get_num_threads()
         chunks = threads if m >= PARALLEL_MIN_FACETS else 1
         strain, traction, en, et, om, f_int = _fused_kernel(*args, chunks)
@@ -299,6 +307,23 @@ class FacetLaw:
         if state.omega.shape != (m,):
             raise InputError(f"facet state has {state.omega.shape[0]} facets, law has {m}")
         return strain
+
+
+@functools.lru_cache(maxsize=None)
+def elastic_ratio(eta: float, mu: float, alpha: float, psi0: float) -> float:
+    """A lower bound of f_eq/f_t over the damaging directions ψ0 ≤ ψ ≤ π/2 (Eq. 16).
+
+    A facet whose equivalent strain and history maximum e_max both stay below this · f_t/E0
+    cannot damage (χ ≤ f_eq/E0, so σ_eq = f_eq and the trial ω is ≤ 0): the kernels skip the
+    law's transcendental functions for it, with bit-identical results. The minimum is taken
+    on a fine grid in ψ and lowered by 1e-6 relative, more than the grid can miss for this
+    smooth function (with the AlN constants it is 1, at pure tension).
+    """
+    psi = np.linspace(psi0, _HALF_PI, 20001)
+    s, c = np.sin(psi), np.cos(psi)
+    a = 0.5 * (eta * eta + mu * mu)
+    g = eta * eta / (a * s + np.sqrt(a * a * s * s + eta * eta * (alpha * c * c - mu * mu * s * s)))
+    return float(np.min(g)) * (1.0 - 1e-6)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -347,27 +372,48 @@ def evaluate_reference(
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
-                traction, en_new, et_new, om_new):
-    """Spec §8.C for facet k, written into the output arrays."""
+                lim, traction, en_new, et_new, om_new):
+    """Spec §8.C for facet k, written into the output arrays (``lim``: :func:`elastic_ratio`)."""
     sqa = math.sqrt(alpha)
     e_n = strain[k, 0]
     e_l = strain[k, 1]
     e_m = strain[k, 2]
-    e_t = math.sqrt(e_l * e_l + e_m * e_m)
+    e_t2 = e_l * e_l + e_m * e_m
+    e_t = math.sqrt(e_t2)
+    en_max = max(en_old[k], e_n)
+    et_max = max(et_old[k], e_t)
+    omega = om_old[k]
+    elastic = lim * ft[k] / E0
+    elastic2 = elastic * elastic
+    if (e_n * e_n + alpha * e_t2 <= elastic2
+            and en_max * en_max + alpha * et_max * et_max <= elastic2):
+        pass  # below the damage surface in every direction: ω stays (most facets, most steps)
+    else:
+        omega = _damage(e_n, e_t, en_max, et_max, omega, ft[k], Kt[k], n_t[k], E0, alpha,
+                        sqa, eta, mu, psi0)
+    en_new[k] = en_max
+    et_new[k] = et_max
+    om_new[k] = omega
+    secant = 1.0 - omega
+    traction[k, 0] = secant * E0 * e_n
+    traction[k, 1] = secant * alpha * E0 * e_l
+    traction[k, 2] = secant * alpha * E0 * e_m
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _damage(e_n, e_t, en_max, et_max, omega, ft, Kt, n_t, E0, alpha, sqa, eta, mu, psi0):
+    """The damage after strain (e_n, e_t) with history maxima (en_max, et_max), from ``omega``."""
     eps_eq = math.sqrt(e_n * e_n + alpha * e_t * e_t)
     # e_n > 0 means ψ > 0 exactly (atan2 of a positive ordinate), so atan2 is deferred to the
     # softening branch there; for e_n <= 0 it is needed now, for the ψ0 test and χ.
     psi = math.atan2(e_n, sqa * e_t) if e_n <= 0.0 else 1.0
-    en_max = max(en_old[k], e_n)
-    et_max = max(et_old[k], e_t)
-    omega = om_old[k]
     if psi >= psi0 and eps_eq > 0.0:
         e_max = math.sqrt(en_max * en_max + alpha * et_max * et_max)
         s = e_n / eps_eq
         c = sqa * e_t / eps_eq
         a = 0.5 * (eta * eta + mu * mu)
         rad = a * a * s * s + eta * eta * (alpha * c * c - mu * mu * s * s)
-        f_eq = ft[k] * (eta * eta) / (a * s + math.sqrt(rad))
+        f_eq = ft * (eta * eta) / (a * s + math.sqrt(rad))
         if psi >= 0.0:
             chi = e_max
         else:
@@ -379,24 +425,18 @@ def _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, 
             if e_n > 0.0:
                 psi = math.atan2(e_n, sqa * e_t)
             ratio = (psi - _HALF_PI) / (psi0 - _HALF_PI)
-            K = -Kt[k] * (1.0 - ratio ** n_t[k])
+            K = -Kt * (1.0 - ratio ** n_t)
             sigma_eq = f_eq * math.exp(K * excess / f_eq)
         else:
             sigma_eq = f_eq
         trial = 1.0 - sigma_eq / (E0 * eps_eq)
         if trial > omega:
             omega = trial
-    en_new[k] = en_max
-    et_new[k] = et_max
-    om_new[k] = omega
-    secant = 1.0 - omega
-    traction[k, 0] = secant * E0 * e_n
-    traction[k, 1] = secant * alpha * E0 * e_l
-    traction[k, 2] = secant * alpha * E0 * e_m
+    return omega
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0):
+def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0, lim):
     """All facets, numba-parallel over facets; same arguments and returns as the reference."""
     m = strain.shape[0]
     traction = np.empty((m, 3))
@@ -405,37 +445,66 @@ def _kernel(strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi
     om_new = np.empty(m)
     for k in numba.prange(m):
         _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
-                    traction, en_new, et_new, om_new)
+                    lim, traction, en_new, et_new, om_new)
     return traction, en_new, et_new, om_new
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _fused_range(start, stop, u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0,
-                 alpha, eta, mu, psi0, strain, traction, en_new, et_new, om_new, f_int):
-    """e = B u, the law and f += Bᵀ(w t) for the facets start..stop-1."""
+def _fused_range(start, stop, u, bodies, frame, arm_i, arm_j, inv_l, weight, en_old, et_old,
+                 om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0, lim, strain, traction, en_new,
+                 et_new, om_new, f_int):
+    """e = B u, the law and f += Bᵀ(w t) for the facets start..stop-1.
+
+    e = (1/l) R d with d = u_j + θ_j × r_j − u_i − θ_i × r_i; the facet passes the force
+    F = (w/l) Rᵀ t to body j (moment r_j × F) and −F to body i (moment −r_i × F)."""
+    d = np.empty(3)
     for k in range(start, stop):
+        bi = 6 * bodies[k, 0]
+        bj = 6 * bodies[k, 1]
+        ri0, ri1, ri2 = arm_i[k, 0], arm_i[k, 1], arm_i[k, 2]
+        rj0, rj1, rj2 = arm_j[k, 0], arm_j[k, 1], arm_j[k, 2]
+        # θ × r for both bodies
+        d[0] = (u[bj] + u[bj + 4] * rj2 - u[bj + 5] * rj1
+                - u[bi] - u[bi + 4] * ri2 + u[bi + 5] * ri1)
+        d[1] = (u[bj + 1] + u[bj + 5] * rj0 - u[bj + 3] * rj2
+                - u[bi + 1] - u[bi + 5] * ri0 + u[bi + 3] * ri2)
+        d[2] = (u[bj + 2] + u[bj + 3] * rj1 - u[bj + 4] * rj0
+                - u[bi + 2] - u[bi + 3] * ri1 + u[bi + 4] * ri0)
+        s = inv_l[k]
         for a in range(3):
-            acc = 0.0
-            for c in range(12):
-                acc += blocks[k, a, c] * u[dofs[k, c]]
-            strain[k, a] = acc
+            strain[k, a] = s * (frame[k, a, 0] * d[0] + frame[k, a, 1] * d[1]
+                                + frame[k, a, 2] * d[2])
         _update_one(k, strain, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0,
-                    traction, en_new, et_new, om_new)
-        t0 = weight[k] * traction[k, 0]
-        t1 = weight[k] * traction[k, 1]
-        t2 = weight[k] * traction[k, 2]
-        for c in range(12):
-            f_int[dofs[k, c]] += blocks[k, 0, c] * t0 + blocks[k, 1, c] * t1 + blocks[k, 2, c] * t2
+                    lim, traction, en_new, et_new, om_new)
+        g = weight[k] * s
+        t0 = g * traction[k, 0]
+        t1 = g * traction[k, 1]
+        t2 = g * traction[k, 2]
+        F0 = frame[k, 0, 0] * t0 + frame[k, 1, 0] * t1 + frame[k, 2, 0] * t2
+        F1 = frame[k, 0, 1] * t0 + frame[k, 1, 1] * t1 + frame[k, 2, 1] * t2
+        F2 = frame[k, 0, 2] * t0 + frame[k, 1, 2] * t1 + frame[k, 2, 2] * t2
+        f_int[bj] += F0
+        f_int[bj + 1] += F1
+        f_int[bj + 2] += F2
+        f_int[bj + 3] += rj1 * F2 - rj2 * F1
+        f_int[bj + 4] += rj2 * F0 - rj0 * F2
+        f_int[bj + 5] += rj0 * F1 - rj1 * F0
+        f_int[bi] -= F0
+        f_int[bi + 1] -= F1
+        f_int[bi + 2] -= F2
+        f_int[bi + 3] -= ri1 * F2 - ri2 * F1
+        f_int[bi + 4] -= ri2 * F0 - ri0 * F2
+        f_int[bi + 5] -= ri0 * F1 - ri1 * F0
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta,
-                  mu, psi0, chunks):
+def _fused_kernel(u, bodies, frame, arm_i, arm_j, inv_l, weight, en_old, et_old, om_old, ft, Kt,
+                  n_t, E0, alpha, eta, mu, psi0, lim, chunks):
     """e = B u, the law and f = Bᵀ(w t) facet by facet, in ``chunks`` contiguous ranges of
     facets (one per thread), each scattering into its own force vector (a shared one would
     race); the vectors are summed in range order, so the result depends on ``chunks`` but not
     on the scheduling. One chunk is the plain serial pass."""
-    m = dofs.shape[0]
+    m = bodies.shape[0]
     strain = np.empty((m, 3))
     traction = np.empty((m, 3))
     en_new = np.empty(m)
@@ -443,9 +512,9 @@ def _fused_kernel(u, dofs, blocks, weight, en_old, et_old, om_old, ft, Kt, n_t, 
     om_new = np.empty(m)
     partial = np.zeros((chunks, u.shape[0]))
     for j in numba.prange(chunks):
-        _fused_range(j * m // chunks, (j + 1) * m // chunks, u, dofs, blocks, weight, en_old,
-                     et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu, psi0, strain, traction,
-                     en_new, et_new, om_new, partial[j])
+        _fused_range(j * m // chunks, (j + 1) * m // chunks, u, bodies, frame, arm_i, arm_j,
+                     inv_l, weight, en_old, et_old, om_old, ft, Kt, n_t, E0, alpha, eta, mu,
+                     psi0, lim, strain, traction, en_new, et_new, om_new, partial[j])
     f_int = partial[0].copy()
     for j in range(1, chunks):
         f_int += partial[j]

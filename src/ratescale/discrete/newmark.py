@@ -31,9 +31,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete import assemble
-from ratescale.discrete.kinematics import strain_blocks, strain_operator
+from ratescale.discrete.kinematics import facet_geometry, strain_blocks, strain_operator
 from ratescale.discrete.linsolve import factorize
 from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.sums import body_quadratic
 from ratescale.meso.structure import Mesostructure
 
 BETA = 0.25
@@ -138,9 +139,8 @@ class Integrator:
         mask = np.ones(n_dof, bool)
         mask[self.prescribed] = False
         self.free = np.flatnonzero(mask)
-        self.B = strain_operator(meso)
-        self.BT = self.B.T.tocsr()
         self.M = assemble.mass_matrix(meso)
+        self._mass_blocks = np.ascontiguousarray(meso.mass, dtype=np.float64)
         self.facet_weight = meso.facet_area * meso.facet_length
         self.stats = Statistics()
         self._factor = None
@@ -159,12 +159,51 @@ class Integrator:
         # older damage: the next factor-path attempt rebuilds it first.
         self._factor_outdated = False
         self._pattern = None
-        self._blocks, dofs = strain_blocks(meso)
-        self._dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         # The one-pass strain/law/force kernel (one range of facets per numba thread); laws
         # without it go through two sparse products around ``evaluate``.
         self._fused = hasattr(law, "evaluate_with_forces")
-        self._jacobi = _BlockJacobi(meso, self._blocks, self.free, self._weights(None))
+        self._geometry = facet_geometry(meso)
+
+    # Built on first use: an explicit run at a high rate needs none of them (at 800 µm they
+    # take ~1 s to build).
+    @functools.cached_property
+    def B(self) -> sp.csr_matrix:
+        """The sparse strain operator (``kinematics.strain_operator``)."""
+        return strain_operator(self.meso)
+
+    @functools.cached_property
+    def BT(self) -> sp.csr_matrix:
+        return self.B.T.tocsr()
+
+    @functools.cached_property
+    def _strain_blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        blocks, dofs = strain_blocks(self.meso)
+        return blocks, np.ascontiguousarray(dofs, dtype=np.int64)
+
+    @functools.cached_property
+    def _jacobi(self) -> "_BlockJacobi":
+        return _BlockJacobi(self.meso, self._strain_blocks[0], self.free, self._weights(None))
+
+    def stiffness_product(self, x: np.ndarray) -> np.ndarray:
+        """K(0)·x, the intact elastic stiffness times ``x`` (6n,).
+
+        With the fused kernel this is one force pass at a scaled copy of x, so small that no
+        facet leaves the elastic range, where the law is linear (t = D e) and f_int = K x
+        exactly; without it, Bᵀ(w (B x)).
+        """
+        if not self._fused:
+            return self.BT @ (self._weights(None) * (self.B @ x))
+        norm = float(np.max(np.abs(x)))
+        if norm == 0.0:
+            return np.zeros_like(x)
+        scale = 1e-12 / norm
+        state = self.law.initial_state()
+        for _ in range(8):
+            _, _, trial, f = self._forces(scale * x, state)
+            if not np.any(trial.omega > 0.0):
+                return f / scale
+            scale *= 1e-3
+        raise RuntimeError("no elastic scaling found for the stiffness product")
 
     # -- setup -------------------------------------------------------------------------------
     def initial_state(self, velocity: np.ndarray | None = None) -> State:
@@ -173,9 +212,9 @@ class Integrator:
         v = np.zeros(self.n_dof) if velocity is None else np.array(velocity, float)
         v[self.prescribed] = self.prescribed_velocity
         ls = self.law.initial_state()
-        strain = (self.B @ u).reshape(-1, 3)
+        strain = np.zeros((self.meso.n_facets, 3))  # u = 0
         traction, _ = self.law.evaluate(strain, ls)
-        f_int = assemble.internal_force(self.B, self.meso, traction)
+        f_int = np.zeros(self.n_dof)  # Bᵀ(A l t) of t = D·0
         return State(0.0, u, v, np.zeros(self.n_dof), ls, strain, traction, f_int)
 
     def _effective(self, dt: float, omega) -> sp.csr_matrix:
@@ -212,7 +251,7 @@ class Integrator:
         block-Jacobi path never need it; at 800 µm it holds ~0.5 GB)."""
         if self._pattern is None:
             self._pattern = assemble.EffectivePattern(self.meso, self.free,
-                                                      (self._blocks, self._dofs))
+                                                      self._strain_blocks)
         return self._pattern
 
     def refactor(self, dt: float, omega) -> None:
@@ -312,8 +351,7 @@ class Integrator:
     def _forces(self, u: np.ndarray, law_state):
         """Facet strains, tractions, trial history and internal forces at ``u``."""
         if self._fused:
-            return self.law.evaluate_with_forces(u, self._dofs, self._blocks, self.facet_weight,
-                                                 law_state)
+            return self.law.evaluate_with_forces(u, self._geometry, self.facet_weight, law_state)
         strain = (self.B @ u).reshape(-1, 3)
         traction, trial = self.law.evaluate(strain, law_state)
         f_int = self.BT @ (self.facet_weight[:, None] * traction).ravel()
@@ -489,11 +527,14 @@ class Integrator:
     # -- observables -------------------------------------------------------------------------
     def reaction(self, state: State) -> np.ndarray:
         """Forces the prescribed DOFs need, (M a + f_int)_p (k,) [N, N m]; inertia included."""
-        return (self.M @ state.a + state.f_int)[self.prescribed]
+        body, component = self.prescribed // 6, self.prescribed % 6
+        inertia = np.einsum("ij,ij->i", self.meso.mass[body, component],
+                            state.a.reshape(-1, 6)[body])  # (M a)_p: M is block-diagonal
+        return inertia + state.f_int[self.prescribed]
 
     def kinetic_energy(self, state: State) -> float:
         """½ vᵀ M v [J]."""
-        return 0.5 * float(state.v @ (self.M @ state.v))
+        return body_quadratic(self._mass_blocks, state.v)
 
 
 def _stalled(history: list, window: int, ratio: float) -> bool:

@@ -24,6 +24,7 @@ from ratescale.discrete.kinematics import nominal_stress_weights
 from ratescale.discrete.newmark import Integrator
 from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.result import Result
+from ratescale.discrete.sums import accept_facets, largest_increase
 from ratescale.errors import ConvergenceError, InputError
 from ratescale.meso.structure import Mesostructure
 
@@ -250,20 +251,20 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
 
     rows = []
 
-    def record(st, reac, omega):
-        t_g1 = st.traction
-        sigma = float(np.sum(w_sigma * t_g1))
+    def record(st, reac, previous):
+        # facet_work += the step's trapezoidal work (from ``previous``), and the sums of st
+        sigma, elastic, total_work, max_damage = accept_facets(
+            weight, w_sigma, previous.traction, st.traction, previous.strain, st.strain,
+            st.law_state.omega, facet_work)
         r_lo = -float(np.sum(reac[:n_lo])) / area
         r_hi = float(np.sum(reac[n_lo:n_u1])) / area
         strain = float(np.mean(st.u[hi_dofs])) / D
         kin = integ.kinetic_energy(st)
-        elastic = float(np.sum(0.5 * weight * np.sum(st.traction * st.strain, axis=1)))
-        total_work = float(np.sum(facet_work))
         rows.append((st.t, strain, sigma, r_lo, r_hi, kin, elastic, total_work - elastic,
-                     external_work, float(np.max(omega)) if omega.size else 0.0))
+                     external_work, max_damage))
         return sigma, strain, kin, total_work
 
-    sigma, strain, _, _ = record(state, reaction, state.law_state.omega)
+    sigma, strain, _, _ = record(state, reaction, state)
     peak_sigma, peak_strain = sigma, strain
     damage_at_peak = np.array(state.law_state.omega, copy=True)
     peak_damaged = False
@@ -291,7 +292,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             calm = 0
             continue
         new = outcome.state
-        d_omega = float(np.max(new.law_state.omega - state.law_state.omega, initial=0.0))
+        d_omega = largest_increase(state.law_state.omega, new.law_state.omega)
         # Once σ_a has dropped below stop_drop·max the peak is behind (until σ_a climbs back) and
         # the run only has to reach the stop strain: the damage control may relax there.
         # (Only past a peak at which some facet had damaged: an elastic wave dip below half an
@@ -310,13 +311,11 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, True, opts), False
         # Accept: energy bookkeeping with the trapezoidal rule.
         new_reaction = integ.reaction(new)
-        facet_work += weight * np.sum(0.5 * (state.traction + new.traction)
-                                      * (new.strain - state.strain), axis=1)
         external_work += float(0.5 * (reaction + new_reaction) @ (new.u[dofs] - state.u[dofs]))
-        state, reaction = new, new_reaction
+        previous, state, reaction = state, new, new_reaction
         steps += 1
         max_level = max(max_level, level)
-        sigma, strain, kin, total_work = record(state, reaction, state.law_state.omega)
+        sigma, strain, kin, total_work = record(state, reaction, previous)
         scale = max(external_work + kinetic0, 1e-300)
         energy_error = abs(external_work + kinetic0 - kin - total_work) / scale
         energy_error_max = max(energy_error_max, energy_error)
