@@ -111,9 +111,25 @@ def test_auto_chooses_by_the_step_ratio():
     meso, law = _specimen()
     assert simulate(meso, law, 1e4, SolverOptions()).summary()["integrator"] == "explicit"
     slow = simulate(meso, law, 1.0, SolverOptions()).summary()
-    assert slow["integrator"] == "implicit" and slow["dt_crit_s"] > 0
+    assert slow["integrator"] in ("implicit", "mixed") and slow["dt_crit_s"] > 0
+    # ... the base step of 1/s (2 µs) is thousands of explicit steps: implicit until cut.
+    assert slow["explicit_steps"] < slow["steps"]
     assert simulate(meso, law, 1e4, SolverOptions(integrator="implicit")).summary()[
         "integrator"] == "implicit"
+
+
+def test_a_quasi_static_run_hands_its_cut_steps_to_the_explicit_scheme():
+    # This specimen snaps through after its peak: the step control cuts the implicit step, and
+    # with up to 128 sub-steps per implicit step allowed, auto takes some of those as explicit
+    # sub-steps where the measured costs favour them.
+    meso, law = _specimen()
+    implicit = simulate(meso, law, 1.0, SolverOptions(integrator="implicit"))
+    mixed = simulate(meso, law, 1.0, SolverOptions(handover_substeps=128))
+    s = mixed.summary()
+    assert s["integrator"] == "mixed" and 0 < s["explicit_steps"] < s["steps"]
+    assert s["stop_reason"] == implicit.summary()["stop_reason"] == "softened"
+    # The specification's bound for one realization (discretisation, not rounding).
+    assert mixed.nominal_strength == pytest.approx(implicit.nominal_strength, rel=5e-3)
 
 
 def test_unknown_integrator_is_an_input_error():

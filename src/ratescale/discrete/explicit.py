@@ -26,6 +26,8 @@ owns those and chooses the scheme (``SolverOptions.integrator``).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse.linalg as spla
 
@@ -80,6 +82,9 @@ class CentralDifference:
                                               self._components, np.linalg.inv)
         self._omega_max = None
         self.steps = 0
+        #: wall time of one Lanczos product (an elastic force pass and two body products) [s]:
+        #: the cost of an explicit step until steps are measured
+        self.product_seconds = 0.0
 
     def acceleration(self, f_int: np.ndarray) -> np.ndarray:
         """a = M⁻¹(−f_int) on the free DOFs, 0 on the prescribed ones (6n,)."""
@@ -126,10 +131,18 @@ class CentralDifference:
                 z = np.einsum("kij,kj->ki", chol, Ky.reshape(n, 6)).ravel()  # L⁻¹ K L⁻ᵀ x
                 return z[free]
 
-            op = spla.LinearOperator((free.size, free.size), matvec=matvec, dtype=float)
+            calls = [0]
+
+            def counted(x):
+                calls[0] += 1
+                return matvec(x)
+
+            op = spla.LinearOperator((free.size, free.size), matvec=counted, dtype=float)
             v0 = np.random.default_rng(0).standard_normal(free.size)
+            start = time.perf_counter()
             lam = spla.eigsh(op, k=1, which="LA", tol=tolerance, v0=v0,
                              return_eigenvectors=False)[0]
+            self.product_seconds = (time.perf_counter() - start) / max(calls[0], 1)
             self._omega_max = float(np.sqrt(max(lam, 0.0)))
         return self._omega_max
 

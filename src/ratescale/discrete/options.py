@@ -143,15 +143,27 @@ class SolverOptions:
         800 µm one costs 0.05 s against 0.19 s; 400 µm, 1/s: 298 s against 348 s with the
         threshold 1, 200 µm: equal (``docs/decisions/solver.md``, "Block-Jacobi path").
     integrator : str
-        Time integration: ``"auto"`` (default: explicit central differences when the implicit
-        base step is at most ``explicit_step_ratio`` times the explicit step, i.e. at every
-        rate from ~10³/s on, implicit Newmark otherwise), ``"implicit"`` or ``"explicit"``
-        (:mod:`ratescale.discrete.explicit`; docs/decisions/solver.md, "Explicit or
+        Time integration: ``"auto"`` (default), ``"implicit"`` or ``"explicit"``
+        (:mod:`ratescale.discrete.explicit`). ``"auto"`` runs the whole specimen explicitly when
+        Δt0 ≤ ``explicit_step_ratio`` · Δt_explicit (every rate from ~640/s on for AlN), and
+        otherwise implicit steps, each taken as explicit sub-steps instead when the costs
+        measured in the run say these are cheaper (docs/decisions/solver.md, "Explicit or
         implicit").
     explicit_safety : float
-        The explicit step is this fraction of Δt_crit = 2/ω_max of the intact network (< 1).
+        The explicit step Δt_explicit is this fraction of Δt_crit = 2/ω_max of the intact
+        network (< 1 for stability).
     explicit_step_ratio : float
-        ``"auto"`` goes explicit when Δt0 ≤ this · ``explicit_safety`` · Δt_crit.
+        How many explicit steps an implicit base step may span for ``"auto"`` to run the whole
+        specimen explicitly: 8 (an implicit step costs at least a few iterations, each a force
+        pass and a solve; 100 µm, 10³/s, 5.2 explicit steps per base step: 0.81 s against
+        4.45 s, median of 20 seeds).
+    handover_substeps : int
+        The most explicit sub-steps one implicit step of an ``"auto"`` run may be replaced by:
+        8, so only steps the control has cut to a few nanoseconds go explicit. With 128 a
+        100 µm, 1/s run (seed 4) took 40 000 sub-steps and 20 s against 5 s implicit: explicit
+        sub-steps resolve the ringing of the softening specimen, and the implicit step that
+        follows them converges badly from that state (docs/decisions/solver.md, "Explicit or
+        implicit").
     initial_velocity : str
         ``"strain_rate"`` (v1 = ε̇·x1 on every nucleus, spec §5) or ``"rest"`` (wave tests).
     grip : str
@@ -193,6 +205,7 @@ class SolverOptions:
     integrator: str = "auto"
     explicit_safety: float = 0.9
     explicit_step_ratio: float = 8.0
+    handover_substeps: int = 8
     initial_velocity: str = "strain_rate"
     grip: str = "clamped"
 
@@ -213,7 +226,7 @@ class SolverOptions:
         if not (isinstance(self.stall_ratio, (int, float)) and 0 < self.stall_ratio <= 1):
             raise InputError(f"solver option stall_ratio={self.stall_ratio!r} must lie in (0, 1]")
         for name in ("max_iterations", "refactor_iterations", "grow_after", "grow_wait_max",
-                     "max_steps"):
+                     "max_steps", "handover_substeps"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise InputError(f"solver option {name}={value!r} must be an integer >= 1")

@@ -118,21 +118,73 @@ _EXPLICIT_ENERGY_LIMIT = 0.1
 
 
 def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
-    """The explicit scheme (or None for implicit steps) and Δt_crit [s] (NaN if not needed).
+    """The explicit scheme or None, Δt_crit [s] (NaN if not needed), and whether the whole run
+    is explicit.
 
-    ``"auto"``: explicit when the implicit base step is at most ``explicit_step_ratio`` times
-    the explicit one (docs/decisions/solver.md, "Explicit or implicit"); a fixed ``dt`` keeps
-    the implicit scheme unless ``integrator="explicit"`` asks otherwise.
+    ``"explicit"``: every step. ``"auto"``: the whole run when the implicit base step is at
+    most ``explicit_step_ratio`` times the explicit one (every rate from ~640/s on), else
+    implicit steps, each of which is taken as explicit sub-steps when the costs measured in the
+    run make that cheaper (the cut steps of localisation events and of the post-peak snap of a
+    quasi-static run; docs/decisions/solver.md, "Explicit or implicit"). A fixed ``dt`` keeps
+    ``"auto"`` implicit.
     """
     if options.integrator == "implicit" or (options.integrator == "auto"
                                             and options.dt is not None):
-        return None, float("nan")
+        return None, float("nan"), False
     scheme = CentralDifference(integ)
     dt_crit = scheme.critical_time_step()
-    if options.integrator == "explicit":
-        return scheme, dt_crit
-    use = dt0 <= options.explicit_step_ratio * options.explicit_safety * dt_crit
-    return (scheme if use else None), dt_crit
+    whole = (options.integrator == "explicit"
+             or dt0 <= options.explicit_step_ratio * options.explicit_safety * dt_crit)
+    return scheme, dt_crit, whole
+
+
+class _HandoverCost:
+    """What one step costs, measured in the run, for the choice between one implicit step of
+    the current level and ``n`` explicit sub-steps spanning the same time.
+
+    Implicit: per step level (Δt0/2^level), a moving average of the wall time from the first
+    attempt of a step to its acceptance at that level (failed attempts and cuts included).
+    Explicit: a moving average of the wall time of one explicit loop iteration (bookkeeping
+    included), and until the first is measured, ``explicit_estimate`` (one force pass).
+    A level never accepted implicitly is tried implicitly first.
+    """
+
+    _WEIGHT = 0.2  # of the newest sample in the moving averages
+
+    def __init__(self, explicit_estimate: float):
+        self.implicit: dict[int, float] = {}
+        self.explicit = explicit_estimate
+        self._explicit_measured = False
+        self._attempts_since = None  # start of the current implicit step's first attempt
+        self._last_tick = None
+        self._last_was_explicit = False
+
+    def tick(self) -> None:
+        """Top of a loop iteration: closes the previous iteration if it was explicit."""
+        now = time.perf_counter()
+        if self._last_was_explicit and self._last_tick is not None:
+            self.explicit = self._average(self.explicit if self._explicit_measured else None,
+                                          now - self._last_tick)
+            self._explicit_measured = True
+        self._last_tick = now
+
+    def start(self, explicit: bool) -> None:
+        self._last_was_explicit = explicit
+        if not explicit and self._attempts_since is None:
+            self._attempts_since = self._last_tick
+
+    def accepted(self, explicit: bool, level: int) -> None:
+        if not explicit and self._attempts_since is not None:
+            self.implicit[level] = self._average(self.implicit.get(level),
+                                                 time.perf_counter() - self._attempts_since)
+            self._attempts_since = None
+
+    def explicit_pays(self, substeps: int, level: int) -> bool:
+        implicit = self.implicit.get(level)
+        return implicit is not None and substeps * self.explicit < implicit
+
+    def _average(self, mean, sample: float) -> float:
+        return sample if mean is None else (1 - self._WEIGHT) * mean + self._WEIGHT * sample
 
 
 def _unstable(state, steps: int, dt: float, dt_crit: float, why: str) -> str:
@@ -232,13 +284,23 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     weight = meso.facet_area * meso.facet_length
 
     dt0 = base_time_step(strain_rate, opts)
-    explicit, dt_crit = _choose_scheme(integ, dt0, opts)
-    if explicit is not None:
+    explicit, dt_crit, all_explicit = _choose_scheme(integ, dt0, opts)
+    dt_explicit = (opts.dt_scale * opts.explicit_safety * dt_crit if explicit is not None
+                   else float("nan"))
+    if all_explicit:
         # Central differences at a fixed step: no iterations, no damage control (the stable
         # step is far below what the damage rule would ask for).
-        dt0 = (float(opts.dt) if opts.dt is not None
-               else opts.dt_scale * opts.explicit_safety * dt_crit)
-    adaptive = opts.dt is None and explicit is None
+        dt0 = float(opts.dt) if opts.dt is not None else dt_explicit
+    adaptive = opts.dt is None and not all_explicit
+    # Within an implicit run, an implicit step is taken as explicit sub-steps of at most
+    # dt_explicit (one "macro" step for the step control) when that costs less: the costs are
+    # measured in the run, per accepted implicit step (its failed attempts included) and per
+    # explicit step (its bookkeeping included), as moving averages (_HandoverCost). At most
+    # ``handover_substeps`` sub-steps: the implicit cost is only re-measured on implicit steps,
+    # and an estimate left high by one hard step must not send the calm rise explicit.
+    cost = _HandoverCost(explicit.product_seconds if explicit is not None else 0.0)
+    switching = explicit is not None and not all_explicit and adaptive
+    sub_left, sub_dt, macro_omega = 0, 0.0, None
     level, calm = 0, 0
     grow_wait, just_grown = opts.grow_after, False
     steps = cuts = rejections = 0
@@ -275,8 +337,17 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
-        outcome = (integ if explicit is None else explicit).step(state, dt)
-        if outcome.state is None and explicit is not None:
+        cost.tick()
+        if switching and sub_left == 0:
+            substeps = int(np.ceil(dt / dt_explicit * (1 - 1e-12)))
+            if substeps <= opts.handover_substeps and cost.explicit_pays(substeps, level):
+                sub_left, sub_dt, macro_omega = substeps, dt / substeps, state.law_state.omega
+        explicit_now = all_explicit or sub_left > 0
+        cost.start(explicit_now)
+        if sub_left > 0:
+            dt = sub_dt
+        outcome = (explicit if explicit_now else integ).step(state, dt)
+        if outcome.state is None and explicit_now:
             raise ConvergenceError(_unstable(state, steps, dt, dt_crit, outcome.reason))
         if outcome.state is None:
             cuts += 1
@@ -292,14 +363,20 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             calm = 0
             continue
         new = outcome.state
-        d_omega = largest_increase(state.law_state.omega, new.law_state.omega)
+        macro_done = True
+        if sub_left > 0:  # damage over the whole macro step, for the step control at its end
+            sub_left -= 1
+            macro_done = sub_left == 0
+            d_omega = largest_increase(macro_omega, new.law_state.omega) if macro_done else 0.0
+        else:
+            d_omega = largest_increase(state.law_state.omega, new.law_state.omega)
         # Once σ_a has dropped below stop_drop·max the peak is behind (until σ_a climbs back) and
         # the run only has to reach the stop strain: the damage control may relax there.
         # (Only past a peak at which some facet had damaged: an elastic wave dip below half an
         # early maximum must not lift the control.)
         dropped = peak_damaged and sigma < opts.stop_drop * peak_sigma
         limit = opts.damage_increment_after_drop if dropped else opts.damage_increment
-        if adaptive and d_omega > limit and level < opts.max_cuts:
+        if adaptive and not explicit_now and d_omega > limit and level < opts.max_cuts:
             rejections += 1
             # Damage grows at least linearly with the step: jump straight to a step that
             # should meet the target instead of halving one level at a time.
@@ -309,6 +386,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, False, opts), False
             continue
         grow_wait, just_grown = _grow_wait_after(grow_wait, just_grown, True, opts), False
+        cost.accepted(explicit_now, level)
         # Accept: energy bookkeeping with the trapezoidal rule.
         new_reaction = integ.reaction(new)
         external_work += float(0.5 * (reaction + new_reaction) @ (new.u[dofs] - state.u[dofs]))
@@ -319,14 +397,14 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         scale = max(external_work + kinetic0, 1e-300)
         energy_error = abs(external_work + kinetic0 - kin - total_work) / scale
         energy_error_max = max(energy_error_max, energy_error)
-        if explicit is not None and energy_error > _EXPLICIT_ENERGY_LIMIT:
+        if explicit_now and energy_error > _EXPLICIT_ENERGY_LIMIT:
             raise ConvergenceError(_unstable(state, steps, dt, dt_crit,
                                              f"energy balance off by {energy_error:.3g}"))
         if sigma > peak_sigma:
             peak_sigma, peak_strain = sigma, strain
             damage_at_peak = np.array(state.law_state.omega, copy=True)
             peak_damaged = bool(np.any(damage_at_peak > 0.0))
-        if adaptive:
+        if adaptive and macro_done:
             calm = calm + 1 if d_omega < 0.25 * limit else 0
             if calm >= grow_wait and level > 0:
                 level -= 1
@@ -374,7 +452,8 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         stalls=integ.stats.stalls,
         cuts=cuts, rejections=rejections, dt0_s=dt0, dt_min_s=dt0 / 2.0**max_level,
         backend=integ.backend, iteration=opts.iteration, stop_reason=stop_reason,
-        integrator="implicit" if explicit is None else "explicit",
+        integrator=("explicit" if all_explicit else "implicit" if explicit is None
+                    or explicit.steps == 0 else "mixed"),
         explicit_steps=0 if explicit is None else explicit.steps, dt_crit_s=dt_crit,
         energy_error=abs(external_work + kinetic0 - last[5] - float(np.sum(facet_work))) / final_scale,
         energy_error_max=energy_error_max, initial_kinetic_energy_j=kinetic0,
