@@ -112,7 +112,7 @@ def _separated(integ: Integrator, state, pulled: np.ndarray, D: float, area: flo
 
 #: An explicit run whose energy balance (W_ext + T_0 = T + Σ W_f) is off by more than this
 #: fraction of the work done has gone unstable: a stable run's error is O((Δt ω)²) of the
-#: energy in the highest modes, ~1e-3 (docs/solver.md), while an unstable mode grows by a
+#: energy in the highest modes, ~3e-4 (docs/solver.md), while an unstable mode grows by a
 #: factor of ~e per step and crosses any such limit within a few dozen steps.
 _EXPLICIT_ENERGY_LIMIT = 0.1
 
