@@ -166,3 +166,35 @@ def test_interrupt_stops_the_workers_and_keeps_records(spec_factory):
     assert time.monotonic() - start < 30          # the sleeping workers were terminated
     assert multiprocessing.active_children() == []
     assert sorted(record_contents(spec.store)) == ["d00-r00-n00000"]
+
+
+def test_an_unstable_explicit_task_is_recorded_as_that_tasks_failure(tmp_path):
+    # Real tasks, run explicitly at a fixed Δt five times the stability limit: each fails with
+    # the scheme's error, recorded as that task's failure (that other tasks go on is what
+    # test_failures_are_recorded_and_retried shows with the fake task).
+    from ratescale.campaign.spec import load_spec
+
+    toml = tmp_path / "c.toml"
+    toml.write_text(textwrap.dedent(f"""
+        [campaign]
+        name = "unstable"
+        root_seed = 3
+        realizations = 1
+        sizes = ["30um"]
+        rates = [1e4, 2e4]
+        thickness = "10um"
+        l_min = "6um"
+        store = "{(tmp_path / 'store').as_posix()}"
+        [material]
+        [field]
+        [solver]
+        integrator = "explicit"
+        dt = 2e-9
+        """))
+    spec = load_spec(toml)
+    report = run_campaign(spec, workers=0)
+    assert (report.succeeded, report.failed) == (0, 2)
+    table = open_store(spec.store).table()
+    assert list(table["status"]) == ["failed", "failed"]
+    errors = [f.read_text() for f in (pathlib.Path(spec.store) / "failures").glob("*.json")]
+    assert len(errors) == 2 and all("unstable" in e and "dt_crit" in e for e in errors)
