@@ -121,8 +121,9 @@ def simulate_cmd(
         f"steps / iterations     {summary['steps']} / {summary['iterations']} "
         f"({summary['factorizations']} factorisations, {summary.get('jacobi_steps', 0)} "
         f"block-Jacobi steps, {summary['cuts']} cuts, {summary.get('stalls', 0)} of them stalled)",
-        f"integrator             {summary['integrator']} (Δt0 {summary['dt0_s']:.3g} s, explicit "
-        f"limit 2/ω_max {summary['dt_crit_s']:.3g} s)",
+        f"integrator             {summary['integrator']} (Δt0 {summary['dt0_s']:.3g} s"
+        + (f", explicit limit 2/ω_max {summary['dt_crit_s']:.3g} s)"
+           if summary["dt_crit_s"] == summary["dt_crit_s"] else ")"),  # NaN: not computed
         f"stopped                {stopped}",
         f"energy balance error   {summary['energy_error']:.2e}",
         f"wall time              {summary['wall_s']:.2f} s",
