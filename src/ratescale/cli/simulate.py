@@ -37,8 +37,8 @@ def simulate_cmd(
                                      "1.4x faster on a 2-core machine, 698 -> 490 s)."),
     integrator: str = typer.Option(
         "auto", "--integrator",
-        help="Time integration: auto (explicit central differences from ~1e3/s on, implicit "
-             "Newmark below), implicit or explicit."),
+        help="Time integration: auto (explicit central differences from ~640/s on; below, "
+             "implicit Newmark whose cut steps may go explicit), implicit or explicit."),
 ) -> None:
     """Simulate one specimen in uniaxial tension (discrete model, explicit or implicit
     dynamics)."""
