@@ -96,6 +96,15 @@ def test_mean_curve_of_identical_curves_is_that_curve():
     np.testing.assert_allclose(mean, np.interp(grid, e, s), rtol=1e-12)
 
 
+def test_mean_curve_averages_every_realization_and_stops_with_the_shortest():
+    e = np.linspace(0, 1e-3, 50)
+    long = {"strain": e, "stress_pa": 2e11 * e}
+    short = {"strain": e[:30], "stress_pa": 4e11 * e[:30]}
+    grid, mean = mean_curve([long, short], points=20)
+    assert grid[-1] == pytest.approx(e[29])
+    np.testing.assert_allclose(mean, 3e11 * grid, rtol=1e-12)  # no jump: both runs everywhere
+
+
 def test_report_of_an_unfittable_store_draws_the_data_and_says_why(tmp_path):
     store = build_store(tmp_path / "s", sizes=("50um",), rates=(1.0, 1e4), realizations=4)
     page = write_report(store, None, tmp_path / "out").read_text()

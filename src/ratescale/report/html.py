@@ -31,8 +31,10 @@ MAX_FIELDS_PER_CELL = 20
 def mean_curve(curves: list, points: int = 200):
     """Mean stress-strain curve of several realizations on a common strain grid.
 
-    The grid runs to the median of the realizations' last strains; at each strain the mean is
-    over the realizations whose run reaches it.
+    The grid runs to the shortest run's last strain, so that every point is the mean of all
+    realizations: past that point a mean over the runs still going would jump each time one of
+    them ends (every run ends after its own drop below half its peak, so the post-peak branch
+    is in the curve).
 
     Returns
     -------
@@ -41,7 +43,7 @@ def mean_curve(curves: list, points: int = 200):
     ends = [float(np.max(c["strain"])) for c in curves if np.size(c["strain"])]
     if not ends:
         raise InputError("no curve has any point")
-    grid = np.linspace(0.0, float(np.median(ends)), points)
+    grid = np.linspace(0.0, float(np.min(ends)), points)
     stack = np.full((len(curves), points), np.nan)
     for i, c in enumerate(curves):
         e, s = np.asarray(c["strain"], float), np.asarray(c["stress_pa"], float)
