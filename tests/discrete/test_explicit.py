@@ -130,6 +130,10 @@ def test_a_quasi_static_run_hands_its_cut_steps_to_the_explicit_scheme():
     assert s["stop_reason"] == implicit.summary()["stop_reason"] == "softened"
     # The specification's bound for one realization (discretisation, not rounding).
     assert mixed.nominal_strength == pytest.approx(implicit.nominal_strength, rel=5e-3)
+    # The hand-over counts iterations, not seconds: the same run again is the same run.
+    again = simulate(meso, law, 1.0, SolverOptions(handover_substeps=128))
+    for key, arr in mixed.curves().items():
+        assert np.array_equal(arr, again.curves()[key]), key
 
 
 def test_unknown_integrator_is_an_input_error():

@@ -136,24 +136,23 @@ def breaking_reference(breaking_specimen):
     return simulate(*breaking_specimen, 1.0, SolverOptions(backend="splu", max_steps=3000))
 
 
-@pytest.mark.parametrize("precision", ["double", "single"])
-def test_a_factor_that_makes_no_progress_is_rebuilt(precision, sparse_backend, breaking_specimen,
+def test_a_factor_that_makes_no_progress_is_rebuilt(sparse_backend, breaking_specimen,
                                                     breaking_reference):
     # This specimen, once broken, used to be stepped at 2 ns until max_steps with a
     # single-precision factor: every longer step stalled at a residual of 1 on the factor of
     # the intact specimen, which the lowest-mode reuse rule still accepted. Every back-end and
-    # precision now stops in ~680 steps with the strength of the reference run.
-    if precision == "single" and sparse_backend != "pardiso":
-        pytest.skip("single precision exists only with MKL PARDISO")
-    r = simulate(*breaking_specimen, 1.0, SolverOptions(factor_precision=precision,
-                                                         max_steps=3000))
-    s = r.summary()
-    assert s["stop_reason"] == "softened" and s["steps"] < 1000
+    # each precision it has (single exists only with MKL PARDISO) now stops in ~680 steps with
+    # the strength of the reference run.
     ref = breaking_reference
     assert ref.summary()["stop_reason"] == "softened" and ref.summary()["steps"] < 1000
     tol = SolverOptions().tolerance
-    assert r.nominal_strength == pytest.approx(ref.nominal_strength,
-                                               rel=iteration_scatter(tol, r, ref))
+    for precision in ("double", "single") if sparse_backend == "pardiso" else ("double",):
+        r = simulate(*breaking_specimen, 1.0, SolverOptions(factor_precision=precision,
+                                                             max_steps=3000))
+        s = r.summary()
+        assert s["stop_reason"] == "softened" and s["steps"] < 1000, precision
+        assert r.nominal_strength == pytest.approx(ref.nominal_strength,
+                                                   rel=iteration_scatter(tol, r, ref)), precision
 
 
 def test_fused_kernel_equals_sparse_products_and_law():

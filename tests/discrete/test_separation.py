@@ -127,9 +127,9 @@ def _assert_later_stress_within_the_stop_bound(short, full):
 
 
 def test_ringing_bound_is_cauchy_schwarz_on_the_fabric_stress(specimen):
-    # |σ_a(u)| ≤ √(2 W_el(u) S(ω)) for any displacement and damage: with ĝ = 0 and v = 0,
-    # ringing_energy is the elastic energy ½ uᵀK(ω)u, and σ_a the fabric stress of the secant
-    # tractions t = (1 − ω) D e.
+    # |σ_a(u)| ≤ √(2 W_el(u) S(ω)) for any displacement and damage: with ĝ = 0 and v = 0 the
+    # energy of ringing_stress is the elastic energy ½ uᵀK(ω)u, and σ_a the fabric stress of
+    # the secant tractions t = (1 − ω) D e.
     from ratescale.discrete.kinematics import nominal_stress_weights
     from ratescale.discrete.newmark import State
 
@@ -142,14 +142,16 @@ def test_ringing_bound_is_cauchy_schwarz_on_the_fabric_stress(specimen):
         u = rng.standard_normal(6 * meso.n_bodies) * 1e-9
         zero = np.zeros_like(u)
         state = State(0.0, u, zero, zero, None, None, None, zero)
-        energy = integ.ringing_energy(state, zero, 0.0, 0.0, omega)
+        bound = integ.ringing_stress(state, zero, 0.0, 0.0, omega, w_sigma)
         stiffness = integ._weights(omega).reshape(-1, 3)
-        traction = stiffness / facet_weight * (integ.B @ u).reshape(-1, 3)
+        strain = (integ.B @ u).reshape(-1, 3)
+        energy = 0.5 * float(np.sum(stiffness * strain**2))
+        traction = stiffness / facet_weight * strain
         sigma = float(np.sum(w_sigma * traction))
         s_omega = float(np.sum(w_sigma**2 * stiffness / facet_weight**2))
-        # (1 + 1e-12: the three sums round at ~n·ε ≈ 1e-13 relative for these few thousand
-        # facets.)
-        assert abs(sigma) <= np.sqrt(2 * energy * s_omega) * (1 + 1e-12)
+        # (1e-12: the sums round at ~n·ε ≈ 1e-13 relative for these few thousand facets.)
+        assert bound == pytest.approx(np.sqrt(2 * energy * s_omega), rel=1e-12)
+        assert abs(sigma) <= bound * (1 + 1e-12)
 
 
 def test_separated_stop_keeps_the_strength():

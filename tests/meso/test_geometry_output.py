@@ -84,7 +84,10 @@ def test_cells_vtu_reads_back_with_meshio(meso, tmp_path):
 
 
 def _vtk_read(path):
-    vtk = pytest.importorskip("vtk")
+    # VTK is a test dependency (pyproject `test` extra): ParaView is the target, so a missing
+    # reader must fail the test, not skip it.
+    import vtk
+
     reader = vtk.vtkXMLUnstructuredGridReader()
     reader.SetFileName(str(path))
     reader.Update()

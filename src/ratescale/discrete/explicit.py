@@ -26,8 +26,6 @@ owns those and chooses the scheme (``SolverOptions.integrator``).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse.linalg as spla
 
@@ -78,13 +76,10 @@ class CentralDifference:
         is_free = np.zeros(6 * n, bool)
         is_free[integ.free] = True
         self._components = is_free.reshape(n, 6)
-        self._inverse_mass = free_mass_blocks(np.asarray(integ.meso.mass, float),
-                                              self._components, np.linalg.inv)
+        self._inverse_mass = free_mass_blocks(integ._mass_blocks, self._components,
+                                              np.linalg.inv)
         self._omega_max = None
         self.steps = 0
-        #: wall time of one Lanczos product (an elastic force pass and two body products) [s]:
-        #: the cost of an explicit step until steps are measured
-        self.product_seconds = 0.0
 
     def acceleration(self, f_int: np.ndarray) -> np.ndarray:
         """a = M⁻¹(−f_int) on the free DOFs, 0 on the prescribed ones (6n,)."""
@@ -117,32 +112,19 @@ class CentralDifference:
         if self._omega_max is None:
             integ = self.integ
             free = integ.free
-            n_dof = integ.n_dof
-            n = integ.meso.n_bodies
             # Symmetric form L⁻¹ K L⁻ᵀ with M_ff = L Lᵀ body by body: λ(M⁻¹K) = λ(L⁻¹KL⁻ᵀ).
-            chol = free_mass_blocks(np.asarray(integ.meso.mass, float), self._components,
-                                    _inverse_cholesky)
-
+            inv_l = free_mass_blocks(integ._mass_blocks, self._components, _inverse_cholesky)
+            inv_lt = np.ascontiguousarray(inv_l.transpose(0, 2, 1))
             def matvec(x):
-                y = np.zeros(n_dof)
+                y = np.zeros(integ.n_dof)
                 y[free] = x
-                y = np.einsum("kji,kj->ki", chol, y.reshape(n, 6)).ravel()  # L⁻ᵀ x
-                Ky = integ.stiffness_product(y)
-                z = np.einsum("kij,kj->ki", chol, Ky.reshape(n, 6)).ravel()  # L⁻¹ K L⁻ᵀ x
-                return z[free]
+                Ky = integ.stiffness_product(body_products(inv_lt, y))  # K L⁻ᵀ x
+                return body_products(inv_l, Ky)[free]
 
-            calls = [0]
-
-            def counted(x):
-                calls[0] += 1
-                return matvec(x)
-
-            op = spla.LinearOperator((free.size, free.size), matvec=counted, dtype=float)
+            op = spla.LinearOperator((free.size, free.size), matvec=matvec, dtype=float)
             v0 = np.random.default_rng(0).standard_normal(free.size)
-            start = time.perf_counter()
             lam = spla.eigsh(op, k=1, which="LA", tol=tolerance, v0=v0,
                              return_eigenvectors=False)[0]
-            self.product_seconds = (time.perf_counter() - start) / max(calls[0], 1)
             self._omega_max = float(np.sqrt(max(lam, 0.0)))
         return self._omega_max
 

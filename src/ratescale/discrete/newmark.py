@@ -153,8 +153,6 @@ class Integrator:
         # Double-precision factor of the static matrix of static_stiffness_bound (own one: the
         # K_eff factor may be single precision, and keeping it saves a refactorisation).
         self._static_factor = None
-        # ĝ of the last static_stiffness_bound: the static response to a unit grip motion.
-        self.static_unit_response = None
         # Set by a factor-path attempt that made no progress at all with a factor built at
         # older damage: the next factor-path attempt rebuilds it first.
         self._factor_outdated = False
@@ -184,6 +182,10 @@ class Integrator:
     def _jacobi(self) -> "_BlockJacobi":
         return _BlockJacobi(self.meso, self._strain_blocks[0], self.free, self._weights(None))
 
+    @functools.cached_property
+    def _intact_law_state(self):
+        return self.law.initial_state()
+
     def stiffness_product(self, x: np.ndarray) -> np.ndarray:
         """K(0)·x, the intact elastic stiffness times ``x`` (6n,).
 
@@ -197,9 +199,8 @@ class Integrator:
         if norm == 0.0:
             return np.zeros_like(x)
         scale = 1e-12 / norm
-        state = self.law.initial_state()
         for _ in range(8):
-            _, _, trial, f = self._forces(scale * x, state)
+            _, _, trial, f = self._forces(scale * x, self._intact_law_state)
             if not np.any(trial.omega > 0.0):
                 return f / scale
             scale *= 1e-3
@@ -479,7 +480,14 @@ class Integrator:
         return x
 
     def static_stiffness_bound(self, omega: np.ndarray, pulled: np.ndarray) -> float:
-        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later.
+        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later
+        (:meth:`static_response` without the response)."""
+        return self.static_response(omega, pulled)[0]
+
+    def static_response(self, omega: np.ndarray,
+                        pulled: np.ndarray) -> tuple[float, np.ndarray]:
+        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later, and
+        ĝ (6n,), the static response to a unit displacement of ``pulled``.
 
         F is the force on the prescribed DOFs ``pulled`` when they move by δ, every other
         prescribed DOF is held and the free DOFs are in static equilibrium: F/δ = gᵀ S g with
@@ -509,26 +517,33 @@ class Integrator:
         u = g.copy()
         u[self.free] = -self._static_factor.solve(stiffness(g)[self.free])
         self.stats.solves += 1
-        self.static_unit_response = u
-        return float(np.sum(stiffness(u)[pulled]))
+        return float(np.sum(stiffness(u)[pulled])), u
 
-    def ringing_energy(self, state: State, unit_response: np.ndarray, grip_displacement: float,
-                       grip_velocity: float, omega: np.ndarray) -> float:
-        """Energy [J] of the motion about static equilibrium: with u_s = δ·ĝ (``unit_response``
-        ĝ, the static response to a unit grip displacement, at damage ``omega``), u_d = u − u_s
-        and v_d = v − δ̇·ĝ, ½ v_dᵀ M v_d + ½ u_dᵀ K(ω) u_d. With the damage frozen, u_s moves
-        at constant velocity with zero acceleration and u_d is a free vibration that keeps this
-        energy; further damage only removes stiffness."""
+    def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,
+                       grip_velocity: float, omega: np.ndarray, w_sigma: np.ndarray) -> float:
+        """The largest fabric stress σ_a = Σ_f w_f·t_f [Pa] (Eq. 24, weights ``w_sigma``) that
+        the motion about static equilibrium can produce while the damage stays ``omega``.
+
+        With u_s = δ·ĝ (``unit_response`` ĝ, the static response to a unit grip displacement,
+        at ``omega``), u_d = u − u_s and v_d = v − δ̇·ĝ, the energy
+        E_d = ½ v_dᵀ M v_d + ½ u_dᵀ K(ω) u_d is kept: u_s moves at constant velocity with zero
+        acceleration and u_d is a free vibration. The tractions are secant,
+        t = (1 − ω) D e, so by Cauchy–Schwarz |σ_a| ≤ √(2 W_el S) ≤ √(2 E_d S) with
+        S = Σ_f Σ_a w_fa² (1 − ω_f) D_a / (A_f l_f). Further damage only removes stiffness.
+        """
         u_d = state.u - grip_displacement * unit_response
         v_d = state.v - grip_velocity * unit_response
         e_d = self.B @ u_d
-        return 0.5 * float(v_d @ (self.M @ v_d)) + 0.5 * float(e_d @ (self._weights(omega) * e_d))
+        w = self._weights(omega)  # A l (1 − ω) D per facet and direction
+        energy = body_quadratic(self._mass_blocks, v_d) + 0.5 * float(e_d @ (w * e_d))
+        s_omega = float(np.sum(w_sigma**2 * w.reshape(-1, 3) / self.facet_weight[:, None]**2))
+        return float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
 
     # -- observables -------------------------------------------------------------------------
     def reaction(self, state: State) -> np.ndarray:
         """Forces the prescribed DOFs need, (M a + f_int)_p (k,) [N, N m]; inertia included."""
         body, component = self.prescribed // 6, self.prescribed % 6
-        inertia = np.einsum("ij,ij->i", self.meso.mass[body, component],
+        inertia = np.einsum("ij,ij->i", self._mass_blocks[body, component],
                             state.a.reshape(-1, 6)[body])  # (M a)_p: M is block-diagonal
         return inertia + state.f_int[self.prescribed]
 

@@ -88,21 +88,16 @@ def _separated(integ: Integrator, state, pulled: np.ndarray, D: float, area: flo
 
     Also returns the two parts of the bound on σ_a after this state (docs/solver.md,
     "Separation stop"): the static part σ_static = K_bound·δ_stop/area, and the ringing part
-    σ_ring = √(2 E_d S), the largest fabric stress that the energy E_d of the motion about
-    static equilibrium (:meth:`Integrator.ringing_energy`) can produce: σ_a = Σ_f w_f·t_f with
-    t_f = (1 − ω_f) D e_f, so by Cauchy–Schwarz |σ_a| ≤ √(2 W_el S) with
-    S = Σ_f Σ_a w_fa² (1 − ω_f) D_a / (A_f l_f) and W_el the elastic energy.
+    σ_ring, the largest fabric stress the motion about static equilibrium can produce
+    (:meth:`Integrator.ringing_stress`).
     """
     omega = state.law_state.omega
-    bound = integ.static_stiffness_bound(omega, pulled)
+    bound, unit_response = integ.static_response(omega, pulled)
     delta_stop = options.stop_strain_factor * peak_strain * D
     static_stress = bound * delta_stop / area
-    stiffness = integ._weights(omega).reshape(-1, 3)  # A l (1 − ω) D per facet and direction
-    facet_weight = (integ.meso.facet_area * integ.meso.facet_length)[:, None]
-    s_omega = float(np.sum(w_sigma**2 * stiffness / facet_weight**2))
     grip = float(np.mean(state.u[pulled]))
-    energy = integ.ringing_energy(state, integ.static_unit_response, grip, strain_rate * D, omega)
-    ringing_stress = float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
+    ringing_stress = integ.ringing_stress(state, unit_response, grip, strain_rate * D, omega,
+                                          w_sigma)
     # The stop needs both: the spec's stop strain unreachable in statics, and σ_N out of reach
     # of the static part and the ringing together, so that σ_N cannot change.
     separated = (static_stress < options.stop_drop * peak_sigma
@@ -123,8 +118,8 @@ def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
 
     ``"explicit"``: every step. ``"auto"``: the whole run when the implicit base step is at
     most ``explicit_step_ratio`` times the explicit one (every rate from ~640/s on), else
-    implicit steps, each of which is taken as explicit sub-steps when the costs measured in the
-    run make that cheaper (the cut steps of localisation events and of the post-peak snap of a
+    implicit steps, each of which is taken as explicit sub-steps when that takes fewer force
+    passes than the implicit steps of its level have taken (the cut steps of localisation events and of the post-peak snap of a
     quasi-static run; docs/decisions/solver.md, "Explicit or implicit"). A fixed ``dt`` keeps
     ``"auto"`` implicit.
     """
@@ -139,52 +134,39 @@ def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
 
 
 class _HandoverCost:
-    """What one step costs, measured in the run, for the choice between one implicit step of
-    the current level and ``n`` explicit sub-steps spanning the same time.
+    """What one implicit step costs, counted in force passes, for the choice between it and
+    ``n`` explicit sub-steps (one force pass each) spanning the same time.
 
-    Implicit: per step level (Δt0/2^level), a moving average of the wall time from the first
-    attempt of a step to its acceptance at that level (failed attempts and cuts included).
-    Explicit: a moving average of the wall time of one explicit loop iteration (bookkeeping
-    included), and until the first is measured, ``explicit_estimate`` (one force pass).
-    A level never accepted implicitly is tried implicitly first.
+    Per step level (Δt0/2^level), a moving average of the nonlinear iterations from the first
+    attempt of a step to its acceptance at that level (failed attempts and cuts included);
+    each iteration is at least one force pass (plus a solve), so explicit sub-steps pay when
+    there are fewer of them than that. Counts, not wall times: the choice, and so the run, is
+    the same on every machine and under any load. A level never accepted implicitly is tried
+    implicitly first.
     """
 
     _WEIGHT = 0.2  # of the newest sample in the moving averages
 
-    def __init__(self, explicit_estimate: float):
+    def __init__(self, stats):
+        self._stats = stats
         self.implicit: dict[int, float] = {}
-        self.explicit = explicit_estimate
-        self._explicit_measured = False
-        self._attempts_since = None  # start of the current implicit step's first attempt
-        self._last_tick = None
-        self._last_was_explicit = False
-
-    def tick(self) -> None:
-        """Top of a loop iteration: closes the previous iteration if it was explicit."""
-        now = time.perf_counter()
-        if self._last_was_explicit and self._last_tick is not None:
-            self.explicit = self._average(self.explicit if self._explicit_measured else None,
-                                          now - self._last_tick)
-            self._explicit_measured = True
-        self._last_tick = now
+        self._iterations_since = None  # iteration count at the current step's first attempt
 
     def start(self, explicit: bool) -> None:
-        self._last_was_explicit = explicit
-        if not explicit and self._attempts_since is None:
-            self._attempts_since = self._last_tick
+        if not explicit and self._iterations_since is None:
+            self._iterations_since = self._stats.iterations
 
     def accepted(self, explicit: bool, level: int) -> None:
-        if not explicit and self._attempts_since is not None:
-            self.implicit[level] = self._average(self.implicit.get(level),
-                                                 time.perf_counter() - self._attempts_since)
-            self._attempts_since = None
+        if not explicit and self._iterations_since is not None:
+            sample = float(self._stats.iterations - self._iterations_since)
+            mean = self.implicit.get(level)
+            self.implicit[level] = (sample if mean is None
+                                    else (1 - self._WEIGHT) * mean + self._WEIGHT * sample)
+            self._iterations_since = None
 
     def explicit_pays(self, substeps: int, level: int) -> bool:
         implicit = self.implicit.get(level)
-        return implicit is not None and substeps * self.explicit < implicit
-
-    def _average(self, mean, sample: float) -> float:
-        return sample if mean is None else (1 - self._WEIGHT) * mean + self._WEIGHT * sample
+        return implicit is not None and substeps < implicit
 
 
 def _unstable(state, steps: int, dt: float, dt_crit: float, why: str) -> str:
@@ -293,12 +275,11 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
         dt0 = float(opts.dt) if opts.dt is not None else dt_explicit
     adaptive = opts.dt is None and not all_explicit
     # Within an implicit run, an implicit step is taken as explicit sub-steps of at most
-    # dt_explicit (one "macro" step for the step control) when that costs less: the costs are
-    # measured in the run, per accepted implicit step (its failed attempts included) and per
-    # explicit step (its bookkeeping included), as moving averages (_HandoverCost). At most
-    # ``handover_substeps`` sub-steps: the implicit cost is only re-measured on implicit steps,
+    # dt_explicit (one "macro" step for the step control) when that costs fewer force passes
+    # than the implicit steps of that level have been taking (_HandoverCost). At most
+    # ``handover_substeps`` sub-steps: the implicit cost is only re-counted on implicit steps,
     # and an estimate left high by one hard step must not send the calm rise explicit.
-    cost = _HandoverCost(explicit.product_seconds if explicit is not None else 0.0)
+    cost = _HandoverCost(integ.stats)
     switching = explicit is not None and not all_explicit and adaptive
     sub_left, sub_dt, macro_omega = 0, 0.0, None
     level, calm = 0, 0
@@ -337,7 +318,6 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     stop_reason = "max_strain"
     while True:
         dt = dt0 / 2.0**level
-        cost.tick()
         if switching and sub_left == 0:
             substeps = int(np.ceil(dt / dt_explicit * (1 - 1e-12)))
             if substeps <= opts.handover_substeps and cost.explicit_pays(substeps, level):

@@ -74,15 +74,6 @@ def body_products(blocks, x):
     return y
 
 
-@numba.njit(cache=True, fastmath=False)
-def body_quadratic(blocks, x):
+def body_quadratic(blocks, x) -> float:
     """½ Σ_k x_kᵀ blocks_k x_k (kinetic energy with the body masses)."""
-    n = blocks.shape[0]
-    out = 0.0
-    for k in range(n):
-        for i in range(6):
-            acc = 0.0
-            for j in range(6):
-                acc += blocks[k, i, j] * x[6 * k + j]
-            out += x[6 * k + i] * acc
-    return 0.5 * out
+    return 0.5 * float(x @ body_products(blocks, x))
