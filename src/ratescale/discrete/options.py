@@ -146,9 +146,9 @@ class SolverOptions:
         Time integration: ``"auto"`` (default), ``"implicit"`` or ``"explicit"``
         (:mod:`ratescale.discrete.explicit`). ``"auto"`` runs the whole specimen explicitly when
         Δt0 ≤ ``explicit_step_ratio`` · Δt_explicit (every rate from ~640/s on for AlN), and
-        otherwise implicit steps, each taken as explicit sub-steps instead when the costs
-        measured in the run say these are cheaper (docs/decisions/solver.md, "Explicit or
-        implicit").
+        otherwise implicit steps, each taken as explicit sub-steps instead when there are fewer
+        of these than the iterations the implicit steps of its level have been taking
+        (docs/decisions/solver.md, "Explicit or implicit").
     explicit_safety : float
         The explicit step Δt_explicit is this fraction of Δt_crit = 2/ω_max of the intact
         network (< 1 for stability).
