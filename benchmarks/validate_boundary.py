@@ -64,9 +64,9 @@ from _common import RESULTS, provenance, save
 
 LOADED = ("x1_min", "x1_max")
 VARIANTS = {
-    "clamped": ({}, {}),
-    "free": ({"grip": "free"}, {}),
-    "fixed": ({"grip": "fixed"}, {}),
+    "clamped": ({"grip_bodies": "nuclei"}, {}),
+    "free": ({"grip": "free", "grip_bodies": "nuclei"}, {}),
+    "fixed": ({"grip": "fixed", "grip_bodies": "nuclei"}, {}),
     "cells": ({"grip_bodies": "cells"}, {}),
     "bare": ({"grip_bodies": "cells"}, {"bare_faces": LOADED}),
 }
@@ -224,7 +224,7 @@ def mechanism(variants, sizes, seeds) -> dict:
     l_min = 6e-6
     for variant in variants:
         opts, geo = VARIANTS[variant]
-        grip, bodies = opts.get("grip", "clamped"), opts.get("grip_bodies", "nuclei")
+        grip, bodies = opts.get("grip", "clamped"), opts["grip_bodies"]
         for size in sizes:
             acc = {k: [] for k in ("layer_n1", "layer_phi", "bulk_n1", "bulk_phi", "cut_near",
                                    "cut_bulk", "hole_area", "shallow_depth", "modulus", "layer_n",

@@ -175,12 +175,14 @@ class SolverOptions:
         gripped bodies at zero: rigid plates glued to the loaded faces (no lateral contraction
         there).
     grip_bodies : str
-        Which bodies the grips hold: ``"nuclei"`` (default), the bodies whose nucleus lies on
-        the face x1 = 0 or x1 = D (spec §5); ``"cells"``, every body whose cell touches one of
-        those faces (``meso.boundaries``), i.e. everything a rigid plate on the face would
-        hold: the on-face nuclei and the cells of nearby inner nuclei that reach the face
+        Which bodies the grips hold: ``"cells"`` (default), every body whose cell touches the
+        face x1 = 0 or x1 = D (``meso.boundaries``), i.e. everything a rigid plate on the face
+        would hold: the on-face nuclei and the cells of nearby inner nuclei that reach the face
         between them, or, on a face without nuclei (``generate(bare_faces=...)``), the cut
-        cells there (``docs/decisions/solver.md``, "Boundary layer at the grips").
+        cells there; ``"nuclei"``, only the bodies whose nucleus lies on the face (spec §5
+        read literally), which leaves 6–7 % of the face on cells that do not move with it: a
+        weak boundary layer that draws quasi-static cracks (``docs/decisions/solver.md``,
+        "Boundary layer at the grips").
     """
 
     tolerance: float = 1e-5
@@ -216,7 +218,7 @@ class SolverOptions:
     handover_iteration_cost: float = 7.0
     initial_velocity: str = "strain_rate"
     grip: str = "clamped"
-    grip_bodies: str = "nuclei"
+    grip_bodies: str = "cells"
 
     def __post_init__(self) -> None:
         positive = ("tolerance", "dt_scale", "strain_increment", "damage_increment",

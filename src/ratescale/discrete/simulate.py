@@ -1,8 +1,8 @@
 """One specimen pulled at a constant strain rate: loading, step control, observations, stop.
 
-Loading (spec §5, §8.E.4): at t = 0 every nucleus moves with v1 = ε̇·x1; the nuclei on the face
-x1 = 0 (``meso.on_face["x1_min"]``; with ``SolverOptions.grip_bodies="cells"`` every body whose cell
-touches the face) keep u1 = 0 and those on x1 = D move with u1 = ε̇·D·t; their rotations are held
+Loading (spec §5, §8.E.4): at t = 0 every nucleus moves with v1 = ε̇·x1; the bodies whose cell
+touches the face x1 = 0 (``SolverOptions.grip_bodies="cells"``, default; ``"nuclei"``: those whose
+nucleus lies on it, ``meso.on_face["x1_min"]``) keep u1 = 0 and those on x1 = D move with u1 = ε̇·D·t; their rotations are held
 (``grip="clamped"``, default), also u2, u3 (``"fixed"``) or nothing else (``"free"``); every other
 DOF is free. Observations per accepted step: σ_a (Eq. 24, as Σ_f A l t_g,1 n_1 / V), the
 reaction stresses of both loaded faces (M a + f_int on the prescribed DOFs, over L·b), ε_a = u/D,
