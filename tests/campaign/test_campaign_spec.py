@@ -156,3 +156,36 @@ def test_shipped_campaign_files():
     assert demo.rates == pytest.approx((1, 1e4, 1e5))
     assert len(demo.sizes) == 3 and demo.sizes[0] == paper.sizes[0] and demo.realizations >= 10
     assert demo.material == paper.material and demo.field == paper.field
+
+
+@pytest.mark.parametrize("extra, words", [
+    ({"curve_points": 2}, ["curve_points", ">= 3"]),
+    ({"curve_points": "many"}, ["curve_points"]),
+    ({"field_sizes": ["70um"]}, ["field_sizes", "not in campaign.sizes"]),
+    ({"field_sizes": []}, ["field_sizes", "non-empty"]),
+])
+def test_compact_record_keys_are_checked(extra, words):
+    from ratescale.campaign.spec import spec_from_mapping
+
+    data = {"campaign": {"name": "t", "root_seed": 1, "realizations": 2,
+                         "sizes": ["50um", "100um"], "rates": [1], **extra}}
+    with pytest.raises(InputError) as err:
+        spec_from_mapping(data, resolve_sections=False)
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_compact_record_keys_enter_the_digest_only_when_set():
+    from ratescale.campaign.spec import spec_from_mapping
+
+    base = {"name": "t", "root_seed": 1, "realizations": 2, "sizes": ["50um", "100um"],
+            "rates": [1]}
+    plain = spec_from_mapping({"campaign": base}, resolve_sections=False)
+    assert "curve_points" not in plain.canonical() and "field_sizes_m" not in plain.canonical()
+    compact = spec_from_mapping({"campaign": {**base, "curve_points": 64,
+                                              "field_sizes": ["100um"]}}, resolve_sections=False)
+    assert compact.digest != plain.digest
+    assert compact.field_sizes == (100e-6,) and compact.curve_points == 64
+    again = type(compact).__reduce__(compact)
+    rebuilt = again[0](*again[1])
+    assert rebuilt.digest == compact.digest and rebuilt.field_sizes == (100e-6,)

@@ -1,7 +1,8 @@
 """Run a campaign: local worker processes (default), a Dask distributed cluster, or SLURM jobs.
 
 The driver owns the store: it checks what is already recorded (corrupt records are moved to
-``quarantine/`` and redone), sends the remaining tasks to the workers largest first, and writes
+``quarantine/`` and redone), sends the remaining tasks to the workers in realization rounds (largest specimens first
+within a round), and writes
 each outcome as it arrives. A worker only computes: it returns plain arrays and scalars, so
 records are written by one process, atomically, and the store needs no shared file system.
 Seeds come from the task coordinates only, so records do not depend on the backend, the number
@@ -22,7 +23,7 @@ from typing import Any, Callable, Iterator
 
 from ratescale.campaign.spec import CampaignSpec
 from ratescale.campaign.store import Store, prepare_store
-from ratescale.campaign.tasks import (WORKER_ENV, Task, TaskOutcome, execute_task, largest_first,
+from ratescale.campaign.tasks import (WORKER_ENV, Task, TaskOutcome, execute_task, in_rounds,
                                       make_tasks, simulation_parameters)
 from ratescale.errors import InputError
 
@@ -231,7 +232,7 @@ def _run_dask(tasks, params, task_fn, client) -> Iterator[TaskOutcome]:
     n = len(tasks)
     futures = {}
     for rank, task in enumerate(tasks):
-        # Higher priority runs first: the order of ``tasks`` (largest first) is kept. The key's
+        # Higher priority runs first: the order of ``tasks`` (:func:`in_rounds`) is kept. The key's
         # first word is shared by all tasks, so the scheduler learns their duration (adaptive
         # scaling).
         future = client.submit(execute_task, task, params, task_fn, pure=False,
@@ -375,7 +376,7 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
                     skipped_failed += 1
                 else:
                     todo.append(task)
-            todo = largest_first(todo)
+            todo = in_rounds(todo)
             params = simulation_parameters(spec)
             if client is not None:
                 outcomes = _run_dask(todo, params, task_fn, client)

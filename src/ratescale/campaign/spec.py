@@ -12,6 +12,8 @@ A campaign is the grid ``sizes × rates × realizations`` of independent simulat
     l_min = "6um"                # optional, default 6 µm
     store = "../stores/demo"     # optional, relative to this file; default <file stem>.store
     keep_fields = "first"        # "first" (realization 0 of each cell), "all" or "none"
+    field_sizes = ["100um"]      # optional: only these sizes keep fields (default: every size)
+    curve_points = 128           # optional: curves thinned to ≤ 128 points, float32 (default 0: all)
 
     [material]                   # inline keys for Material.from_mapping, or
     file = "aln.toml"            # a material file (relative to this file)
@@ -51,7 +53,7 @@ from ratescale.units import parse_rate, parse_size
 _TOP_TABLES = ("campaign", "material", "field", "solver", "slurm")
 _CAMPAIGN_KEYS = (
     "name", "root_seed", "realizations", "sizes", "rates", "thickness", "l_min", "store",
-    "keep_fields",
+    "keep_fields", "field_sizes", "curve_points",
 )
 _KEEP_FIELDS = ("first", "all", "none")
 
@@ -98,6 +100,12 @@ class CampaignSpec:
         Store directory (absolute), or None when the spec does not name one.
     keep_fields : str
         Which realizations keep their facet fields: ``"first"``, ``"all"`` or ``"none"``.
+    field_sizes : tuple of float or None
+        The sizes (m, members of ``sizes``) whose records keep fields; None: every size.
+    curve_points : int
+        0: records keep every step of the curves; n ≥ 3: at most n points, chosen along the
+        stress–strain curve (:func:`ratescale.campaign.tasks.thin_curves`), and every array of
+        a record in single precision (compact stores).
     material, field, solver : Mapping
         Complete (read-only) tables for ``Material.from_mapping``, ``FieldSpec.from_mapping``
         and ``SolverOptions.from_mapping``; a material file is read into ``material`` so that
@@ -116,6 +124,8 @@ class CampaignSpec:
     l_min: float = 6e-6
     store: pathlib.Path | None = None
     keep_fields: str = "first"
+    field_sizes: tuple[float, ...] | None = None
+    curve_points: int = 0
     material: Mapping[str, Any] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     field: Mapping[str, Any] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     solver: Mapping[str, Any] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
@@ -137,10 +147,20 @@ class CampaignSpec:
             "thickness_m": self.thickness,
             "l_min_m": self.l_min,
             "keep_fields": self.keep_fields,
+            **self._record_options(),
             "material": _thaw(self.material),
             "field": _thaw(self.field),
             "solver": _thaw(self.solver),
         }
+
+    def _record_options(self) -> dict:
+        # Only where set: stores written before these keys existed keep their digest.
+        options = {}
+        if self.field_sizes is not None:
+            options["field_sizes_m"] = list(self.field_sizes)
+        if self.curve_points:
+            options["curve_points"] = self.curve_points
+        return options
 
     @property
     def digest(self) -> str:
@@ -286,6 +306,19 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
     if keep_fields not in _KEEP_FIELDS:
         raise InputError(f"campaign.keep_fields = {keep_fields!r}; allowed: "
                          f"{', '.join(_KEEP_FIELDS)}")
+    field_sizes = camp.get("field_sizes")
+    if field_sizes is not None:
+        if not isinstance(field_sizes, list) or not field_sizes:
+            raise InputError(f"campaign.field_sizes = {field_sizes!r} must be a non-empty list "
+                             "of sizes")
+        field_sizes = tuple(_decimal(parse_size(s)) for s in field_sizes)
+        stray = [s for s in field_sizes if s not in sizes]
+        if stray:
+            raise InputError(f"campaign.field_sizes has {', '.join(f'{s:g} m' for s in stray)}, "
+                             "not in campaign.sizes")
+    curve_points = camp.get("curve_points", 0)
+    if curve_points != 0:
+        curve_points = _positive_int(curve_points, "campaign.curve_points", minimum=3)
     store = camp.get("store")
     if store is not None:
         if not isinstance(store, str) or not store:
@@ -311,7 +344,7 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
     return CampaignSpec(
         name=name, root_seed=root_seed, realizations=realizations, sizes=sizes, rates=rates,
         thickness=thickness, l_min=l_min, store=store, keep_fields=keep_fields,
-        material=_freeze(material), field=_freeze(field_table), solver=_freeze(solver),
+        field_sizes=field_sizes, curve_points=curve_points, material=_freeze(material), field=_freeze(field_table), solver=_freeze(solver),
         slurm=slurm_from_mapping(data.get("slurm", {})),
     )
 
@@ -346,6 +379,9 @@ def spec_from_canonical(content: Mapping[str, Any], store: str | pathlib.Path | 
             thickness=float(content["thickness_m"]), l_min=float(content["l_min_m"]),
             store=None if store is None else pathlib.Path(store).resolve(),
             keep_fields=content["keep_fields"],
+            field_sizes=(None if content.get("field_sizes_m") is None
+                         else tuple(float(s) for s in content["field_sizes_m"])),
+            curve_points=int(content.get("curve_points", 0)),
             material=_freeze(content["material"]), field=_freeze(content["field"]),
             solver=_freeze(content["solver"]), slurm=slurm or SlurmSettings(),
         )

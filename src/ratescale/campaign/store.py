@@ -220,6 +220,7 @@ class Store:
             "spec_digest": self.digest, "package_version": __version__,
             "host": outcome.host, "pid": outcome.pid, "started_utc": outcome.started_utc,
             "task_wall_s": outcome.wall_s, "task_cpu_s": outcome.cpu_s,
+            "commit": outcome.code.get("commit"), "cpu_model": outcome.code.get("cpu_model"),
         }
 
     def _write_record(self, t: Task, outcome: TaskOutcome, base: dict) -> None:

@@ -9,11 +9,16 @@ simulation — the failure travels back as a :class:`TaskOutcome` with its trace
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import functools
 import io
 import logging
 import math
 import os
+import pathlib
+import platform
 import socket
+import subprocess
 import threading
 import time
 import traceback
@@ -52,6 +57,9 @@ class Task:
         63-bit seed from :func:`ratescale.campaign.seeds.task_seed`.
     keep_fields : bool
         Whether the record keeps the facet fields (damage maps).
+    curve_points : int
+        0: the record keeps every step of the curves; n > 0: at most n points of them
+        (:func:`thin_curves`), and every array of the record in single precision.
     """
 
     task_id: str
@@ -62,6 +70,7 @@ class Task:
     rate_per_s: float
     seed: int
     keep_fields: bool
+    curve_points: int = 0
 
 
 def task_id(size_index: int, rate_index: int, realization: int) -> str:
@@ -75,18 +84,23 @@ def make_tasks(spec: CampaignSpec) -> list[Task]:
     for i, size in enumerate(spec.sizes):
         for j, rate in enumerate(spec.rates):
             for k in range(spec.realizations):
-                keep = spec.keep_fields == "all" or (spec.keep_fields == "first" and k == 0)
+                keep = (spec.keep_fields == "all" or (spec.keep_fields == "first" and k == 0))
+                keep = keep and (spec.field_sizes is None or size in spec.field_sizes)
                 tasks.append(Task(task_id(i, j, k), i, j, k, float(size), float(rate),
-                                  task_seed(spec.root_seed, i, j, k), keep))
+                                  task_seed(spec.root_seed, i, j, k), keep, spec.curve_points))
     return tasks
 
 
-def largest_first(tasks: list[Task]) -> list[Task]:
-    """Order for load balance: the largest specimens (the longest tasks) first.
+def in_rounds(tasks: list[Task]) -> list[Task]:
+    """Execution order: realization rounds, the largest specimens first within a round.
 
-    Within a size, lower rates first (they need more time steps to reach the peak).
+    Every cell gets its realization k before any cell gets k + 1, so that a campaign stopped
+    part-way (a long grid run in parts) leaves every cell with the same number of
+    realizations, give or take one. Within a round the largest specimens (the longest tasks)
+    go first and, within a size, the lower rates (more time steps), so that the workers stay
+    busy at the end of the round.
     """
-    return sorted(tasks, key=lambda t: (-t.size_m, t.rate_per_s, t.realization))
+    return sorted(tasks, key=lambda t: (t.realization, -t.size_m, t.rate_per_s))
 
 
 def simulation_parameters(spec: CampaignSpec) -> dict:
@@ -98,6 +112,79 @@ def simulation_parameters(spec: CampaignSpec) -> dict:
         "field": _thaw(spec.field),
         "solver": _thaw(spec.solver),
     }
+
+
+def thin_indices(x: np.ndarray, y: np.ndarray, n: int) -> np.ndarray:
+    """Indices of at most ``n`` points of the curve (x, y) that draw it (sorted, unique).
+
+    Evenly spaced in arc length of the curve with both axes scaled to unit range, so that a
+    stress drop at nearly constant strain (the snap-back of a quasi-static run, thousands of
+    explicit sub-steps) gets as many points as the rise; the first and last points and the
+    maximum of y (the peak stress) are always kept.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    m = x.size
+    if n < 3:
+        raise ValueError(f"at least 3 points are needed to keep the ends and the peak, got {n}")
+    if m <= n:
+        return np.arange(m)
+    finite = np.isfinite(x) & np.isfinite(y)
+    if not finite.any():
+        return np.unique(np.linspace(0, m - 1, n).round().astype(int))
+    peak = int(np.argmax(np.where(finite, y, -np.inf)))
+    span_x = float(np.ptp(x[finite])) or 1.0
+    span_y = float(np.ptp(y[finite])) or 1.0
+    seg = np.hypot(np.diff(x) / span_x, np.diff(y) / span_y)
+    arc = np.concatenate([[0.0], np.cumsum(np.nan_to_num(seg, nan=0.0, posinf=0.0))])
+    targets = np.linspace(0.0, arc[-1], n - 1)
+    picked = np.clip(np.searchsorted(arc, targets), 0, m - 1)
+    return np.unique(np.concatenate([picked, [0, m - 1, peak]]))
+
+
+def thin_curves(curves: Mapping[str, np.ndarray], n: int) -> dict:
+    """At most ``n`` rows of the equal-length ``curves``, in single precision (``n = 0``: all).
+
+    The rows are :func:`thin_indices` of the stress–strain curve (``strain``, ``stress_pa``),
+    or evenly spaced rows where a curve set has no such pair. The record's scalars (σ_N, the
+    strain at peak, energies) come from the full curves; these are for plotting and averaging.
+    """
+    curves = {k: np.asarray(v) for k, v in curves.items()}
+    if n == 0 or not curves:
+        return curves
+    length = len(next(iter(curves.values())))
+    if "strain" in curves and "stress_pa" in curves:
+        rows = thin_indices(curves["strain"], curves["stress_pa"], n)
+    else:
+        rows = np.unique(np.linspace(0, length - 1, min(n, length)).round().astype(int))
+    return {k: v[rows].astype(np.float32) if v.dtype.kind == "f" else v[rows]
+            for k, v in curves.items()}
+
+
+def single_precision(fields: Mapping[str, np.ndarray]) -> dict:
+    """The facet fields with floating-point arrays in float32 (positions to ~0.1 nm at 1 mm)."""
+    return {k: np.asarray(v, dtype=np.float32) if np.asarray(v).dtype.kind == "f"
+            else np.asarray(v) for k, v in fields.items()}
+
+
+class _WithLocalisation:
+    """A simulation result whose summary also holds the localisation scalars of its fields."""
+
+    def __init__(self, result, size: float) -> None:
+        self._result = result
+        self._size = size
+
+    def summary(self) -> dict:
+        from ratescale.report.localisation import localisation_summary
+
+        return {**self._result.summary(),
+                **localisation_summary(self._result.fields(), self._size)}
+
+    def curves(self) -> dict:
+        return self._result.curves()
+
+    def fields(self) -> dict:
+        return self._result.fields()
 
 
 def simulate_task(task: Task, params: Mapping[str, Any]):
@@ -122,11 +209,12 @@ def simulate_task(task: Task, params: Mapping[str, Any]):
         from ratescale.discrete.options import SolverOptions
 
         options = SolverOptions.from_mapping(params["solver"])
-    return simulate_realization(
+    result = simulate_realization(
         size=task.size_m, strain_rate=task.rate_per_s, seed=task.seed,
         thickness=params["thickness"], l_min=params["l_min"], material=material, field=field,
         options=options, progress=_ProgressLog(task.task_id),
     )
+    return _WithLocalisation(result, task.size_m)
 
 
 class _ProgressLog:
@@ -172,6 +260,8 @@ class TaskOutcome:
     pid : int
     started_utc : str
         ISO 8601 start time.
+    code : dict
+        Where the task ran: :func:`code_provenance` (``commit``, ``cpu_model``).
     """
 
     task: Task
@@ -187,6 +277,30 @@ class TaskOutcome:
     host: str
     pid: int
     started_utc: str
+    code: Mapping[str, str | None] = dataclasses.field(default_factory=dict)
+
+
+@functools.cache
+def code_provenance() -> dict:
+    """The worker's code and processor, once per process: ``commit`` (``git describe --always
+    --dirty`` of the source tree the package was imported from, None outside a git checkout)
+    and ``cpu_model`` (``/proc/cpuinfo``'s "model name", else ``platform.processor()``)."""
+    source = pathlib.Path(__file__).resolve().parents[1]
+    try:
+        done = subprocess.run(["git", "-C", str(source), "describe", "--always", "--dirty",
+                               "--abbrev=12"], capture_output=True, text=True, timeout=10)
+        commit = done.stdout.strip() if done.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    cpu = None
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"commit": commit or None, "cpu_model": cpu or platform.processor() or None}
 
 
 def _json_value(key: str, value: Any) -> Any:
@@ -269,8 +383,11 @@ def execute_task(task: Task, params: Mapping[str, Any],
                 stack.enter_context(contextlib.redirect_stderr(buffer))
             result = task_fn(task, params)
             summary = {str(k): _json_value(str(k), v) for k, v in result.summary().items()}
-            curves = _arrays(result.curves(), "curve")
+            curves = _arrays(thin_curves(_arrays(result.curves(), "curve"), task.curve_points),
+                             "curve")
             fields = _arrays(result.fields(), "field") if task.keep_fields else None
+            if fields is not None and task.curve_points:
+                fields = single_precision(fields)
     except Exception as err:  # a failing task must not stop the campaign; it is recorded
         summary = curves = fields = None
         error = f"{type(err).__name__}: {err}"
@@ -283,4 +400,5 @@ def execute_task(task: Task, params: Mapping[str, Any],
         error=error, traceback=tb, log=buffer.getvalue(), wall_s=time.perf_counter() - start,
         cpu_s=time.process_time() - cpu_start,
         host=socket.gethostname(), pid=os.getpid(), started_utc=started,
+        code=code_provenance(),
     )

@@ -144,3 +144,24 @@ def crack_position(x1: np.ndarray, damage: np.ndarray, size: float, threshold: f
     end = np.searchsorted(s, s + width, side="right")  # window [s_k, s_k + width]
     k = int(np.argmax(end - np.arange(s.size)))
     return float(np.median(s[k:end[k]])), int(s.size)
+
+
+#: The scalars :func:`localisation_summary` adds to a campaign record.
+LOCALISATION_KEYS = ("band_width_at_peak_rel", "band_width_final_rel", "crack_position",
+                     "cracked_facets")
+
+
+def localisation_summary(fields, size: float) -> dict:
+    """Localisation scalars of one run from its facet fields (``Result.fields()``).
+
+    ``band_width_at_peak_rel`` and ``band_width_final_rel``: :func:`localisation`'s band width
+    / D of the damage at peak and at the end; ``crack_position``: :func:`crack_position` of the
+    final damage (x1/D, NaN without a facet above ω = 0.9); ``cracked_facets``: how many are.
+    """
+    centroids = np.asarray(fields["facet_centroid"], dtype=float)
+    at_peak = localisation(centroids, fields["damage_at_peak"], size)
+    final = localisation(centroids, fields["damage_final"], size)
+    position, cracked = crack_position(centroids[:, 0], np.asarray(fields["damage_final"]), size)
+    return {"band_width_at_peak_rel": at_peak.relative_band_width,
+            "band_width_final_rel": final.relative_band_width,
+            "crack_position": position, "cracked_facets": cracked}
