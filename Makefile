@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv cholmod test demo bench validate clean
+.PHONY: venv cholmod test demo bench validate validation-report clean
 
 venv: $(STAMP)
 
@@ -53,6 +53,11 @@ bench: $(STAMP)
 validate: $(STAMP)
 	$(PY) -m pytest -q -m "slow and not slurm" -p no:cacheprovider
 	PY=$(PY) bash tests/campaign/local_slurm.sh
+
+# docs/validation.md, its figures and the reference data beside the store, from the shipped
+# realizations of the paper's grid (validation/paper/store); reads only, simulates nothing.
+validation-report: $(STAMP)
+	$(VENV)/bin/ratescale validation validation/paper/store
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache

@@ -315,7 +315,8 @@ class Store:
         Columns: ``task_id`` (str), ``size_index``, ``rate_index``, ``realization``, ``seed``
         (int64), ``size_m`` (m), ``rate_per_s`` (1/s), ``status`` (``"done"``/``"failed"``),
         ``task_wall_s`` and ``task_cpu_s`` (s, the worker's wall and CPU time for the task),
-        then every scalar of the
+        ``host``, ``commit`` and ``cpu_model`` (str, "" where not recorded), then every scalar
+        of the
         solver's summary: numbers as float64 (NaN where missing or failed), e.g.
         ``nominal_strength_pa``, ``strain_at_peak``, ``initial_modulus_pa``, ``n_bodies``,
         ``n_facets``, ``steps``, ``wall_s``; strings (e.g. a stop reason) as str ("" where
@@ -343,6 +344,8 @@ class Store:
             "task_wall_s": np.array([r["task_wall_s"] for r in rows], dtype=float),
             "task_cpu_s": np.array([r.get("task_cpu_s", math.nan) for r in rows], dtype=float),
         }
+        for key in ("host", "commit", "cpu_model"):    # where it ran (provenance)
+            table[key] = np.array([str(r.get(key) or "") for r in rows], dtype=str)
         for k in keys:
             if k in table:
                 # e.g. the solver's own "seed": the store's exact int64 column is kept (a float

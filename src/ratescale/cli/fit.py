@@ -138,6 +138,44 @@ def register(app: typer.Typer) -> None:
         index = write_report(open_store(store), doc, out)
         typer.echo(f"report: {index}")
 
+    @app.command("validation")
+    def validation_cmd(
+        store: str = typer.Argument("validation/paper/store",
+                                    help="Campaign store of the paper's grid."),
+        document: str = typer.Option("docs/validation.md", "--document",
+                                     help="Markdown document to write."),
+        figures: str = typer.Option("docs/validation", "--figures",
+                                    help="Directory of the document's PNG figures."),
+        data: Optional[str] = typer.Option(
+            None, "--data", help="Directory of the reference data files (cells.csv, "
+                                 "mean_curves.csv, model.json, fit report, claims.json, "
+                                 "manifest.json); default: the store's parent."),
+    ) -> None:
+        """The paper's claims measured on a campaign store: document, figures, reference data.
+
+        Reads the store only (no simulation): calibrates the model with the paper's mean-curve
+        fit, draws the figures, gives every claim its numbers, 95 % intervals and a verdict,
+        and names the cells that are missing or have fewer than 30 realizations.
+        """
+        import time
+
+        from ratescale.report.validation import write_validation
+
+        start = time.perf_counter()
+        out = write_validation(
+            store, document, figures, data,
+            progress=lambda m: typer.echo(f"[{time.perf_counter() - start:5.1f} s] {m}",
+                                          err=True))
+        state = out.completeness
+        if state["missing"] or state["thin"]:
+            bar = min(30, state["expected"])
+            typer.echo(f"partial store: {len(state['missing'])} cells missing, "
+                       f"{len(state['thin'])} with fewer than {bar} realizations", err=True)
+        for c in out.claims:
+            typer.echo(f"claim {c.number:2d}: {c.verdict}")
+        typer.echo(f"document: {out.document}\nfigures: {figures}\ndata: "
+                   f"{out.data[0].parent if out.data else data}")
+
     @app.command("export-fe")
     def export_fe_cmd(
         model: str = typer.Option(..., "--model", help="Calibrated model file."),

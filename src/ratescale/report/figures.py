@@ -331,3 +331,61 @@ def localisation(sizes, rates, fraction, width, path) -> pathlib.Path:
     axes[0].legend(fontsize=8)
     fig.suptitle("Damage localisation at peak load against strain rate and size", fontsize=11)
     return _save(fig, path)
+
+
+def size_exponents(rates, series: dict, path, reference: dict | None = None) -> pathlib.Path:
+    """Log–log size slopes against rate with their intervals, one series per quantity.
+
+    ``series``: label -> (slope (R,), low (R,), high (R,)); ``reference``: label -> value of a
+    horizontal reference line (e.g. -1 for Eq. 27's D⁻¹).
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    colors = _colors(len(series))
+    rates = np.asarray(rates, dtype=float)
+    for k, ((label, (slope, lo, hi)), c) in enumerate(zip(series.items(), colors)):
+        slope, lo, hi = (np.asarray(a, dtype=float) for a in (slope, lo, hi))
+        ok = np.isfinite(slope)
+        shift = 1.0 + 0.06 * (k - (len(series) - 1) / 2)   # side by side on the log axis
+        ax.errorbar(rates[ok] * shift, slope[ok],
+                    yerr=[slope[ok] - lo[ok], hi[ok] - slope[ok]], fmt="o-", color=c,
+                    capsize=3, ms=5, label=label)
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    for label, value in (reference or {}).items():
+        ax.axhline(value, color="0.5", ls="--", lw=1.0)
+        ax.text(rates.min(), value + 0.02, label, fontsize=7, color="0.35")
+    ax.set_xscale("log")
+    ax.set_xlabel("strain rate ε̇ (1/s)")
+    ax.set_ylabel("log–log slope against D (-)")
+    ax.grid(alpha=0.3, which="major")
+    ax.legend(fontsize=8)
+    ax.set_title("Size-effect exponents over the simulated sizes (95 % bootstrap CI)",
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def crack_positions(positions: dict, path, bins: int = 10) -> pathlib.Path:
+    """Histogram of the main-crack position x1/D per size (``positions``: size m -> array),
+    with the count a uniform position gives."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    colors = _colors(len(positions))
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    total = 0
+    for (d, x), c in zip(sorted(positions.items()), colors):
+        x = np.asarray(x, dtype=float)
+        x = x[np.isfinite(x)]
+        total += x.size
+        counts, _ = np.histogram(x, edges)
+        ax.step(edges, np.append(counts, counts[-1]) / max(x.size, 1), where="post", color=c,
+                lw=1.5, label=f"D = {d * 1e6:g} µm (n = {x.size})")
+    ax.axhline(1.0 / bins, color="0.4", ls="--", lw=1.0)
+    ax.text(0.01, 1.0 / bins + 0.005, "uniform", fontsize=7, color="0.35")
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("main-crack position x₁ / D (loaded faces at 0 and 1)")
+    ax.set_ylabel("fraction of realizations (-)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Where the main crack forms (final ω > 0.9, densest tenth of x₁/D)",
+                 fontsize=10)
+    return _save(fig, path)

@@ -168,35 +168,49 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     first_field: dict = {}
     t = store.table()
     done = np.asarray(t["status"]).astype(str) == "done"
+    # Records that carry the localisation scalars (every campaign record does) give the
+    # measures of every realization; older ones are measured here from their kept fields.
+    scalars = "band_width_at_peak_rel" in t and "damaged_fraction_at_peak" in t
     for i, r in enumerate(rates):
         for j, d in enumerate(sizes):
             sel = done & np.isclose(t["size_m"], d) & np.isclose(t["rate_per_s"], r)
             fr, wd = [], []
+            if scalars:
+                fr = list(np.asarray(t["damaged_fraction_at_peak"], float)[sel])
+                wd = list(np.asarray(t["band_width_at_peak_rel"], float)[sel])
             for k, seed in zip(np.asarray(t["realization"])[sel][:MAX_FIELDS_PER_CELL],
                                np.asarray(t["seed"])[sel]):
+                if scalars and (i, j) in first_field:
+                    break
                 f = store.fields(float(d), float(r), int(k))
                 if not f or "damage_at_peak" not in f:
                     continue
-                loc = localisation(f["facet_centroid"], f["damage_at_peak"], float(d))
-                fr.append(loc.damaged_fraction)
-                wd.append(loc.relative_band_width)
+                if not scalars:
+                    loc = localisation(f["facet_centroid"], f["damage_at_peak"], float(d))
+                    fr.append(loc.damaged_fraction)
+                    wd.append(loc.relative_band_width)
                 first_field.setdefault((i, j), (f, int(seed)))
             if fr:
-                frac[i, j] = np.mean(fr)
+                frac[i, j] = np.nanmean(fr) if np.isfinite(fr).any() else np.nan
                 width[i, j] = np.nanmean(wd) if np.isfinite(wd).any() else np.nan
     if first_field:
         _damage_maps(store, sizes, rates, first_field, out, entries, notes)
+    if np.isfinite(frac).any():
         figures.localisation(sizes, rates, frac, width, out / "localisation.png")
         entries.append(("Damage localisation against rate and size", "localisation.png",
                         "Left: fraction of facets with any damage at peak. Right: width of "
                         "the shortest band along the loading axis holding 80 % of the total "
-                        "damage, relative to D (0.8 = uniform damage). Means over up to "
-                        f"{MAX_FIELDS_PER_CELL} realizations per cell."))
-    else:
-        for title in ("Damage at peak load (Fig. 6)", "Damage localisation against rate and "
-                                                      "size"):
-            entries.append((title, None, "no facet fields kept in the store "
-                                         "(campaign option keep_fields)"))
+                        "damage, relative to D (0.8 = uniform damage). Means over "
+                        + ("every realization of each cell (the records' localisation "
+                           "scalars)." if scalars else
+                           f"up to {MAX_FIELDS_PER_CELL} realizations per cell (their kept "
+                           "fields).")))
+    if not first_field:
+        entries.append(("Damage at peak load (Fig. 6)", None, "no facet fields kept in the "
+                        "store (campaign option keep_fields)"))
+    if not np.isfinite(frac).any():
+        entries.append(("Damage localisation against rate and size", None, "no facet fields "
+                        "kept in the store (campaign option keep_fields)"))
 
     # Fig. 7 -- mean size effect with the fitted model
     figures.mean_size_effect(sizes, rates, summary.mean, summary.se, out / "fig7_mean_size_"

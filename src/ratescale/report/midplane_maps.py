@@ -53,13 +53,19 @@ def midplane_map(meso, centroid, damage) -> dict | None:
         ``damaged_fraction`` (of all facets, damage > 0); None when the stored centroids are
         not the facet centroids of ``meso``.
     """
-    centroid = np.asarray(centroid, dtype=float)
+    stored = np.asarray(centroid)
+    # A compact record keeps float32 centroids: rounded to half a unit in the last place,
+    # at most eps/2 · D (eps = 1.2e-7 for float32), so 4 eps · D tells a rounded copy from
+    # another mesostructure (whose facets are microns apart).
+    precision = np.finfo(stored.dtype).eps if stored.dtype.kind == "f" else 0.0
+    centroid = stored.astype(float)
     damage = np.asarray(damage, dtype=float)
     if centroid.shape != meso.facet_centroid.shape or damage.shape != (meso.n_facets,):
         return None
     # the same generator on the same seed gives the same floats; a tolerance of 1e-9 of the
     # size only absorbs a different summation order in the centroids
-    if not np.allclose(centroid, meso.facet_centroid, rtol=0, atol=1e-9 * float(meso.size[0])):
+    tolerance = max(1e-9, 4.0 * precision) * float(meso.size[0])
+    if not np.allclose(centroid, meso.facet_centroid, rtol=0, atol=tolerance):
         return None
     facets, seg = midplane_segments(meso)
     return {"segments": seg, "damage": damage[facets], "extent": np.asarray(meso.size[:2]),

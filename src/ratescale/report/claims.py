@@ -1,0 +1,606 @@
+"""The paper's claims, measured on a campaign's realizations: numbers, intervals and verdicts.
+
+Pure numerics (no files, no plots). Input: the store's table (one row per realization, the
+columns of :meth:`ratescale.campaign.store.Store.table`), a post-peak measure per row
+(:func:`softening_ratio` of its curve) and the calibration's report
+(:meth:`ratescale.stats.calibrate.FitResult.report_dict`) and model document. Output: one
+:class:`Claim` per claim of the paper, numbered as in ``docs/validation.md``, each with its
+measured numbers, 95 % intervals and a verdict from a rule stated in :data:`RULES`, so that the
+verdict follows the data as the campaign grows and nobody has to edit it by hand.
+
+Intervals: a cell mean has the Student-t interval (``campaign.summary.cell_statistics``);
+every statistic built from several cells (a log-log slope over the sizes, a ratio of two
+cells) has the percentile interval of a stratified bootstrap: each cell's realizations are
+resampled with replacement, independently of the other cells (cells are independent
+simulations), ``BOOTSTRAP`` times with a fixed seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ratescale.campaign.summary import cell_statistics
+
+#: Bootstrap replicates of the multi-cell statistics, and their seed (results reproducible).
+BOOTSTRAP = 2000
+BOOTSTRAP_SEED = 20180521
+#: A cell with fewer finished realizations is "thin" (the issue's bar for a reliable std).
+THIN = 30
+#: Paper's calibration target: 50 µm, quasi-static mean σ_N (Pa), and the band counted as a match.
+PAPER_STATIC_MEAN_PA = 120e6
+MATCH_TOLERANCE = 0.05
+#: Relative band width (of the damage at peak, 80 % of it) below which damage is "one band",
+#: and above which it is "diffuse" (0.8 is uniform damage).
+LOCALISED_WIDTH, DIFFUSE_WIDTH = 0.3, 0.6
+#: A slope whose interval lies within ± this is "no size effect" (a 3 % change over 16×).
+FLAT_SLOPE = 0.01
+
+#: The verdict rules, as printed in the document.
+RULES = {
+    1: f"reproduced when the mean lies within 120 MPa ± {MATCH_TOLERANCE:.0%}, partly within "
+       "± 15 %, else not (the interval says whether the difference is beyond sampling error)",
+    2: f"reproduced when, at the size of Fig. 6, the lowest rate's band width (80 % of the "
+       f"damage at peak, / D) is below {LOCALISED_WIDTH} and the highest rate's above "
+       f"{DIFFUSE_WIDTH}, intervals apart; partly when the width only grows with rate",
+    3: "reproduced when, at the lowest rate, the post-peak strain (peak to half the peak, / "
+       "strain at peak) falls with size (slope interval below 0) and at the highest rate its "
+       "size slope is less than half as steep or its interval holds 0; partly when one holds",
+    4: "reproduced when the mean's size slope is negative at the lowest rate (interval below "
+       f"0), its interval holds 0 or lies within ± {FLAT_SLOPE} at the highest rate, and the "
+       "slope's magnitude falls with rate (Spearman ρ < 0); partly when two of these hold",
+    5: "reproduced when R² ≥ 0.9 at every rate whose means vary beyond their errors and ≥ 90 % "
+       "of the cells lie within 2 SE of Eq. (9); partly when one holds",
+    6: "reproduced when l0 stays within a factor 2 of l0s up to 10⁴/s, is larger at 5×10⁴/s "
+       "than at 3×10⁴/s, and every rate ≥ 10⁵/s has l0 above the largest size; partly when "
+       "one or two hold",
+    7: "reproduced when f (= m/m0) rises and g (= P_gr/P_gr0) falls with rate where fitted "
+       "(Spearman), the tail is held (not identifiable) above 7,500/s, and q ≤ 1; partly when "
+       "some hold",
+    8: "reproduced when the std's size slope is negative at every rate (interval below 0), its "
+       "interval at ≥ 10⁵/s holds −1 (Eq. 27), and the model's std lies within 2 SE of the "
+       "simulated one in ≥ 90 % of the cells; partly when some hold",
+    9: "reproduced when, at every size, the std at the highest rate is below that at the "
+       "lowest (ratio interval below 1); partly at some sizes",
+    10: "reproduced when the mean at the highest rate exceeds that at the lowest at every size "
+        "(dynamic increase factor interval above 1); partly at some sizes",
+}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim: what the paper says, what was measured, the verdict and why."""
+
+    number: int
+    statement: str
+    verdict: str            # "reproduced", "partly", "not reproduced", "not measurable yet"
+    reason: str
+    lines: tuple = ()       # Markdown lines of the measured numbers (tables, sentences)
+    values: dict = field(default_factory=dict)   # the key numbers, for tests and JSON
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The finished realizations arranged by cell: ``rows[i][j]`` are the table rows of rate
+    ``rates[i]`` and size ``sizes[j]``."""
+
+    sizes: np.ndarray
+    rates: np.ndarray
+    rows: tuple
+
+    def count(self) -> np.ndarray:
+        return np.array([[len(r) for r in row] for row in self.rows])
+
+
+def grid_of(table: dict, sizes=None, rates=None) -> Grid:
+    """Arrange the table's finished rows (status ``done``, finite σ_N) by (rate, size)."""
+    ok = (np.asarray(table["status"]).astype(str) == "done") & np.isfinite(
+        np.asarray(table["nominal_strength_pa"], dtype=float))
+    d = np.asarray(table["size_m"], dtype=float)
+    r = np.asarray(table["rate_per_s"], dtype=float)
+    sizes = np.unique(d[ok]) if sizes is None else np.asarray(sizes, dtype=float)
+    rates = np.unique(r[ok]) if rates is None else np.asarray(rates, dtype=float)
+    rows = tuple(tuple(np.flatnonzero(ok & np.isclose(r, rate) & np.isclose(d, size))
+                       for size in sizes) for rate in rates)
+    return Grid(sizes=sizes, rates=rates, rows=rows)
+
+
+def softening_ratio(strain, stress, peak: float | None = None) -> float:
+    """Post-peak strain to half the peak, over the strain at peak: (ε_½ − ε_p) / ε_p.
+
+    ε_½ is the first strain after the peak where σ_a falls to half the peak (linear
+    interpolation between the two points around it); NaN when the curve never gets there
+    (a run stopped at its maximum strain). Small: a steep, brittle drop; large: a gradual
+    softening.
+    """
+    e = np.asarray(strain, dtype=float)
+    s = np.asarray(stress, dtype=float)
+    if e.size < 2:
+        return math.nan
+    k = int(np.argmax(s))
+    top = float(s[k]) if peak is None else float(peak)
+    if not (top > 0 and e[k] > 0):
+        return math.nan
+    after = np.flatnonzero(s[k:] <= 0.5 * top)
+    if after.size == 0:
+        return math.nan
+    j = k + int(after[0])
+    e0, e1, s0, s1 = e[j - 1], e[j], s[j - 1], s[j]
+    e_half = e1 if s0 == s1 else e0 + (0.5 * top - s0) * (e1 - e0) / (s1 - s0)
+    return float((e_half - e[k]) / e[k])
+
+
+# ------------------------------------------------------------------------------------------
+# Statistics
+# ------------------------------------------------------------------------------------------
+def _boot_indices(grid: Grid, rng) -> list:
+    """Per cell, B resamples (B, n) of positions 0..n-1 (empty where n = 0)."""
+    return [[rng.integers(0, len(rows), size=(BOOTSTRAP, len(rows))) if len(rows) else None
+             for rows in row] for row in grid.rows]
+
+
+def _cell_values(grid: Grid, column: np.ndarray):
+    return [[np.asarray(column, dtype=float)[list(rows)] for rows in row] for row in grid.rows]
+
+
+def _statistic(values, boot, stat):
+    """(R, S) statistic of each cell and (B, R, S) of the bootstrap replicates."""
+    R, S = len(values), len(values[0])
+    point = np.full((R, S), np.nan)
+    reps = np.full((BOOTSTRAP, R, S), np.nan)
+    for i in range(R):
+        for j in range(S):
+            x = values[i][j]
+            if x.size >= 2:
+                point[i, j] = stat(x[None, :])[0]
+                reps[:, i, j] = stat(x[boot[i][j]])
+    return point, reps
+
+
+def _nanmean(a):
+    with np.errstate(invalid="ignore"):
+        return np.nanmean(a, axis=1) if np.isfinite(a).any() else np.full(a.shape[0], np.nan)
+
+
+def _mean(a):
+    return np.mean(a, axis=1)
+
+
+def _std(a):
+    return np.std(a, axis=1, ddof=1)
+
+
+def _nanmedian(a):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(a, axis=1)
+
+
+def loglog_slope(sizes, values) -> np.ndarray:
+    """Least-squares slope of ln(values) on ln(sizes) along the last axis (NaN-aware: the
+    points with a finite positive value; NaN with fewer than two)."""
+    x = np.log(np.asarray(sizes, dtype=float))
+    y = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ly = np.where(y > 0, np.log(np.where(y > 0, y, 1.0)), np.nan)
+    ok = np.isfinite(ly)
+    n = ok.sum(axis=-1)
+    xs = np.where(ok, x, 0.0)
+    mx = xs.sum(axis=-1) / np.maximum(n, 1)
+    my = np.where(ok, ly, 0.0).sum(axis=-1) / np.maximum(n, 1)
+    dx = np.where(ok, x - mx[..., None], 0.0)
+    dy = np.where(ok, ly - my[..., None], 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = (dx * dy).sum(axis=-1) / (dx * dx).sum(axis=-1)
+    return np.where(n >= 2, slope, np.nan)
+
+
+def _interval(reps: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return (np.nanpercentile(reps, 2.5, axis=axis), np.nanpercentile(reps, 97.5, axis=axis))
+
+
+def spearman(x, y) -> float:
+    """Spearman rank correlation of the finite pairs: the sign of the change for two (±1, 0),
+    NaN for fewer."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2:
+        return math.nan
+    if ok.sum() == 2:
+        (x0, x1), (y0, y1) = x[ok], y[ok]
+        return float(np.sign((x1 - x0) * (y1 - y0)))
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x[ok], y[ok]).statistic)
+
+
+# ------------------------------------------------------------------------------------------
+# Formatting
+# ------------------------------------------------------------------------------------------
+def _rate(r: float) -> str:
+    if r < 10:
+        return f"{r:g}/s"
+    exp = int(math.floor(math.log10(r)))
+    mant = r / 10 ** exp
+    return (f"10^{exp}/s" if abs(mant - 1) < 1e-9 else f"{mant:g}×10^{exp}/s").replace(
+        "10^3/s", "10³/s").replace("10^4/s", "10⁴/s").replace("10^5/s", "10⁵/s")
+
+
+def _um(d: float) -> str:
+    return f"{d * 1e6:g} µm"
+
+
+def _ci(v, lo, hi, fmt="{:.3f}") -> str:
+    if not np.isfinite(v):
+        return "–"
+    return f"{fmt.format(v)} ({fmt.format(lo)} … {fmt.format(hi)})"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def _verdict(score: int, of: int) -> str:
+    return "reproduced" if score == of else ("partly" if score > 0 else "not reproduced")
+
+
+# ------------------------------------------------------------------------------------------
+# The claims
+# ------------------------------------------------------------------------------------------
+def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
+                   model: dict | None, field_size: float | None = None) -> list[Claim]:
+    """Every claim of the paper (1–10), measured on ``table``.
+
+    Parameters
+    ----------
+    table : dict of ndarray
+        :meth:`Store.table` of the campaign.
+    softening : ndarray, shape (rows,)
+        :func:`softening_ratio` of each row's curve (NaN where none).
+    fit_report, model : dict or None
+        The calibration's report and model document (None: claims 5–8's model parts are
+        "not measurable yet").
+    field_size : float, optional
+        The size of the damage-map figure (Fig. 6: 400 µm); default the middle size.
+    """
+    grid = grid_of(table)
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    boot = _boot_indices(grid, rng)
+    sigma = _cell_values(grid, table["nominal_strength_pa"])
+    mean, mean_b = _statistic(sigma, boot, _mean)
+    std, std_b = _statistic(sigma, boot, _std)
+    claims = [
+        _claim_static(table, grid, sigma),
+        _claim_localisation(table, grid, boot, field_size),
+        _claim_softening(grid, boot, softening),
+        _claim_mean_size_effect(grid, mean, mean_b),
+        _claim_eq9(fit_report),
+        _claim_l0(fit_report, model, grid),
+        _claim_tail(fit_report, model),
+        _claim_std_size_effect(grid, std, std_b, fit_report),
+        _claim_std_rate(grid, std, std_b),
+        _claim_dif(grid, mean, mean_b),
+    ]
+    return claims
+
+
+def _claim_static(table, grid, sigma) -> Claim:
+    statement = "50 µm, quasi-static: mean σ_N ≈ 120 MPa (the paper's calibration target)."
+    i, j = 0, 0
+    if grid.rates.size == 0 or not np.isclose(grid.sizes[0], 50e-6):
+        return Claim(1, statement, "not measurable yet", "no 50 µm cell yet")
+    x = sigma[i][j]
+    st = cell_statistics(x)
+    modulus = np.asarray(table.get("initial_modulus_pa", np.full(len(table["status"]), np.nan)),
+                         float)[list(grid.rows[i][j])]
+    em = cell_statistics(modulus)
+    stiffness = ("" if not np.isfinite(em["mean"]) else
+                 f"; network modulus {em['mean'] / 1e9:.0f} GPa ({em['mean_ci_low'] / 1e9:.0f} … "
+                 f"{em['mean_ci_high'] / 1e9:.0f}; the paper matched AlN's ≈ 310–320 GPa)")
+    lines = [f"At {_um(grid.sizes[j])}, {_rate(grid.rates[i])}, {int(st['count'])} realizations: "
+             f"mean σ_N = **{st['mean'] / 1e6:.1f} MPa** (95 % CI {st['mean_ci_low'] / 1e6:.1f} … "
+             f"{st['mean_ci_high'] / 1e6:.1f}), std {st['std'] / 1e6:.1f} MPa{stiffness}."]
+    lo, hi = st["mean_ci_low"], st["mean_ci_high"]
+    target = PAPER_STATIC_MEAN_PA
+    gap = st["mean"] / target - 1
+    if not np.isfinite(lo):
+        return Claim(1, statement, "not measurable yet", "fewer than two realizations",
+                     tuple(lines))
+    verdict = ("reproduced" if abs(gap) <= MATCH_TOLERANCE else
+               "partly" if abs(gap) <= 0.15 else "not reproduced")
+    sampling = ("within sampling error" if lo <= target <= hi else
+                "beyond sampling error: 120 MPa lies outside the interval")
+    reason = f"the mean is {gap:+.1%} from 120 MPa ({sampling})"
+    return Claim(1, statement, verdict, reason, tuple(lines),
+                 {"mean_pa": st["mean"], "ci_pa": (lo, hi), "count": int(st["count"]),
+                  "modulus_pa": em["mean"]})
+
+
+def _claim_localisation(table, grid, boot, field_size) -> Claim:
+    statement = ("Damage localised in one band at low rates, diffuse at high rates (Fig. 6).")
+    if "band_width_at_peak_rel" not in table:
+        return Claim(2, statement, "not measurable yet", "no localisation scalars in the records")
+    width = _cell_values(grid, table["band_width_at_peak_rel"])
+    frac = _cell_values(grid, table["damaged_fraction_at_peak"])
+    w, w_b = _statistic(width, boot, _nanmean)
+    f, _ = _statistic(frac, boot, _nanmean)
+    w_lo, w_hi = _interval(w_b)
+    header = ["rate"] + [_um(d) for d in grid.sizes]
+    rows = [[_rate(r)] + [("–" if not np.isfinite(w[i, j]) else
+                           f"{w[i, j]:.2f} ({w_lo[i, j]:.2f} … {w_hi[i, j]:.2f}); {f[i, j]:.0%}")
+                          for j in range(grid.sizes.size)] for i, r in enumerate(grid.rates)]
+    lines = ["Band width at peak / D (mean, 95 % bootstrap CI) and the fraction of facets "
+             "with any damage at peak, per cell:", ""] + _table(header, rows)
+    if field_size is None:
+        field_size = float(grid.sizes[grid.sizes.size // 2])
+    j = int(np.argmin(np.abs(grid.sizes - field_size)))
+    ok = np.flatnonzero(np.isfinite(w[:, j]))
+    if ok.size < 2:
+        return Claim(2, statement, "not measurable yet", "fewer than two rates measured",
+                     tuple(lines))
+    low, high = ok[0], ok[-1]
+    localised = w_hi[low, j] < LOCALISED_WIDTH
+    diffuse = w_lo[high, j] > DIFFUSE_WIDTH
+    rho = spearman(grid.rates[ok], w[ok, j])
+    if localised and diffuse:
+        verdict = "reproduced"
+    elif rho > 0 or localised or diffuse:
+        verdict = "partly"
+    else:
+        verdict = "not reproduced"
+    reason = (f"at {_um(grid.sizes[j])}: width {w[low, j]:.2f} at {_rate(grid.rates[low])} "
+              f"({'below' if localised else 'not below'} {LOCALISED_WIDTH}), {w[high, j]:.2f} at "
+              f"{_rate(grid.rates[high])} ({'above' if diffuse else 'not above'} "
+              f"{DIFFUSE_WIDTH}); Spearman ρ(rate, width) = {rho:+.2f}")
+    return Claim(2, statement, verdict, reason, tuple(lines),
+                 {"width": w, "fraction": f, "size_index": j})
+
+
+def _claim_softening(grid, boot, softening) -> Claim:
+    statement = ("At low rates the post-peak softening steepens with size; at high rates the "
+                 "size dependence of the post-peak fades (Fig. 5).")
+    vals = _cell_values(grid, softening)
+    med, med_b = _statistic(vals, boot, _nanmedian)
+    slope = loglog_slope(grid.sizes, med)
+    slope_b = loglog_slope(grid.sizes, med_b)
+    lo, hi = _interval(slope_b)
+    rows = [[_rate(r)] + [("–" if not np.isfinite(med[i, j]) else f"{med[i, j]:.2f}")
+                          for j in range(grid.sizes.size)] + [_ci(slope[i], lo[i], hi[i])]
+            for i, r in enumerate(grid.rates)]
+    lines = ["Post-peak strain from the peak to half the peak, over the strain at peak "
+             "(median per cell), and its log–log slope against D (95 % bootstrap CI):", ""]
+    lines += _table(["rate"] + [_um(d) for d in grid.sizes] + ["slope"], rows)
+    ok = np.flatnonzero(np.isfinite(slope))
+    if ok.size < 2:
+        return Claim(3, statement, "not measurable yet", "fewer than two rates with a slope",
+                     tuple(lines))
+    low, high = ok[0], ok[-1]
+    steepens = hi[low] < 0
+    fades = (lo[high] <= 0 <= hi[high]) or abs(slope[high]) < 0.5 * abs(slope[low])
+    verdict = _verdict(int(steepens) + int(fades), 2)
+    reason = (f"slope {slope[low]:+.3f} at {_rate(grid.rates[low])} "
+              f"({'below 0' if steepens else 'interval not below 0'}), {slope[high]:+.3f} at "
+              f"{_rate(grid.rates[high])} ({'fades' if fades else 'does not fade'})")
+    return Claim(3, statement, verdict, reason, tuple(lines),
+                 {"slope": slope, "ci": (lo, hi), "median": med})
+
+
+def _slope_table(grid, slope, lo, hi, what) -> list[str]:
+    rows = [[_rate(r), _ci(slope[i], lo[i], hi[i])] for i, r in enumerate(grid.rates)]
+    return _table(["rate", what], rows)
+
+
+def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
+    statement = ("The mean size effect diminishes as the rate increases and vanishes at high "
+                 "rates (Fig. 7).")
+    slope = loglog_slope(grid.sizes, mean)
+    lo, hi = _interval(loglog_slope(grid.sizes, mean_b))
+    lines = [f"Log–log slope d ln σ̄_N / d ln D over {_um(grid.sizes[0])}–{_um(grid.sizes[-1])} "
+             "(least squares over the sizes; 95 % stratified bootstrap CI):", ""]
+    lines += _slope_table(grid, slope, lo, hi, "slope of the mean")
+    ok = np.flatnonzero(np.isfinite(slope))
+    if ok.size < 2:
+        return Claim(4, statement, "not measurable yet", "fewer than two rates", tuple(lines))
+    low, high = ok[0], ok[-1]
+    negative = hi[low] < 0
+    vanishes = (lo[high] <= 0 <= hi[high]) or (-FLAT_SLOPE <= lo[high] and hi[high] <= FLAT_SLOPE)
+    rho = spearman(grid.rates[ok], np.abs(slope[ok]))
+    falls = rho < 0
+    verdict = _verdict(int(negative) + int(vanishes) + int(falls), 3)
+    if verdict == "partly" and int(negative) + int(vanishes) + int(falls) < 2:
+        verdict = "not reproduced"
+    reason = (f"slope {slope[low]:+.3f} at {_rate(grid.rates[low])}"
+              f"{'' if negative else ' (interval not below 0)'}, {slope[high]:+.3f} "
+              f"({lo[high]:+.3f} … {hi[high]:+.3f}) at {_rate(grid.rates[high])}"
+              f"{'' if vanishes else ' (not zero)'}; Spearman ρ(rate, |slope|) = {rho:+.2f}")
+    return Claim(4, statement, verdict, reason, tuple(lines),
+                 {"slope": slope, "ci": (lo, hi)})
+
+
+def _claim_eq9(fit_report) -> Claim:
+    statement = "Eq. (9) fits the mean size-effect curve at every rate."
+    if not fit_report:
+        return Claim(5, statement, "not measurable yet", "no calibration")
+    rows, within, total, r2_ok = [], 0, 0, True
+    for rr in fit_report["rates"]:
+        res = np.array([p["weighted_residual"] for p in rr["points"]])
+        means = np.array([p["mean_pa"] for p in rr["points"]])
+        se = np.array([p["se_pa"] for p in rr["points"]])
+        varies = np.ptp(means) > 2 * np.max(se) if means.size else False
+        r2 = rr.get("r_squared")
+        if varies and (r2 is None or r2 < 0.9):
+            r2_ok = False
+        within += int(np.sum(np.abs(res) <= 2))
+        total += res.size
+        rows.append([_rate(rr["rate_per_s"]), "–" if r2 is None else f"{r2:.3f}",
+                     f"{np.max(np.abs(res)):.2f}" if res.size else "–",
+                     f"{int(np.sum(np.abs(res) <= 2))}/{res.size}",
+                     "yes" if varies else "no"])
+    lines = ["Per rate: R² of Eq. (9) against the cell means, the largest |model − mean| / SE, "
+             "the cells within 2 SE, and whether the means vary beyond 2 SE at all:", ""]
+    lines += _table(["rate", "R²", "max residual / SE", "within 2 SE", "means vary"], rows)
+    share = within / total if total else math.nan
+    score = int(r2_ok) + int(share >= 0.9)
+    reason = (f"{within}/{total} cells ({share:.0%}) within 2 SE; R² "
+              f"{'≥ 0.9' if r2_ok else 'below 0.9 at some rate'} where the means vary")
+    return Claim(5, statement, _verdict(score, 2), reason, tuple(lines),
+                 {"within_2se": within, "cells": total})
+
+
+def _param(rr, name):
+    p = rr["parameters"].get(name) or {}
+    return p.get("value"), p.get("status"), p.get("relative_se")
+
+
+def _claim_l0(fit_report, model, grid) -> Claim:
+    statement = ("l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep "
+                 "rise above 5×10⁴/s; at high rates every specimen is smaller than the RVE "
+                 "(Fig. 8).")
+    if not model:
+        return Claim(6, statement, "not measurable yet", "no calibration")
+    from ratescale.stats.calibrate import L_INF
+
+    rates = np.asarray(model["rate_functions"]["rate"], float)
+    l0 = np.asarray(model["rate_functions"]["l0"], float)
+    l0s = float(model["static_rve"]["l0"])
+    rows = [[_rate(r), ("very large (> all sizes)" if v >= 0.999 * L_INF else f"{v * 1e6:.0f} µm")]
+            for r, v in zip(rates, l0)]
+    lines = ["Fitted RVE size per rate (the mean-curve fit):", ""] + _table(["rate", "l0"], rows)
+    low = rates <= 1e4
+    constant = bool(np.all((l0[low] <= 2 * l0s) & (l0[low] >= l0s / 2)))
+    k3, k5 = np.flatnonzero(np.isclose(rates, 3e4)), np.flatnonzero(np.isclose(rates, 5e4))
+    rise = bool(k3.size and k5.size and l0[k5[0]] > l0[k3[0]])
+    high = rates >= 1e5
+    beyond = bool(high.any() and np.all(l0[high] > grid.sizes.max()))
+    score = int(constant) + int(rise) + int(beyond)
+    reason = (f"l0 {'within' if constant else 'not within'} a factor 2 of l0s = "
+              f"{l0s * 1e6:.0f} µm up to 10⁴/s; {'rises' if rise else 'does not rise'} from "
+              f"3×10⁴ to 5×10⁴/s; {'above' if beyond else 'not above'} the largest size at "
+              "≥ 10⁵/s")
+    return Claim(6, statement, _verdict(score, 3), reason, tuple(lines),
+                 {"l0_m": l0, "rates": rates})
+
+
+def _claim_tail(fit_report, model) -> Claim:
+    statement = ("m rises (f > 1) and P_gr falls (g < 1) with rate; the tail is not identifiable "
+                 "above 7,500/s; the static-RVE std falls mildly with rate (Fig. 9).")
+    if not model or not fit_report:
+        return Claim(7, statement, "not measurable yet", "no calibration")
+    rf = model["rate_functions"]
+    rates = np.asarray(rf["rate"], float)
+    f, g, q = (np.asarray(rf[k], float) for k in ("f", "g", "q"))
+    status = []
+    for rr in fit_report["rates"]:
+        names = list(rr["parameters"])
+        status.append({n: rr["parameters"][n].get("status") for n in names})
+    fitted_m = np.array([any(s.get(k) == "fitted" for k in ("m0", "f")) for s in status])
+    fitted_p = np.array([any(s.get(k) == "fitted" for k in ("p_gr0", "g")) for s in status])
+    rows = [[_rate(r), f"{f[i]:.3g}" + ("" if fitted_m[i] else " (held)"),
+             f"{g[i]:.3g}" + ("" if fitted_p[i] else " (held)"), f"{q[i]:.3g}"]
+            for i, r in enumerate(rates)]
+    lines = ["Rate functions of the static-RVE statistics (held: not identifiable, fixed):", ""]
+    lines += _table(["rate", "f = m/m0", "g = P_gr/P_gr0", "q = δ/δ0"], rows)
+    rho_f = spearman(rates[fitted_m], f[fitted_m])
+    rho_g = spearman(rates[fitted_p], g[fitted_p])
+    above = rates > 7500
+    held_above = bool(above.any() and not np.any(fitted_m[above] | fitted_p[above]))
+    q_ok = bool(np.all(q[1:] <= 1.0 + 1e-9)) if q.size > 1 else False
+    checks = [rho_f > 0, rho_g < 0, held_above, q_ok]
+    rho = lambda v: "too few fitted rates" if not np.isfinite(v) else f"{v:+.2f}"  # noqa: E731
+    reason = (f"ρ(rate, f) = {rho(rho_f)}, ρ(rate, g) = {rho(rho_g)} over the fitted rates; the "
+              f"tail is {'held' if held_above else 'fitted somewhere'} above 7,500/s; q "
+              f"{'≤ 1' if q_ok else 'exceeds 1 somewhere'}")
+    return Claim(7, statement, _verdict(sum(bool(c) for c in checks), 4), reason, tuple(lines),
+                 {"f": f, "g": g, "q": q})
+
+
+def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
+    statement = ("The std falls with size at every rate: at low rates an intricate size effect "
+                 "ending at the Weibull asymptote (Eq. 26), at ≥ 10⁵/s a power law ∝ D⁻¹ "
+                 "(Eq. 27); the model predicts the simulated std (Fig. 10).")
+    slope = loglog_slope(grid.sizes, std)
+    lo, hi = _interval(loglog_slope(grid.sizes, std_b))
+    lines = ["Log–log slope of the std of σ_N against D (95 % stratified bootstrap CI):", ""]
+    lines += _slope_table(grid, slope, lo, hi, "slope of the std")
+    ok = np.isfinite(slope)
+    if ok.sum() < 1:
+        return Claim(8, statement, "not measurable yet", "no std yet", tuple(lines))
+    falls = bool(np.all(hi[ok] < 0))
+    high = ok & (grid.rates >= 1e5)
+    minus_one = bool(high.any() and np.all((lo[high] <= -1) & (hi[high] >= -1)))
+    checks = [falls, minus_one]
+    model_part = ""
+    if fit_report:
+        errs = np.array([p["std_error_over_se"] for rr in fit_report["rates"]
+                         for p in rr["points"]])
+        errs = errs[np.isfinite(errs)]
+        if errs.size:
+            share = float(np.mean(np.abs(errs) <= 2))
+            checks.append(share >= 0.9)
+            rms = float(fit_report.get("std_prediction_rms_relative_error", math.nan))
+            model_part = (f"; the model's std within 2 SE of the simulated one in "
+                          f"{share:.0%} of {errs.size} cells (RMS relative error {rms:.0%})")
+            lines += ["", f"Model against simulation: (predicted − simulated std) / SE of the "
+                          f"simulated std, over {errs.size} cells: median |error| "
+                          f"{np.median(np.abs(errs)):.2f} SE, {share:.0%} within 2 SE."]
+    reason = (f"std slope interval {'below 0 at every rate' if falls else 'not below 0 at every rate'}"
+              f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
+    return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
+                 tuple(lines), {"slope": slope, "ci": (lo, hi)})
+
+
+def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Claim:
+    ok_rates = np.flatnonzero(np.isfinite(stat).any(axis=1))
+    if ok_rates.size < 2:
+        return Claim(number, statement, "not measurable yet", "fewer than two rates")
+    low, high = ok_rates[0], ok_rates[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):   # a zero std in a tiny resample
+        ratio = stat[high] / stat[low]
+        lo, hi = _interval(stat_b[:, high] / stat_b[:, low])
+    rows = [[_um(d), _ci(ratio[j], lo[j], hi[j])] for j, d in enumerate(grid.sizes)]
+    lines = [f"{what}, {_rate(grid.rates[high])} over {_rate(grid.rates[low])}, per size "
+             "(95 % stratified bootstrap CI):", ""] + _table(["size", what], rows)
+    ok = np.isfinite(ratio)
+    passed = (lo[ok] > 1) if above else (hi[ok] < 1)
+    n_pass = int(np.sum(passed))
+    verdict = ("reproduced" if n_pass == ok.sum() and ok.any() else
+               "partly" if n_pass else "not reproduced")
+    reason = f"{n_pass} of {int(ok.sum())} sizes with the interval {'above' if above else 'below'} 1"
+    return Claim(number, statement, verdict, reason, tuple(lines),
+                 {"ratio": ratio, "ci": (lo, hi)})
+
+
+def _claim_std_rate(grid, std, std_b) -> Claim:
+    return _ratio_claim(9, "For a given size, a higher rate lowers the std.", grid, std, std_b,
+                        "std ratio", above=False)
+
+
+def _claim_dif(grid, mean, mean_b) -> Claim:
+    return _ratio_claim(10, "The mean strength rises with rate (dynamic increase factor per "
+                            "size).", grid, mean, mean_b, "dynamic increase factor", above=True)
+
+
+def completeness(table: dict, sizes, rates, expected: int) -> dict:
+    """Counts per cell and the cells that are missing (none finished) or thin (< ``THIN``,
+    or fewer than ``expected`` when that is smaller), and the failures."""
+    grid = grid_of(table, sizes, rates)
+    count = grid.count()
+    bar = min(THIN, expected)
+    status = np.asarray(table["status"]).astype(str) if len(table.get("status", ())) else []
+    failed = int(np.sum(status == "failed")) if len(status) else 0
+    missing = [(float(r), float(d)) for i, r in enumerate(grid.rates)
+               for j, d in enumerate(grid.sizes) if count[i, j] == 0]
+    thin = [(float(r), float(d), int(count[i, j])) for i, r in enumerate(grid.rates)
+            for j, d in enumerate(grid.sizes) if 0 < count[i, j] < bar]
+    return {"count": count, "missing": missing, "thin": thin, "failed": failed,
+            "expected": expected, "sizes": grid.sizes, "rates": grid.rates}

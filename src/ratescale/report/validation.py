@@ -1,0 +1,469 @@
+"""``ratescale validation``: the paper's study, claim by claim, from a campaign store.
+
+:func:`write_validation` reads a store (the shipped one: ``validation/paper/store``), and
+without simulating anything
+
+* calibrates the model on it (the paper's mean-curve fit, :func:`ratescale.stats.calibrate.
+  fit_table`);
+* draws the report's figures (:func:`ratescale.report.html.write_report`) and two more (the
+  size-effect exponents against rate, the main-crack positions);
+* measures every claim (:func:`ratescale.report.claims.measure_claims`);
+* writes the reference data beside the store (``cells.csv``, ``mean_curves.csv``, ``model.json``,
+  ``fit_report.md``/``.json``, ``claims.json`` and ``manifest.json`` with the checksums of all
+  of them) and the Markdown document (``docs/validation.md``) that cites the numbers.
+
+A partial store (a grid still running) is reported as it stands: the document names the cells
+that are missing or thin (fewer than :data:`~ratescale.report.claims.THIN` realizations) and
+draws what the data allow.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import pathlib
+import shutil
+import tempfile
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ratescale.report import claims as cl
+from ratescale.report import figures
+
+#: The report's figures that the document shows, in its order.
+REPORT_FIGURES = ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig6_damage_final.png",
+                  "localisation.png", "fig7_mean_size_effect.png", "fig8_rve_size.png",
+                  "fig9_rve_statistics.png", "fig10_std_size_effect.png", "rate_effect.png")
+#: Files written beside the store, covered by the manifest's checksums.
+DATA_FILES = ("cells.csv", "mean_curves.csv", "model.json", "fit_report.md", "fit_report.json",
+              "claims.json")
+#: The size whose damage maps the paper shows (Fig. 6).
+FIG6_SIZE = 400e-6
+#: Outer tenths next to the loaded faces: where a uniform crack position falls with p = 0.2.
+OUTER = 0.1
+
+
+@dataclass(frozen=True)
+class ValidationOutput:
+    """What :func:`write_validation` wrote and measured."""
+
+    document: pathlib.Path
+    figures: tuple
+    data: tuple
+    claims: tuple
+    completeness: dict
+
+
+def softening_ratios(store, table: dict) -> np.ndarray:
+    """:func:`~ratescale.report.claims.softening_ratio` of every finished row's curve."""
+    out = np.full(len(table["task_id"]), np.nan)
+    status = np.asarray(table["status"]).astype(str)
+    for row, (tid, state) in enumerate(zip(table["task_id"], status)):
+        if state != "done":
+            continue
+        with np.load(store.records_dir / f"{tid}.npz") as npz:
+            if "curve__strain" in npz.files and "curve__stress_pa" in npz.files:
+                out[row] = cl.softening_ratio(npz["curve__strain"], npz["curve__stress_pa"])
+    return out
+
+
+def _sha256(path: pathlib.Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _csv_text(header: list[str], rows: list[list]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow(["" if (isinstance(v, float) and not math.isfinite(v)) else
+                    (f"{v:.10g}" if isinstance(v, float) else v) for v in r])
+    return buf.getvalue()
+
+
+def _cell_rows(table, grid, softening) -> tuple[list[str], list[list]]:
+    from ratescale.campaign.summary import cell_statistics
+
+    cpu = np.asarray(table["task_cpu_s"], float)
+    wall = np.asarray(table["task_wall_s"], float)
+    width = np.asarray(table.get("band_width_at_peak_rel", np.full(cpu.size, np.nan)), float)
+    frac = np.asarray(table.get("damaged_fraction_at_peak", np.full(cpu.size, np.nan)), float)
+    header = ["rate_per_s", "size_m", "count", "mean_pa", "mean_ci_low_pa", "mean_ci_high_pa",
+              "std_pa", "std_ci_low_pa", "std_ci_high_pa", "band_width_at_peak_rel_mean",
+              "damaged_fraction_at_peak_mean", "softening_ratio_median", "cpu_s_total",
+              "cpu_s_median", "wall_s_median"]
+    rows = []
+    sigma = np.asarray(table["nominal_strength_pa"], float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for i, r in enumerate(grid.rates):
+            for j, d in enumerate(grid.sizes):
+                sel = list(grid.rows[i][j])
+                st = cell_statistics(sigma[sel])
+                rows.append([float(r), float(d), len(sel), st["mean"], st["mean_ci_low"],
+                             st["mean_ci_high"], st["std"], st["std_ci_low"], st["std_ci_high"],
+                             float(np.nanmean(width[sel])) if sel else math.nan,
+                             float(np.nanmean(frac[sel])) if sel else math.nan,
+                             float(np.nanmedian(softening[sel])) if sel else math.nan,
+                             float(np.sum(cpu[sel])), float(np.median(cpu[sel])) if sel else
+                             math.nan, float(np.median(wall[sel])) if sel else math.nan])
+    return header, rows
+
+
+def _mean_curves(store, grid) -> str:
+    from ratescale.report.html import mean_curve
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["rate_per_s", "size_m", "realizations", "strain", "stress_pa"])
+    for r in grid.rates:
+        for d in grid.sizes:
+            cs = [c for c in store.curves(float(d), float(r)) if "strain" in c]
+            if not cs:
+                continue
+            e, s = mean_curve(cs)
+            for a, b in zip(e, s):
+                w.writerow([f"{r:g}", f"{d:g}", len(cs), f"{a:.8g}", f"{b:.8g}"])
+    return buf.getvalue()
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    return value
+
+
+def _fit(table):
+    """The paper's mean-curve fit of the store's strengths (None with the reason when the
+    store cannot be fitted yet)."""
+    from ratescale.errors import InputError
+    from ratescale.stats import calibrate as cal
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return cal.fit_table(table, cal.FitOptions(maximum_likelihood=False,
+                                                       skip_incomplete=True)), None
+    except InputError as err:
+        return None, str(err)
+
+
+def write_validation(store_path, document="docs/validation.md", figures_dir="docs/validation",
+                     data_dir=None, progress=None) -> ValidationOutput:
+    """Measure the claims on the store and write the document, its figures and the data.
+
+    Parameters
+    ----------
+    store_path : path
+        A campaign store (``validation/paper/store``).
+    document : path
+        The Markdown file to write.
+    figures_dir : path
+        Where the PNGs go (linked from the document by a relative path).
+    data_dir : path, optional
+        Where the reference data files go; default the store's parent directory.
+    progress : callable, optional
+        ``progress(message)`` for each stage.
+    """
+    from ratescale.campaign.store import open_store
+    from ratescale.report.html import write_report
+    from ratescale.stats import calibrate as cal
+
+    say = progress or (lambda message: None)
+    store = open_store(store_path)
+    spec = store.spec
+    document = pathlib.Path(document)
+    figures_dir = pathlib.Path(figures_dir)
+    data_dir = pathlib.Path(data_dir) if data_dir is not None else store.path.parent
+    for directory in (document.parent, figures_dir, data_dir):
+        directory.mkdir(parents=True, exist_ok=True)
+
+    say("reading the store")
+    table = store.table()
+    state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
+    strengths = cal.table_from_store(store)
+    say("calibrating (mean-curve fit)")
+    fit, fit_problem = _fit(strengths)
+    say("post-peak measures of every curve")
+    softening = softening_ratios(store, table)
+    grid = cl.grid_of(table, spec.sizes, spec.rates)
+
+    say("figures")
+    drawn = []
+    with tempfile.TemporaryDirectory() as tmp:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            write_report(store, model=fit, out_dir=tmp)
+        for name in REPORT_FIGURES:
+            if (pathlib.Path(tmp) / name).is_file():
+                shutil.copyfile(pathlib.Path(tmp) / name, figures_dir / name)
+                drawn.append(name)
+        for name in ("model.json", "fit_report.md", "fit_report.json"):
+            if (pathlib.Path(tmp) / name).is_file():
+                shutil.copyfile(pathlib.Path(tmp) / name, data_dir / name)
+    fit_report = fit.report_dict() if fit is not None else None
+    model = fit.model_dict() if fit is not None else None
+
+    say("claims")
+    measured = cl.measure_claims(table, softening, fit_report, model, field_size=FIG6_SIZE)
+    mean_slopes = measured[3].values.get("slope"), *measured[3].values.get("ci", (None, None))
+    std_slopes = measured[7].values.get("slope"), *measured[7].values.get("ci", (None, None))
+    series = {label: s for label, s in (("mean σ̄_N (claim 4)", mean_slopes),
+                                        ("std δ_N (claim 8)", std_slopes))
+              if s[0] is not None}
+    if series:
+        figures.size_exponents(grid.rates, series, figures_dir / "size_exponents.png",
+                               reference={"Eq. (27): std ∝ D⁻¹": -1.0})
+        drawn.append("size_exponents.png")
+    cracks = _crack_positions(table, grid)
+    if cracks["positions"]:
+        figures.crack_positions(cracks["positions"], figures_dir / "crack_positions.png")
+        drawn.append("crack_positions.png")
+
+    say("reference data")
+    header, rows = _cell_rows(table, grid, softening)
+    (data_dir / "cells.csv").write_text(_csv_text(header, rows), encoding="utf-8")
+    (data_dir / "mean_curves.csv").write_text(_mean_curves(store, grid), encoding="utf-8")
+    claims_doc = [{"claim": c.number, "statement": c.statement, "verdict": c.verdict,
+                   "reason": c.reason, "rule": cl.RULES[c.number],
+                   "values": _jsonable(c.values)} for c in measured]
+    (data_dir / "claims.json").write_text(json.dumps(claims_doc, indent=1, allow_nan=False)
+                                          + "\n", encoding="utf-8")
+    written = [n for n in DATA_FILES if (data_dir / n).is_file()]
+    manifest = _manifest(store, table, grid, state, data_dir, written)
+    (data_dir / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",
+                                            encoding="utf-8")
+
+    say("document")
+    text = _document(store, table, grid, state, measured, fit_problem, drawn, cracks, rows,
+                     figures_dir, document, data_dir, manifest)
+    document.write_text(text, encoding="utf-8")
+    return ValidationOutput(document=document, figures=tuple(figures_dir / n for n in drawn),
+                            data=tuple(data_dir / n for n in written + ["manifest.json"]),
+                            claims=tuple(measured), completeness=state)
+
+
+def _crack_positions(table, grid) -> dict:
+    """Main-crack positions at the lowest rate per size and the outer-tenth counts."""
+    from scipy.stats import binomtest
+
+    out = {"positions": {}, "rows": []}
+    if "crack_position" not in table or grid.rates.size == 0:
+        return out
+    pos = np.asarray(table["crack_position"], float)
+    total_k = total_n = 0
+    for j, d in enumerate(grid.sizes):
+        x = pos[list(grid.rows[0][j])]
+        x = x[np.isfinite(x)]
+        if not x.size:
+            continue
+        out["positions"][float(d)] = x
+        k = int(np.sum((x < OUTER) | (x > 1 - OUTER)))
+        total_k += k
+        total_n += x.size
+        p = binomtest(k, x.size, 2 * OUTER, alternative="greater").pvalue
+        out["rows"].append([cl._um(d), f"{k}/{x.size}", f"{2 * OUTER * x.size:.1f}", f"{p:.2g}"])
+    if total_n:
+        p = binomtest(total_k, total_n, 2 * OUTER, alternative="greater").pvalue
+        out["rows"].append(["all", f"{total_k}/{total_n}", f"{2 * OUTER * total_n:.1f}",
+                            f"{p:.2g}"])
+        out["total"] = (total_k, total_n, p)
+    out["rate"] = float(grid.rates[0])
+    return out
+
+
+def _manifest(store, table, grid, state, data_dir, written) -> dict:
+    from ratescale import __version__
+    from ratescale.campaign.tasks import code_provenance
+
+    done = np.asarray(table["status"]).astype(str) == "done"
+    cpu = np.asarray(table["task_cpu_s"], float)
+    wall = np.asarray(table["task_wall_s"], float)
+    cells = []
+    for i, r in enumerate(grid.rates):
+        for j, d in enumerate(grid.sizes):
+            sel = list(grid.rows[i][j])
+            cells.append({"rate_per_s": float(r), "size_m": float(d), "count": len(sel),
+                          "cpu_s_total": float(np.sum(cpu[sel])),
+                          "wall_s_total": float(np.sum(wall[sel]))})
+    distinct = lambda key: sorted({str(v) for v in np.asarray(table.get(key, []))  # noqa: E731
+                                   [done] if str(v)})
+    return {
+        "format": "ratescale-validation/1",
+        "store": os.path.relpath(store.path, data_dir),
+        "spec": store.manifest["spec"],
+        "spec_digest": store.digest,
+        "package_version": store.manifest.get("package_version"),
+        "records": int(done.sum()),
+        "failed": int(state["failed"]),
+        "expected": int(len(grid.rates) * len(grid.sizes) * state["expected"]),
+        "commits": distinct("commit"),
+        "cpu_models": distinct("cpu_model"),
+        "hosts": distinct("host"),
+        "cpu_s_total": float(np.sum(cpu[done])),
+        "wall_s_total": float(np.sum(wall[done])),
+        "cells": cells,
+        "files": {n: _sha256(data_dir / n) for n in written},
+        "produced_by": "make validation-report (ratescale validation)",
+        "produced_with": {"package_version": __version__, **code_provenance()},
+    }
+
+
+# ------------------------------------------------------------------------------------------
+# The document
+# ------------------------------------------------------------------------------------------
+_VERDICT_MARK = {"reproduced": "✅ reproduced", "partly": "◐ partly",
+                 "not reproduced": "❌ not reproduced", "not measurable yet": "… not measurable yet"}
+
+_FIGURE_OF_CLAIM = {
+    2: ["fig6_damage_maps.png", "fig6_damage_final.png", "localisation.png"],
+    3: ["fig5_stress_strain.png"],
+    4: ["fig7_mean_size_effect.png", "size_exponents.png"],
+    5: [],
+    6: ["fig8_rve_size.png"],
+    7: ["fig9_rve_statistics.png"],
+    8: ["fig10_std_size_effect.png"],
+    10: ["rate_effect.png"],
+}
+
+#: Why the project may differ, per claim (stated whatever the verdict; the numbers decide it).
+_CONTEXT = {
+    1: ("The strength level does not come from the grips: with h = 1 (no random field) the "
+        "50 µm quasi-static strength is 123.5 ± 0.9 MPa (`python benchmarks/validate_strength.py`), "
+        "the paper's ≈ 120 MPa. The Gauss–Weibull field of facet strengths (CoV 20 %) takes "
+        "some 10 % off the mean of a specimen this small, which the paper's calibration (made "
+        "with its field) absorbed in E0 and α; the reconstruction of the law and its constants "
+        "in `../shared/spec/equations.md` §7 keeps the paper's numbers without recalibrating. "
+        "The network modulus is a slab property: the specimen is 10 µm (1.7 l_min) thick, and "
+        "a 20 µm slab reads ≈ 295 GPa at 50 µm where 10 µm reads ≈ 275–300 "
+        "(`docs/decisions/solver.md`, \"Elastic constants and quasi-static strength\")."),
+    6: ("l0 is identified from five sizes per rate; with its relative standard error above 1 "
+        "it is held (see the fit report), which is how the paper's 'very large' l0 appears "
+        "here as well."),
+}
+
+
+def _img(figures_dir, document, name) -> str:
+    rel = os.path.relpath(figures_dir / name, document.parent)
+    return f"![{name}]({rel})"
+
+
+def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, cell_rows,
+              figures_dir, document, data_dir, manifest) -> str:
+    spec = store.spec
+    count = state["count"]
+    n_done = int(manifest["records"])
+    n_expected = int(manifest["expected"])
+    rel_data = os.path.relpath(data_dir, document.parent)
+    L = ["# Validation: the paper's study at full scale", "",
+         "<!-- Generated by `make validation-report` (ratescale validation) from the store; "
+         "edit src/ratescale/report/validation.py, not this file. -->", "",
+         "The study of Le et al. (2018): AlN specimens of "
+         + ", ".join(cl._um(d) for d in spec.sizes) + " at "
+         + ", ".join(cl._rate(r) for r in spec.rates)
+         + f", {spec.realizations} realizations per cell (`campaigns/paper.toml`: the paper's "
+         "material and random field, the project's default solver; grips on every cell that "
+         "touches a loaded face). Every claim of the paper below is measured on the shipped "
+         f"realizations (`{rel_data}/store`), with 95 % confidence intervals and a verdict by a "
+         "rule stated with it; nothing was tuned to match the paper.", ""]
+    # --- state of the data
+    L += ["## The data", ""]
+    complete = n_done >= n_expected and not state["missing"] and not state["thin"]
+    L.append(f"**{n_done} of {n_expected} realizations finished**"
+             + (" (the grid is complete)." if complete else
+                " — the grid is still running; `ratescale campaign run campaigns/paper.toml` "
+                "resumes it, and this document is regenerated from whatever the store holds.")
+             + f" Failed: {state['failed']}.")
+    fails = store.failures()
+    if fails:
+        L += ["", "Failed realizations (rerun with `--retry-failed`):", ""]
+        L += [f"- `{f['task_id']}`: {f.get('error', '?')}" for f in fails[:20]]
+    L += ["", "Realizations per cell (rate × size):", ""]
+    L += cl._table(["rate"] + [cl._um(d) for d in grid.sizes],
+                   [[cl._rate(r)] + [str(int(c)) for c in count[i]]
+                    for i, r in enumerate(grid.rates)])
+    if state["missing"] or state["thin"]:
+        L += ["", f"Missing cells: {len(state['missing'])}; thin cells (fewer than "
+                  f"{min(cl.THIN, state['expected'])} realizations): {len(state['thin'])}. "
+                  "Intervals from thin cells are wide, and a verdict on them is provisional."]
+    cpu_h = manifest["cpu_s_total"] / 3600
+    per_real = manifest["cpu_s_total"] / max(n_done, 1) * len(grid.rates) * len(grid.sizes)
+    L += ["", f"Cost so far: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
+              f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
+              f"(hosts: {', '.join(manifest['hosts']) or '?'}), code "
+              f"{', '.join(manifest['commits']) or '?'}; that is {per_real:.0f} CPU-s per "
+              f"realization of all {len(grid.rates) * len(grid.sizes)} cells. Median CPU seconds per "
+              "task:", ""]
+    L += cl._table(["rate"] + [cl._um(d) for d in grid.sizes],
+                   [[cl._rate(r)] + [("–" if not math.isfinite(row[13]) else f"{row[13]:.1f}")
+                                     for row in cell_rows if row[0] == r]
+                    for r in grid.rates])
+    # --- verdicts at a glance
+    L += ["", "## Verdicts", "", "| # | claim | verdict | why |", "|---|---|---|---|"]
+    for c in measured:
+        L.append(f"| {c.number} | {c.statement} | {_VERDICT_MARK[c.verdict]} | {c.reason} |")
+    if fit_problem:
+        L += ["", f"The calibration could not run on this store yet: {fit_problem}"]
+    # --- claims
+    for c in measured:
+        L += ["", f"## Claim {c.number}", "", f"*{c.statement}*", "",
+              f"**Verdict: {c.verdict}** — {c.reason}.", "",
+              f"Rule: {cl.RULES[c.number]}.", ""]
+        L += list(c.lines)
+        if c.number in _CONTEXT:
+            L += ["", _CONTEXT[c.number]]
+        for name in _FIGURE_OF_CLAIM.get(c.number, []):
+            if name in drawn:
+                L += ["", _img(figures_dir, document, name)]
+        if c.number == 5:
+            L += ["", f"The full fit report (parameters, their standard errors and status, "
+                      f"residuals per cell): `{rel_data}/fit_report.md`."]
+    # --- departures
+    L += ["", "## Where the project departs from the paper's set-up", "",
+          "### Where the crack forms at quasi-static rates", ""]
+    if cracks.get("rows"):
+        k, n, p = cracks["total"]
+        L += [f"Main crack: the densest tenth of x₁/D among the facets with final ω > 0.9. At "
+              f"{cl._rate(cracks['rate'])}, in the outer tenths next to the loaded faces "
+              f"(x₁/D < {OUTER} or > {1 - OUTER}), where uniform positions give 20 %:", ""]
+        L += cl._table(["size", "outer tenths", "expected", "p (more than uniform)"],
+                       cracks["rows"])
+        L += ["", f"Overall {k}/{n} ({k / n:.0%}). The grips hold every body whose cell touches "
+                  "a loaded face (`grip_bodies = \"cells\"`, the default). Gripping only the "
+                  "nuclei on the face, as the spec reads literally, leaves 6–7 % of the face on "
+                  "cells that do not move with it, a boundary layer weaker than the bulk: on "
+                  "paired small samples it put 14 of 48 first-layer cracks where 7.7 are "
+                  "expected (p = 0.014) and flattened the 50 → 100 µm size-effect slope from "
+                  "−0.170 to −0.118. That study, with σ_N under both treatments side by side, is "
+                  "`docs/decisions/solver.md`, \"Boundary layer at the grips\" "
+                  "(`python benchmarks/validate_boundary.py`)."]
+        if "crack_positions.png" in drawn:
+            L += ["", _img(figures_dir, document, "crack_positions.png")]
+    else:
+        L.append("No crack positions recorded yet.")
+    L += ["", "### Strength and stiffness levels", "",
+          "Claim 1 above gives the 50 µm quasi-static mean σ_N and network modulus with their "
+          "intervals; its note says where the levels come from."]
+    # --- reproduce
+    L += ["", "## Reproduce", "",
+          "- This document, its figures and the data files: `make validation-report` "
+          "(reads the store only; no simulation).",
+          "- The realizations: `ratescale campaign run campaigns/paper.toml --workers N` "
+          "(resumes; records already in the store are kept).",
+          f"- The data files and their format: `{rel_data}/README.md`; "
+          "`tests/validation/test_paper_data.py` checks their integrity."]
+    return "\n".join(L) + "\n"
