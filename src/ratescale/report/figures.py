@@ -296,13 +296,18 @@ def rate_effect(sizes, rates, mean, se, path, model_rates=None, model_mean=None
                     fmt="o", color=c, capsize=3, label=f"D = {d * 1e6:g} µm")
         if model_mean is not None:
             ax.plot(model_rates, model_mean[j] / 1e6, "x--", color=c, lw=1.0, ms=7)
+    return _save_rate_plot(fig, ax, path, "mean nominal strength σ̄_N (MPa)",
+                           "Rate effect on the mean strength per size (±2 SE; ×: model)")
+
+
+def _save_rate_plot(fig, ax, path, ylabel: str, title: str) -> pathlib.Path:
+    """A quantity against the strain rate: log rate axis, grid, legend, title; saved."""
     ax.set_xscale("log")
     ax.set_xlabel("strain rate ε̇ (1/s)")
-    ax.set_ylabel("mean nominal strength σ̄_N (MPa)")
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="major")
     ax.legend(fontsize=8)
-    ax.set_title("Rate effect on the mean strength per size (±2 SE; ×: model)",
-                 fontsize=10)
+    ax.set_title(title, fontsize=10)
     return _save(fig, path)
 
 
@@ -354,14 +359,8 @@ def size_exponents(rates, series: dict, path, reference: dict | None = None) -> 
     for label, value in (reference or {}).items():
         ax.axhline(value, color="0.5", ls="--", lw=1.0)
         ax.text(rates.min(), value + 0.02, label, fontsize=7, color="0.35")
-    ax.set_xscale("log")
-    ax.set_xlabel("strain rate ε̇ (1/s)")
-    ax.set_ylabel("log–log slope against D (-)")
-    ax.grid(alpha=0.3, which="major")
-    ax.legend(fontsize=8)
-    ax.set_title("Size-effect exponents over the simulated sizes (95 % bootstrap CI)",
-                 fontsize=10)
-    return _save(fig, path)
+    return _save_rate_plot(fig, ax, path, "log–log slope against D (-)",
+                           "Size-effect exponents over the simulated sizes (95 % bootstrap CI)")
 
 
 def crack_positions(positions: dict, path, bins: int = 10) -> pathlib.Path:
