@@ -192,3 +192,16 @@ def test_task_without_nominal_strength_does_not_break_the_end_of_a_run(spec_fact
     report = run_campaign(spec, workers=0, task_fn=no_strength_task)
     assert report.succeeded == 2 and (spec.store / "table.csv").exists()
     assert open_store(spec.store).table()["x"].tolist() == [1.0, 1.0]
+
+
+def test_a_store_without_its_empty_directories_resumes(spec_factory):
+    """A store checked out of git lacks its empty failures/ and logs/: the writer makes them."""
+    import shutil
+
+    spec = spec_factory()
+    first = run_inline(spec.with_realizations(1))
+    for sub in ("failures", "logs"):
+        shutil.rmtree(spec.store / sub)
+    again = run_inline(spec)
+    assert again.succeeded == spec.n_tasks - first.succeeded
+    assert (spec.store / "logs").is_dir() and open_store(spec.store).states()

@@ -69,3 +69,18 @@ def test_summarize_with_only_failures():
              "status": np.array(["failed"])}
     s = summarize(table)
     assert s["count"].tolist() == [0] and s["n_failed"].tolist() == [1]
+
+
+def test_remaining_cost_uses_each_cells_median():
+    from ratescale.campaign.summary import remaining_cost
+
+    table = {"size_m": np.array([1.0, 1.0, 1.0, 2.0]), "rate_per_s": np.array([1.0] * 4),
+             "status": np.array(["done", "done", "failed", "done"]),
+             "task_cpu_s": np.array([10.0, 30.0, 99.0, 5.0])}
+    rows = [{"size_m": 1.0, "rate_per_s": 1.0, "remaining": 3},
+            {"size_m": 2.0, "rate_per_s": 1.0, "remaining": 0},
+            {"size_m": 3.0, "rate_per_s": 1.0, "remaining": 4}]
+    cost = remaining_cost(table, rows)
+    # spent: the finished tasks only; remaining: 3 × median(10, 30) = 60, the empty cell apart
+    assert cost == {"spent_cpu_s": 45.0, "remaining_cpu_s": 60.0, "cells_unestimated": 1,
+                    "tasks_unestimated": 4}

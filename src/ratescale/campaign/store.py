@@ -118,6 +118,7 @@ class Store:
         self.path = pathlib.Path(path)
         self.manifest = manifest
         self._lock_fd: int | None = None
+        self._tasks_cache: tuple[str, dict[str, Task]] | None = None
 
     # ---- identity -------------------------------------------------------------------------
     @property
@@ -162,6 +163,9 @@ class Store:
                                  "campaign process; wait for it or use another --store") from None
             raise
         self._lock_fd = fd
+        # A store checked out of git has no empty directories (no failures, logs not kept).
+        for sub in ("records", "failures", "logs"):
+            (self.path / sub).mkdir(exist_ok=True)
 
     def unlock(self) -> None:
         if self._lock_fd is not None:
@@ -295,15 +299,22 @@ class Store:
 
     def tasks(self) -> list[Task]:
         """Every task of the store's campaign, in grid order."""
-        return make_tasks(self.spec)
+        return list(self._tasks_by_id().values())
+
+    def _tasks_by_id(self) -> dict[str, Task]:
+        # Built once per spec (3500 seeds take ~0.1 s; a report asks once per cell).
+        key = json.dumps(self.manifest["spec"], sort_keys=True)
+        if self._tasks_cache is None or self._tasks_cache[0] != key:
+            self._tasks_cache = (key, {t.task_id: t for t in make_tasks(self.spec)})
+        return self._tasks_cache[1]
 
     def states(self, *, arrays: bool = False) -> dict[str, str]:
         """:meth:`check_record` of every task, keyed by task id."""
         return {t.task_id: self.check_record(t, arrays=arrays) for t in self.tasks()}
 
-    def _sidecars(self, directory: str) -> Iterator[dict]:
-        by_id = {t.task_id: t for t in self.tasks()}
-        for path in sorted((self.path / directory).glob("*.json")):
+    def _sidecars(self, directory: str, pattern: str = "*") -> Iterator[dict]:
+        by_id = self._tasks_by_id()
+        for path in sorted((self.path / directory).glob(f"{pattern}.json")):
             t = by_id.get(path.stem)
             content = self._read_json(path)
             if t is not None and self._valid_sidecar(t, content):
@@ -391,7 +402,9 @@ class Store:
         """
         i, j = self._cell(size_m, rate_per_s)
         out = []
-        for content in self._sidecars("records"):
+        # Only this cell's sidecars (task ids start with the cell's coordinates): a report
+        # reads every cell, and parsing all sidecars for each would grow as cells².
+        for content in self._sidecars("records", task_id(i, j, 0).rsplit("-", 1)[0] + "-*"):
             if content["size_index"] == i and content["rate_index"] == j:
                 arrays = self._load_arrays(content)
                 curve = {k[len(_CURVE_PREFIX):]: v for k, v in arrays.items()

@@ -117,3 +117,43 @@ def summarize(table: Mapping[str, np.ndarray], value: str = "nominal_strength_pa
     result["count"] = result["count"].astype(np.int64)
     result["n_failed"] = result["n_failed"].astype(np.int64)
     return result
+
+
+def remaining_cost(table: Mapping[str, np.ndarray], status_rows: list[dict]) -> dict[str, float]:
+    """CPU time spent and an estimate of what the remaining tasks need.
+
+    Each cell's remaining tasks are costed at the median ``task_cpu_s`` of its finished ones;
+    a cell with none finished yet is left out of the estimate and counted in
+    ``cells_unestimated``.
+
+    Parameters
+    ----------
+    table : Mapping of str to ndarray
+        :meth:`Store.table` (``size_m``, ``rate_per_s``, ``status``, ``task_cpu_s``).
+    status_rows : list of dict
+        :meth:`Store.status`: ``size_m``, ``rate_per_s``, ``remaining`` per cell.
+
+    Returns
+    -------
+    dict
+        ``spent_cpu_s``, ``remaining_cpu_s`` (estimate), ``cells_unestimated``,
+        ``tasks_unestimated``.
+    """
+    sizes = np.asarray(table.get("size_m", []), dtype=float)
+    rates = np.asarray(table.get("rate_per_s", []), dtype=float)
+    done = np.asarray(table.get("status", []), dtype=str) == "done"
+    cpu = np.asarray(table.get("task_cpu_s", []), dtype=float)
+    spent = float(np.nansum(cpu[done])) if done.size else 0.0
+    remaining, cells, tasks = 0.0, 0, 0
+    for row in status_rows:
+        if not row["remaining"]:
+            continue
+        here = done & np.isclose(sizes, row["size_m"]) & np.isclose(rates, row["rate_per_s"])
+        finite = cpu[here][np.isfinite(cpu[here])]
+        if finite.size:
+            remaining += float(np.median(finite)) * row["remaining"]
+        else:
+            cells += 1
+            tasks += int(row["remaining"])
+    return {"spent_cpu_s": spent, "remaining_cpu_s": remaining, "cells_unestimated": cells,
+            "tasks_unestimated": tasks}

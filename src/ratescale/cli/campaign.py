@@ -121,6 +121,17 @@ def status(
                   style="bold")
     console = _console()
     console.print(table)
+    from ratescale.campaign.summary import remaining_cost
+
+    cost = remaining_cost(st.table(), rows)
+    line = f"CPU time so far: {cost['spent_cpu_s'] / 3600:.2f} h"
+    if totals["remaining"]:
+        line += (f"; the remaining tasks need about {cost['remaining_cpu_s'] / 3600:.1f} CPU-hours "
+                 "(each cell's median CPU time per finished task)")
+        if cost["cells_unestimated"]:
+            line += (f", plus {cost['tasks_unestimated']} tasks of {cost['cells_unestimated']} "
+                     "cells with none finished yet")
+    console.print(line, markup=False, highlight=False)
     failures = st.failures()
     for f in failures[:errors]:
         console.print(f"failed {f['task_id']} (size {f['size_m'] * 1e6:g} µm, rate "

@@ -44,7 +44,8 @@ RULES = {
        "± 15 %, else not (the interval says whether the difference is beyond sampling error)",
     2: f"reproduced when, at the size of Fig. 6, the lowest rate's band width (80 % of the "
        f"damage at peak, / D) is below {LOCALISED_WIDTH} and the highest rate's above "
-       f"{DIFFUSE_WIDTH}, intervals apart; partly when the width only grows with rate",
+       f"{DIFFUSE_WIDTH}, intervals apart; partly when the width or the damaged fraction at "
+       "peak grows with rate (Spearman ρ > 0)",
     3: "reproduced when, at the lowest rate, the post-peak strain (peak to half the peak, / "
        "strain at peak) falls with size (slope interval below 0) and at the highest rate its "
        "size slope is less than half as steep or its interval holds 0; partly when one holds",
@@ -225,7 +226,7 @@ def spearman(x, y) -> float:
 # ------------------------------------------------------------------------------------------
 # Formatting
 # ------------------------------------------------------------------------------------------
-def _rate(r: float) -> str:
+def format_rate(r: float) -> str:
     if r < 10:
         return f"{r:g}/s"
     exp = int(math.floor(math.log10(r)))
@@ -234,7 +235,7 @@ def _rate(r: float) -> str:
         "10^3/s", "10³/s").replace("10^4/s", "10⁴/s").replace("10^5/s", "10⁵/s")
 
 
-def _um(d: float) -> str:
+def format_size(d: float) -> str:
     return f"{d * 1e6:g} µm"
 
 
@@ -244,7 +245,7 @@ def _ci(v, lo, hi, fmt="{:.3f}") -> str:
     return f"{fmt.format(v)} ({fmt.format(lo)} … {fmt.format(hi)})"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(r) + " |" for r in rows]
     return out
@@ -307,7 +308,7 @@ def _claim_static(table, grid, sigma) -> Claim:
     stiffness = ("" if not np.isfinite(em["mean"]) else
                  f"; network modulus {em['mean'] / 1e9:.0f} GPa ({em['mean_ci_low'] / 1e9:.0f} … "
                  f"{em['mean_ci_high'] / 1e9:.0f}; the paper matched AlN's ≈ 310–320 GPa)")
-    lines = [f"At {_um(grid.sizes[j])}, {_rate(grid.rates[i])}, {int(st['count'])} realizations: "
+    lines = [f"At {format_size(grid.sizes[j])}, {format_rate(grid.rates[i])}, {int(st['count'])} realizations: "
              f"mean σ_N = **{st['mean'] / 1e6:.1f} MPa** (95 % CI {st['mean_ci_low'] / 1e6:.1f} … "
              f"{st['mean_ci_high'] / 1e6:.1f}), std {st['std'] / 1e6:.1f} MPa{stiffness}."]
     lo, hi = st["mean_ci_low"], st["mean_ci_high"]
@@ -335,12 +336,12 @@ def _claim_localisation(table, grid, boot, field_size) -> Claim:
     w, w_b = _statistic(width, boot, _nanmean)
     f, _ = _statistic(frac, boot, _nanmean)
     w_lo, w_hi = _interval(w_b)
-    header = ["rate"] + [_um(d) for d in grid.sizes]
-    rows = [[_rate(r)] + [("–" if not np.isfinite(w[i, j]) else
+    header = ["rate"] + [format_size(d) for d in grid.sizes]
+    rows = [[format_rate(r)] + [("–" if not np.isfinite(w[i, j]) else
                            f"{w[i, j]:.2f} ({w_lo[i, j]:.2f} … {w_hi[i, j]:.2f}); {f[i, j]:.0%}")
                           for j in range(grid.sizes.size)] for i, r in enumerate(grid.rates)]
     lines = ["Band width at peak / D (mean, 95 % bootstrap CI) and the fraction of facets "
-             "with any damage at peak, per cell:", ""] + _table(header, rows)
+             "with any damage at peak, per cell:", ""] + markdown_table(header, rows)
     if field_size is None:
         field_size = float(grid.sizes[grid.sizes.size // 2])
     j = int(np.argmin(np.abs(grid.sizes - field_size)))
@@ -352,16 +353,18 @@ def _claim_localisation(table, grid, boot, field_size) -> Claim:
     localised = w_hi[low, j] < LOCALISED_WIDTH
     diffuse = w_lo[high, j] > DIFFUSE_WIDTH
     rho = spearman(grid.rates[ok], w[ok, j])
+    rho_f = spearman(grid.rates[ok], f[ok, j])
     if localised and diffuse:
         verdict = "reproduced"
-    elif rho > 0 or localised or diffuse:
+    elif rho > 0 or rho_f > 0 or localised or diffuse:
         verdict = "partly"
     else:
         verdict = "not reproduced"
-    reason = (f"at {_um(grid.sizes[j])}: width {w[low, j]:.2f} at {_rate(grid.rates[low])} "
+    reason = (f"at {format_size(grid.sizes[j])}: width {w[low, j]:.2f} at {format_rate(grid.rates[low])} "
               f"({'below' if localised else 'not below'} {LOCALISED_WIDTH}), {w[high, j]:.2f} at "
-              f"{_rate(grid.rates[high])} ({'above' if diffuse else 'not above'} "
-              f"{DIFFUSE_WIDTH}); Spearman ρ(rate, width) = {rho:+.2f}")
+              f"{format_rate(grid.rates[high])} ({'above' if diffuse else 'not above'} "
+              f"{DIFFUSE_WIDTH}); Spearman ρ(rate, width) = {rho:+.2f}; damaged fraction at "
+              f"peak {f[low, j]:.0%} → {f[high, j]:.0%}, ρ = {rho_f:+.2f}")
     return Claim(2, statement, verdict, reason, tuple(lines),
                  {"width": w, "fraction": f, "size_index": j})
 
@@ -374,12 +377,12 @@ def _claim_softening(grid, boot, softening) -> Claim:
     slope = loglog_slope(grid.sizes, med)
     slope_b = loglog_slope(grid.sizes, med_b)
     lo, hi = _interval(slope_b)
-    rows = [[_rate(r)] + [("–" if not np.isfinite(med[i, j]) else f"{med[i, j]:.2f}")
+    rows = [[format_rate(r)] + [("–" if not np.isfinite(med[i, j]) else f"{med[i, j]:.2f}")
                           for j in range(grid.sizes.size)] + [_ci(slope[i], lo[i], hi[i])]
             for i, r in enumerate(grid.rates)]
     lines = ["Post-peak strain from the peak to half the peak, over the strain at peak "
              "(median per cell), and its log–log slope against D (95 % bootstrap CI):", ""]
-    lines += _table(["rate"] + [_um(d) for d in grid.sizes] + ["slope"], rows)
+    lines += markdown_table(["rate"] + [format_size(d) for d in grid.sizes] + ["slope"], rows)
     ok = np.flatnonzero(np.isfinite(slope))
     if ok.size < 2:
         return Claim(3, statement, "not measurable yet", "fewer than two rates with a slope",
@@ -388,16 +391,16 @@ def _claim_softening(grid, boot, softening) -> Claim:
     steepens = hi[low] < 0
     fades = (lo[high] <= 0 <= hi[high]) or abs(slope[high]) < 0.5 * abs(slope[low])
     verdict = _verdict(int(steepens) + int(fades), 2)
-    reason = (f"slope {slope[low]:+.3f} at {_rate(grid.rates[low])} "
+    reason = (f"slope {slope[low]:+.3f} at {format_rate(grid.rates[low])} "
               f"({'below 0' if steepens else 'interval not below 0'}), {slope[high]:+.3f} at "
-              f"{_rate(grid.rates[high])} ({'fades' if fades else 'does not fade'})")
+              f"{format_rate(grid.rates[high])} ({'fades' if fades else 'does not fade'})")
     return Claim(3, statement, verdict, reason, tuple(lines),
                  {"slope": slope, "ci": (lo, hi), "median": med})
 
 
 def _slope_table(grid, slope, lo, hi, what) -> list[str]:
-    rows = [[_rate(r), _ci(slope[i], lo[i], hi[i])] for i, r in enumerate(grid.rates)]
-    return _table(["rate", what], rows)
+    rows = [[format_rate(r), _ci(slope[i], lo[i], hi[i])] for i, r in enumerate(grid.rates)]
+    return markdown_table(["rate", what], rows)
 
 
 def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
@@ -405,7 +408,7 @@ def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
                  "rates (Fig. 7).")
     slope = loglog_slope(grid.sizes, mean)
     lo, hi = _interval(loglog_slope(grid.sizes, mean_b))
-    lines = [f"Log–log slope d ln σ̄_N / d ln D over {_um(grid.sizes[0])}–{_um(grid.sizes[-1])} "
+    lines = [f"Log–log slope d ln σ̄_N / d ln D over {format_size(grid.sizes[0])}–{format_size(grid.sizes[-1])} "
              "(least squares over the sizes; 95 % stratified bootstrap CI):", ""]
     lines += _slope_table(grid, slope, lo, hi, "slope of the mean")
     ok = np.flatnonzero(np.isfinite(slope))
@@ -419,9 +422,9 @@ def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
     verdict = _verdict(int(negative) + int(vanishes) + int(falls), 3)
     if verdict == "partly" and int(negative) + int(vanishes) + int(falls) < 2:
         verdict = "not reproduced"
-    reason = (f"slope {slope[low]:+.3f} at {_rate(grid.rates[low])}"
+    reason = (f"slope {slope[low]:+.3f} at {format_rate(grid.rates[low])}"
               f"{'' if negative else ' (interval not below 0)'}, {slope[high]:+.3f} "
-              f"({lo[high]:+.3f} … {hi[high]:+.3f}) at {_rate(grid.rates[high])}"
+              f"({lo[high]:+.3f} … {hi[high]:+.3f}) at {format_rate(grid.rates[high])}"
               f"{'' if vanishes else ' (not zero)'}; Spearman ρ(rate, |slope|) = {rho:+.2f}")
     return Claim(4, statement, verdict, reason, tuple(lines),
                  {"slope": slope, "ci": (lo, hi)})
@@ -442,13 +445,13 @@ def _claim_eq9(fit_report) -> Claim:
             r2_ok = False
         within += int(np.sum(np.abs(res) <= 2))
         total += res.size
-        rows.append([_rate(rr["rate_per_s"]), "–" if r2 is None else f"{r2:.3f}",
+        rows.append([format_rate(rr["rate_per_s"]), "–" if r2 is None else f"{r2:.3f}",
                      f"{np.max(np.abs(res)):.2f}" if res.size else "–",
                      f"{int(np.sum(np.abs(res) <= 2))}/{res.size}",
                      "yes" if varies else "no"])
     lines = ["Per rate: R² of Eq. (9) against the cell means, the largest |model − mean| / SE, "
              "the cells within 2 SE, and whether the means vary beyond 2 SE at all:", ""]
-    lines += _table(["rate", "R²", "max residual / SE", "within 2 SE", "means vary"], rows)
+    lines += markdown_table(["rate", "R²", "max residual / SE", "within 2 SE", "means vary"], rows)
     share = within / total if total else math.nan
     score = int(r2_ok) + int(share >= 0.9)
     reason = (f"{within}/{total} cells ({share:.0%}) within 2 SE; R² "
@@ -473,9 +476,9 @@ def _claim_l0(fit_report, model, grid) -> Claim:
     rates = np.asarray(model["rate_functions"]["rate"], float)
     l0 = np.asarray(model["rate_functions"]["l0"], float)
     l0s = float(model["static_rve"]["l0"])
-    rows = [[_rate(r), ("very large (> all sizes)" if v >= 0.999 * L_INF else f"{v * 1e6:.0f} µm")]
+    rows = [[format_rate(r), ("very large (> all sizes)" if v >= 0.999 * L_INF else f"{v * 1e6:.0f} µm")]
             for r, v in zip(rates, l0)]
-    lines = ["Fitted RVE size per rate (the mean-curve fit):", ""] + _table(["rate", "l0"], rows)
+    lines = ["Fitted RVE size per rate (the mean-curve fit):", ""] + markdown_table(["rate", "l0"], rows)
     low = rates <= 1e4
     constant = bool(np.all((l0[low] <= 2 * l0s) & (l0[low] >= l0s / 2)))
     k3, k5 = np.flatnonzero(np.isclose(rates, 3e4)), np.flatnonzero(np.isclose(rates, 5e4))
@@ -505,11 +508,11 @@ def _claim_tail(fit_report, model) -> Claim:
         status.append({n: rr["parameters"][n].get("status") for n in names})
     fitted_m = np.array([any(s.get(k) == "fitted" for k in ("m0", "f")) for s in status])
     fitted_p = np.array([any(s.get(k) == "fitted" for k in ("p_gr0", "g")) for s in status])
-    rows = [[_rate(r), f"{f[i]:.3g}" + ("" if fitted_m[i] else " (held)"),
+    rows = [[format_rate(r), f"{f[i]:.3g}" + ("" if fitted_m[i] else " (held)"),
              f"{g[i]:.3g}" + ("" if fitted_p[i] else " (held)"), f"{q[i]:.3g}"]
             for i, r in enumerate(rates)]
     lines = ["Rate functions of the static-RVE statistics (held: not identifiable, fixed):", ""]
-    lines += _table(["rate", "f = m/m0", "g = P_gr/P_gr0", "q = δ/δ0"], rows)
+    lines += markdown_table(["rate", "f = m/m0", "g = P_gr/P_gr0", "q = δ/δ0"], rows)
     rho_f = spearman(rates[fitted_m], f[fitted_m])
     rho_g = spearman(rates[fitted_p], g[fitted_p])
     above = rates > 7500
@@ -567,9 +570,9 @@ def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Cl
     with np.errstate(divide="ignore", invalid="ignore"):   # a zero std in a tiny resample
         ratio = stat[high] / stat[low]
         lo, hi = _interval(stat_b[:, high] / stat_b[:, low])
-    rows = [[_um(d), _ci(ratio[j], lo[j], hi[j])] for j, d in enumerate(grid.sizes)]
-    lines = [f"{what}, {_rate(grid.rates[high])} over {_rate(grid.rates[low])}, per size "
-             "(95 % stratified bootstrap CI):", ""] + _table(["size", what], rows)
+    rows = [[format_size(d), _ci(ratio[j], lo[j], hi[j])] for j, d in enumerate(grid.sizes)]
+    lines = [f"{what}, {format_rate(grid.rates[high])} over {format_rate(grid.rates[low])}, per size "
+             "(95 % stratified bootstrap CI):", ""] + markdown_table(["size", what], rows)
     ok = np.isfinite(ratio)
     passed = (lo[ok] > 1) if above else (hi[ok] < 1)
     n_pass = int(np.sum(passed))
