@@ -465,6 +465,31 @@ def _param(rr, name):
     return p.get("value"), p.get("status"), p.get("relative_se")
 
 
+def _log_interval(value: float, entry: dict | None, scale: float = 1.0, fmt: str = "{:.3g}"
+                  ) -> str:
+    """"v (lo … hi)" with the 95 % interval v·exp(∓1.96 SE(ln v)) of a fitted parameter;
+    "v (held)" for one the fit fixed (not identifiable)."""
+    text = fmt.format(value * scale)
+    if not entry:
+        return text
+    if entry.get("status") == "fixed":
+        return text + " (held)"
+    se = entry.get("relative_se")
+    if se is None or not np.isfinite(se):
+        return text
+    lo, hi = value * np.exp(-1.96 * se), value * np.exp(1.96 * se)
+    return f"{text} ({fmt.format(lo * scale)} … {fmt.format(hi * scale)})"
+
+
+def _fit_entries(fit_report, names_static, names_rate) -> list[dict]:
+    """Per fitted rate, {quantity: its parameter entry} (static names at the first rate)."""
+    out = []
+    for i, rr in enumerate((fit_report or {}).get("rates", [])):
+        names = names_static if i == 0 else names_rate
+        out.append({key: rr["parameters"].get(name) for key, name in zip(names_rate, names)})
+    return out
+
+
 def _claim_l0(fit_report, model, grid) -> Claim:
     statement = ("l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep "
                  "rise above 5×10⁴/s; at high rates every specimen is smaller than the RVE "
@@ -476,9 +501,14 @@ def _claim_l0(fit_report, model, grid) -> Claim:
     rates = np.asarray(model["rate_functions"]["rate"], float)
     l0 = np.asarray(model["rate_functions"]["l0"], float)
     l0s = float(model["static_rve"]["l0"])
-    rows = [[format_rate(r), ("very large (> all sizes)" if v >= 0.999 * L_INF else f"{v * 1e6:.0f} µm")]
-            for r, v in zip(rates, l0)]
-    lines = ["Fitted RVE size per rate (the mean-curve fit):", ""] + markdown_table(["rate", "l0"], rows)
+    entries = _fit_entries(fit_report, ("l0s",), ("l0",))
+    entries += [{}] * (rates.size - len(entries))
+    rows = [[format_rate(r), ("very large (> all sizes)" if v >= 0.999 * L_INF else
+                              _log_interval(v, e.get("l0"), 1e6, "{:.0f}") + " µm")]
+            for r, v, e in zip(rates, l0, entries)]
+    lines = ["Fitted RVE size per rate (the mean-curve fit; 95 % interval from the fit's "
+             "standard error of ln l0, or held where the five sizes cannot determine it):", ""]
+    lines += markdown_table(["rate", "l0"], rows)
     low = rates <= 1e4
     constant = bool(np.all((l0[low] <= 2 * l0s) & (l0[low] >= l0s / 2)))
     k3, k5 = np.flatnonzero(np.isclose(rates, 3e4)), np.flatnonzero(np.isclose(rates, 5e4))
@@ -508,10 +538,14 @@ def _claim_tail(fit_report, model) -> Claim:
         status.append({n: rr["parameters"][n].get("status") for n in names})
     fitted_m = np.array([any(s.get(k) == "fitted" for k in ("m0", "f")) for s in status])
     fitted_p = np.array([any(s.get(k) == "fitted" for k in ("p_gr0", "g")) for s in status])
-    rows = [[format_rate(r), f"{f[i]:.3g}" + ("" if fitted_m[i] else " (held)"),
-             f"{g[i]:.3g}" + ("" if fitted_p[i] else " (held)"), f"{q[i]:.3g}"]
+    entries = _fit_entries(fit_report, ("m0", "p_gr0", "delta0"), ("f", "g", "q"))
+    entries += [{}] * (rates.size - len(entries))
+    rows = [[format_rate(r)] + [_log_interval(v[i], entries[i].get(k) if i else None)
+                                for v, k in ((f, "f"), (g, "g"), (q, "q"))]
             for i, r in enumerate(rates)]
-    lines = ["Rate functions of the static-RVE statistics (held: not identifiable, fixed):", ""]
+    lines = ["Rate functions of the static-RVE statistics (the first rate defines them: 1; "
+             "95 % intervals from the standard error of the rate's own parameter, m, P_gr or "
+             "δ_G; held: not identifiable, fixed):", ""]
     lines += markdown_table(["rate", "f = m/m0", "g = P_gr/P_gr0", "q = δ/δ0"], rows)
     rho_f = spearman(rates[fitted_m], f[fitted_m])
     rho_g = spearman(rates[fitted_p], g[fitted_p])
