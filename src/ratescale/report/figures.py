@@ -338,53 +338,76 @@ def localisation(sizes, rates, fraction, width, path) -> pathlib.Path:
     return _save(fig, path)
 
 
-def size_exponents(rates, series: dict, path, reference: dict | None = None) -> pathlib.Path:
-    """Log–log size slopes against rate with their intervals, one series per quantity.
+def size_exponents(rates, series: dict, path, reference: dict | None = None,
+                   limits=(-3.0, 2.0)) -> pathlib.Path:
+    """Log–log size slopes against rate with their intervals, one panel per quantity.
 
-    ``series``: label -> (slope (R,), low (R,), high (R,)); ``reference``: label -> value of a
-    horizontal reference line (e.g. -1 for Eq. 27's D⁻¹).
+    ``series``: label -> (slope (R,), low (R,), high (R,)); ``reference``: label -> (panel
+    label, value) of a dashed line (e.g. Eq. 27's D⁻¹ in the std panel). Interval ends beyond
+    ``limits`` are clipped to the frame (thin cells give bootstrap intervals of ±10); within
+    them each panel spans its own intervals.
     """
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
-    colors = _colors(len(series))
+    fig, axes = plt.subplots(1, len(series), figsize=(5.2 * len(series), 4.2),
+                             constrained_layout=True, squeeze=False)
     rates = np.asarray(rates, dtype=float)
-    for k, ((label, (slope, lo, hi)), c) in enumerate(zip(series.items(), colors)):
+    for ax, (label, (slope, lo, hi)) in zip(axes[0], series.items()):
         slope, lo, hi = (np.asarray(a, dtype=float) for a in (slope, lo, hi))
         ok = np.isfinite(slope)
-        shift = 1.0 + 0.06 * (k - (len(series) - 1) / 2)   # side by side on the log axis
-        ax.errorbar(rates[ok] * shift, slope[ok],
-                    yerr=[slope[ok] - lo[ok], hi[ok] - slope[ok]], fmt="o-", color=c,
-                    capsize=3, ms=5, label=label)
-    ax.axhline(0.0, color="0.3", lw=0.8)
-    for label, value in (reference or {}).items():
-        ax.axhline(value, color="0.5", ls="--", lw=1.0)
-        ax.text(rates.min(), value + 0.02, label, fontsize=7, color="0.35")
-    return _save_rate_plot(fig, ax, path, "log–log slope against D (-)",
-                           "Size-effect exponents over the simulated sizes (95 % bootstrap CI)")
+        # Each panel spans its intervals (and 0), within ``limits``.
+        ends = np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)], [0.0]])
+        lo_lim = max(limits[0], float(ends.min()) - 0.05)
+        hi_lim = min(limits[1], float(ends.max()) + 0.05)
+        lo_c, hi_c = np.clip(lo, lo_lim, hi_lim), np.clip(hi, lo_lim, hi_lim)
+        ax.errorbar(rates[ok], np.clip(slope[ok], lo_lim, hi_lim),
+                    yerr=[np.clip(slope[ok], lo_lim, hi_lim) - lo_c[ok],
+                          hi_c[ok] - np.clip(slope[ok], lo_lim, hi_lim)],
+                    fmt="o-", color="C0", capsize=3, ms=5)
+        ax.axhline(0.0, color="0.3", lw=0.8)
+        for ref_label, (panel, value) in (reference or {}).items():
+            if panel == label:
+                ax.axhline(value, color="0.5", ls="--", lw=1.0)
+                ax.text(rates.min(), value + 0.05, ref_label, fontsize=7, color="0.35")
+        ax.set_ylim(lo_lim, hi_lim)
+        ax.set_xscale("log")
+        ax.set_xlabel("strain rate ε̇ (1/s)")
+        ax.set_ylabel("log–log slope against D (-)")
+        ax.grid(alpha=0.3, which="major")
+        ax.set_title(label, fontsize=10)
+    fig.suptitle("Size-effect exponents over the simulated sizes (95 % stratified bootstrap "
+                 "CI; clipped to the frame)", fontsize=10)
+    return _save(fig, path)
 
 
 def crack_positions(positions: dict, path, bins: int = 10) -> pathlib.Path:
-    """Histogram of the main-crack position x1/D per size (``positions``: size m -> array),
-    with the count a uniform position gives."""
+    """Main-crack positions x1/D, all sizes stacked (``positions``: size m -> array), against
+    what uniform positions give: the expected count per bin and its 95 % binomial range."""
+    from scipy.stats import binom
+
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
     colors = _colors(len(positions))
     edges = np.linspace(0.0, 1.0, bins + 1)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    bottom = np.zeros(bins)
     total = 0
     for (d, x), c in zip(sorted(positions.items()), colors):
         x = np.asarray(x, dtype=float)
         x = x[np.isfinite(x)]
         total += x.size
         counts, _ = np.histogram(x, edges)
-        ax.step(edges, np.append(counts, counts[-1]) / max(x.size, 1), where="post", color=c,
-                lw=1.5, label=f"D = {d * 1e6:g} µm (n = {x.size})")
-    ax.axhline(1.0 / bins, color="0.4", ls="--", lw=1.0)
-    ax.text(0.01, 1.0 / bins + 0.005, "uniform", fontsize=7, color="0.35")
+        ax.bar(centres, counts, width=0.9 / bins, bottom=bottom, color=c,
+               label=f"D = {d * 1e6:g} µm (n = {x.size})")
+        bottom += counts
+    if total:
+        lo, hi = binom.ppf([0.025, 0.975], total, 1.0 / bins)
+        ax.axhspan(lo, hi, color="0.85", zorder=0, label="uniform: 95 % range per bin")
+        ax.axhline(total / bins, color="0.4", ls="--", lw=1.0)
     ax.set_xlim(0, 1)
+    ax.set_xticks(edges)
     ax.set_xlabel("main-crack position x₁ / D (loaded faces at 0 and 1)")
-    ax.set_ylabel("fraction of realizations (-)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.set_ylabel("realizations (all sizes)")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3)
     ax.set_title("Where the main crack forms (final ω > 0.9, densest tenth of x₁/D)",
                  fontsize=10)
     return _save(fig, path)

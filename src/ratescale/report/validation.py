@@ -227,7 +227,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
               if s[0] is not None}
     if series:
         figures.size_exponents(grid.rates, series, figures_dir / "size_exponents.png",
-                               reference={"Eq. (27): std ∝ D⁻¹": -1.0})
+                               reference={"Eq. (27): std ∝ D⁻¹": ("std δ_N (claim 8)", -1.0)})
         drawn.append("size_exponents.png")
     cracks = _crack_positions(table, grid)
     if cracks["positions"]:
