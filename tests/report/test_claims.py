@@ -28,8 +28,9 @@ def test_softening_ratio_of_a_linear_drop():
     strain = np.r_[np.linspace(0, e_p, 20), np.linspace(e_p, e_p * (1 + a), 7)[1:]]
     stress = np.r_[np.linspace(0, 1e8, 20), np.linspace(1e8, 0, 7)[1:]]
     assert cl.softening_ratio(strain, stress) == pytest.approx(a / 2, rel=1e-12)
-    # Never down to half: NaN.
-    assert math.isnan(cl.softening_ratio(strain[:22], stress[:22]))
+    # Never down to half: right-censored, +inf (it softens more gradually than any measured).
+    assert cl.softening_ratio(strain[:22], stress[:22]) == math.inf
+    assert math.isnan(cl.softening_ratio(strain[:1], stress[:1]))
 
 
 def _synthetic_table(n=200, seed=1):
@@ -83,6 +84,31 @@ def test_synthetic_grid_gives_the_exponents_it_was_built_with():
     assert claims[1].verdict == "not reproduced"
     # No calibration given: the model's claims say so instead of guessing.
     assert {claims[k].verdict for k in (5, 6, 7)} == {"not measurable yet"}
+
+
+def test_thin_cells_do_not_count_as_evidence():
+    """Cells of 3 realizations (below MIN_CELL) give no slope, hence no verdict, instead of a
+    bootstrap interval wide enough to 'hold' any value."""
+    table, soft = _synthetic_table(n=3)
+    claims = {c.number: c for c in cl.measure_claims(table, soft, None, None)}
+    for k in (3, 4, 8, 9, 10):
+        assert claims[k].verdict == "not measurable yet", k
+    empty = {k: v[:0] for k, v in table.items()}
+    assert {c.verdict for c in cl.measure_claims(empty, soft[:0], None, None)} == {
+        "not measurable yet"}
+
+
+def test_an_empty_cell_keeps_the_claims_on_the_campaigns_grid():
+    table, soft = _synthetic_table(n=20)
+    keep = table["rate_per_s"] == 1.0
+    part = {k: v[keep] for k, v in table.items()}
+    claims = cl.measure_claims(part, soft[keep], None, None, sizes=SIZES, rates=[1.0, 1e5])
+    slope = {c.number: c for c in claims}[4].values["slope"]
+    assert slope.shape == (2,) and np.isfinite(slope[0]) and np.isnan(slope[1])
+
+
+def test_markdown_cells_escape_the_bar():
+    assert cl.markdown_table(["a"], [["abs |x|"]])[2] == "| abs \\|x\\| |"
 
 
 def test_completeness_names_missing_and_thin_cells():

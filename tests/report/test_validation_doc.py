@@ -41,3 +41,16 @@ def test_validation_of_a_partial_store(tmp_path, capsys):
         assert hashlib.sha256((data / name).read_bytes()).hexdigest() == digest, name
     cells = np.genfromtxt(data / "cells.csv", delimiter=",", names=True)
     assert cells.size == 9 and int(cells["count"].sum()) == 48
+
+
+def test_validation_of_an_empty_store(tmp_path, capsys):
+    """No finished realization yet: every claim is "not measurable yet", nothing raises."""
+    store = build_store(tmp_path / "st", realizations=3, write_records=False)
+    doc = tmp_path / "v.md"
+    code = main(["validation", str(store.path), "--document", str(doc), "--figures",
+                 str(tmp_path / "f"), "--data", str(tmp_path / "d")])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    text = doc.read_text()
+    assert "**0 of 27 realizations finished**" in text
+    assert text.count("**Verdict: not measurable yet**") == 10

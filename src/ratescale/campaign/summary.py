@@ -148,7 +148,8 @@ def remaining_cost(table: Mapping[str, np.ndarray], status_rows: list[dict]) -> 
     for row in status_rows:
         if not row["remaining"]:
             continue
-        here = done & np.isclose(sizes, row["size_m"]) & np.isclose(rates, row["rate_per_s"])
+        here = (done & np.isclose(sizes, row["size_m"], rtol=1e-6, atol=0.0)
+                & np.isclose(rates, row["rate_per_s"], rtol=1e-6, atol=0.0))
         finite = cpu[here][np.isfinite(cpu[here])]
         if finite.size:
             remaining += float(np.median(finite)) * row["remaining"]

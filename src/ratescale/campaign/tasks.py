@@ -137,7 +137,7 @@ def thin_indices(x: np.ndarray, y: np.ndarray, n: int) -> np.ndarray:
     span_y = float(np.ptp(y[finite])) or 1.0
     seg = np.hypot(np.diff(x) / span_x, np.diff(y) / span_y)
     arc = np.concatenate([[0.0], np.cumsum(np.nan_to_num(seg, nan=0.0, posinf=0.0))])
-    targets = np.linspace(0.0, arc[-1], n - 1)
+    targets = np.linspace(0.0, arc[-1], n - 2)   # with the first, last and peak rows: ≤ n
     picked = np.clip(np.searchsorted(arc, targets), 0, m - 1)
     return np.unique(np.concatenate([picked, [0, m - 1, peak]]))
 
@@ -282,14 +282,22 @@ class TaskOutcome:
 
 @functools.cache
 def code_provenance() -> dict:
-    """The worker's code and processor, once per process: ``commit`` (``git describe --always
-    --dirty`` of the source tree the package was imported from, None outside a git checkout)
-    and ``cpu_model`` (``/proc/cpuinfo``'s "model name", else ``platform.processor()``)."""
+    """The worker's code and processor, once per process: ``commit`` (the checkout's commit,
+    12 hex digits, with ``-dirty`` when the package's own source differs from it; None outside
+    a git checkout) and ``cpu_model`` (``/proc/cpuinfo``'s "model name", else
+    ``platform.processor()``)."""
     source = pathlib.Path(__file__).resolve().parents[1]
+
+    def git(*args):
+        done = subprocess.run(["git", "-C", str(source), *args], capture_output=True, text=True,
+                              timeout=10)
+        return done.stdout.strip() if done.returncode == 0 else None
+
     try:
-        done = subprocess.run(["git", "-C", str(source), "describe", "--always", "--dirty",
-                               "--abbrev=12"], capture_output=True, text=True, timeout=10)
-        commit = done.stdout.strip() if done.returncode == 0 else None
+        commit = git("rev-parse", "--short=12", "HEAD")
+        # Only the package's source decides "dirty": edited docs do not change a record.
+        if commit and git("status", "--porcelain", "--", str(source)):
+            commit += "-dirty"
     except (OSError, subprocess.SubprocessError):
         commit = None
     cpu = None

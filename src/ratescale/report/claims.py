@@ -17,6 +17,7 @@ simulations), ``BOOTSTRAP`` times with a fixed seed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -29,14 +30,37 @@ BOOTSTRAP = 2000
 BOOTSTRAP_SEED = 20180521
 #: A cell with fewer finished realizations is "thin" (the issue's bar for a reliable std).
 THIN = 30
+#: Fewest realizations of a cell for it to enter a statistic over several cells (the
+#: calibration's ``min_realizations``): with two or three, most bootstrap resamples of a
+#: std repeat one value and give 0.
+MIN_CELL = 5
+#: An interval counts as evidence that a slope is 0 (or −1) only when it is this narrow
+#: (half-width); a wider one says nothing either way.
+INFORMATIVE_HALF_WIDTH = {"mean": 0.05, "std": 0.5, "softening": 0.5}
 #: Paper's calibration target: 50 µm, quasi-static mean σ_N (Pa), and the band counted as a match.
 PAPER_STATIC_MEAN_PA = 120e6
 MATCH_TOLERANCE = 0.05
+#: The highest rate that counts as quasi-static (the paper's lowest rate is 1/s).
+QUASI_STATIC_RATE = 10.0
 #: Relative band width (of the damage at peak, 80 % of it) below which damage is "one band",
 #: and above which it is "diffuse" (0.8 is uniform damage).
 LOCALISED_WIDTH, DIFFUSE_WIDTH = 0.3, 0.6
 #: A slope whose interval lies within ± this is "no size effect" (a 3 % change over 16×).
 FLAT_SLOPE = 0.01
+
+#: What the paper claims, numbered as in ``docs/validation.md``.
+STATEMENTS = {
+    1: "50 µm, quasi-static: mean σ_N ≈ 120 MPa (the paper's calibration target).",
+    2: 'Damage localised in one band at low rates, diffuse at high rates (Fig. 6).',
+    3: 'At low rates the post-peak softening steepens with size; at high rates the size dependence of the post-peak fades (Fig. 5).',
+    4: 'The mean size effect diminishes as the rate increases and vanishes at high rates (Fig. 7).',
+    5: 'Eq. (9) fits the mean size-effect curve at every rate.',
+    6: 'l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep rise above 5×10⁴/s; at high rates every specimen is smaller than the RVE (Fig. 8).',
+    7: 'm rises (f > 1) and P_gr falls (g < 1) with rate; the tail is not identifiable above 7,500/s; the static-RVE std falls mildly with rate (Fig. 9).',
+    8: 'The std falls with size at every rate: at low rates an intricate size effect ending at the Weibull asymptote (Eq. 26), at ≥ 10⁵/s a power law ∝ D⁻¹ (Eq. 27); the model predicts the simulated std (Fig. 10).',
+    9: 'For a given size, a higher rate lowers the std.',
+    10: 'The mean strength rises with rate (dynamic increase factor per size).',
+}
 
 #: The verdict rules, as printed in the document.
 RULES = {
@@ -44,14 +68,16 @@ RULES = {
        "± 15 %, else not (the interval says whether the difference is beyond sampling error)",
     2: f"reproduced when, at the size of Fig. 6, the lowest rate's band width (80 % of the "
        f"damage at peak, / D) is below {LOCALISED_WIDTH} and the highest rate's above "
-       f"{DIFFUSE_WIDTH}, intervals apart; partly when the width or the damaged fraction at "
-       "peak grows with rate (Spearman ρ > 0)",
+       f"{DIFFUSE_WIDTH}; partly when only one of the two holds, or when the width or the "
+       "damaged fraction at peak grows with rate (Spearman ρ > 0)",
     3: "reproduced when, at the lowest rate, the post-peak strain (peak to half the peak, / "
        "strain at peak) falls with size (slope interval below 0) and at the highest rate its "
-       "size slope is less than half as steep or its interval holds 0; partly when one holds",
+       "size slope is less than half as steep, or its interval holds 0 with a half-width of at "
+       f"most {INFORMATIVE_HALF_WIDTH['softening']}; partly when one holds",
     4: "reproduced when the mean's size slope is negative at the lowest rate (interval below "
-       f"0), its interval holds 0 or lies within ± {FLAT_SLOPE} at the highest rate, and the "
-       "slope's magnitude falls with rate (Spearman ρ < 0); partly when two of these hold",
+       "0), at the highest rate its interval holds 0 with a half-width of at most "
+       f"{INFORMATIVE_HALF_WIDTH['mean']} or lies within ± {FLAT_SLOPE}, and the slope's "
+       "magnitude falls with rate (Spearman ρ < 0); partly when two of these hold",
     5: "reproduced when R² ≥ 0.9 at every rate whose means vary beyond their errors and ≥ 90 % "
        "of the cells lie within 2 SE of Eq. (9); partly when one holds",
     6: "reproduced when l0 stays within a factor 2 of l0s up to 10⁴/s, is larger at 5×10⁴/s "
@@ -61,8 +87,9 @@ RULES = {
        "(Spearman), the tail is held (not identifiable) above 7,500/s, and q ≤ 1; partly when "
        "some hold",
     8: "reproduced when the std's size slope is negative at every rate (interval below 0), its "
-       "interval at ≥ 10⁵/s holds −1 (Eq. 27), and the model's std lies within 2 SE of the "
-       "simulated one in ≥ 90 % of the cells; partly when some hold",
+       "interval at ≥ 10⁵/s holds −1 (Eq. 27) with a half-width of at most "
+       f"{INFORMATIVE_HALF_WIDTH['std']}, and the model's std lies within 2 SE of the simulated "
+       "one in ≥ 90 % of the cells; partly when some hold",
     9: "reproduced when, at every size, the std at the highest rate is below that at the "
        "lowest (ratio interval below 1); partly at some sizes",
     10: "reproduced when the mean at the highest rate exceeds that at the lowest at every size "
@@ -97,14 +124,16 @@ class Grid:
 
 def grid_of(table: dict, sizes=None, rates=None) -> Grid:
     """Arrange the table's finished rows (status ``done``, finite σ_N) by (rate, size)."""
-    ok = (np.asarray(table["status"]).astype(str) == "done") & np.isfinite(
-        np.asarray(table["nominal_strength_pa"], dtype=float))
+    status = np.asarray(table["status"]).astype(str)
+    sigma = np.asarray(table.get("nominal_strength_pa", np.full(status.size, np.nan)), float)
+    ok = (status == "done") & np.isfinite(sigma)
     d = np.asarray(table["size_m"], dtype=float)
     r = np.asarray(table["rate_per_s"], dtype=float)
     sizes = np.unique(d[ok]) if sizes is None else np.asarray(sizes, dtype=float)
     rates = np.unique(r[ok]) if rates is None else np.asarray(rates, dtype=float)
-    rows = tuple(tuple(np.flatnonzero(ok & np.isclose(r, rate) & np.isclose(d, size))
-                       for size in sizes) for rate in rates)
+    same = lambda a, b: np.isclose(a, b, rtol=1e-6, atol=0.0)  # noqa: E731  (as Store._cell)
+    rows = tuple(tuple(np.flatnonzero(ok & same(r, rate) & same(d, size)) for size in sizes)
+                 for rate in rates)
     return Grid(sizes=sizes, rates=rates, rows=rows)
 
 
@@ -112,9 +141,9 @@ def softening_ratio(strain, stress, peak: float | None = None) -> float:
     """Post-peak strain to half the peak, over the strain at peak: (ε_½ − ε_p) / ε_p.
 
     ε_½ is the first strain after the peak where σ_a falls to half the peak (linear
-    interpolation between the two points around it); NaN when the curve never gets there
-    (a run stopped at its maximum strain). Small: a steep, brittle drop; large: a gradual
-    softening.
+    interpolation between the two points around it); +inf when the curve never gets there
+    (a run stopped at its maximum strain: right-censored, the most gradual softening), NaN
+    without a curve. Small: a steep, brittle drop; large: a gradual softening.
     """
     e = np.asarray(strain, dtype=float)
     s = np.asarray(stress, dtype=float)
@@ -126,7 +155,7 @@ def softening_ratio(strain, stress, peak: float | None = None) -> float:
         return math.nan
     after = np.flatnonzero(s[k:] <= 0.5 * top)
     if after.size == 0:
-        return math.nan
+        return math.inf
     j = k + int(after[0])
     e0, e1, s0, s1 = e[j - 1], e[j], s[j - 1], s[j]
     e_half = e1 if s0 == s1 else e0 + (0.5 * top - s0) * (e1 - e0) / (s1 - s0)
@@ -147,14 +176,16 @@ def _cell_values(grid: Grid, column: np.ndarray):
 
 
 def _statistic(values, boot, stat):
-    """(R, S) statistic of each cell and (B, R, S) of the bootstrap replicates."""
-    R, S = len(values), len(values[0])
+    """(R, S) statistic of each cell and (B, R, S) of the bootstrap replicates; NaN for cells
+    with fewer than ``MIN_CELL`` realizations."""
+    R = len(values)
+    S = len(values[0]) if R else 0
     point = np.full((R, S), np.nan)
     reps = np.full((BOOTSTRAP, R, S), np.nan)
     for i in range(R):
         for j in range(S):
             x = values[i][j]
-            if x.size >= 2:
+            if x.size >= MIN_CELL:
                 point[i, j] = stat(x[None, :])[0]
                 reps[:, i, j] = stat(x[boot[i][j]])
     return point, reps
@@ -173,7 +204,9 @@ def _std(a):
     return np.std(a, axis=1, ddof=1)
 
 
-def _nanmedian(a):
+def _median(a):
+    """Median over the realizations, +inf (censored runs) kept: a cell where half or more
+    never fell to half the peak has an infinite median, which no slope uses."""
     import warnings
 
     with warnings.catch_warnings():
@@ -203,9 +236,36 @@ def loglog_slope(sizes, values) -> np.ndarray:
 def _interval(reps: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
     import warnings
 
+    # Order statistics, not interpolation: a replicate of +inf (a ratio over a resampled std
+    # of 0) gives an unbounded end instead of inf − inf = NaN.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return (np.nanpercentile(reps, 2.5, axis=axis), np.nanpercentile(reps, 97.5, axis=axis))
+        return (np.nanquantile(reps, 0.025, axis=axis, method="lower"),
+                np.nanquantile(reps, 0.975, axis=axis, method="higher"))
+
+
+def slope_interval(sizes, point: np.ndarray, reps: np.ndarray):
+    """Log–log size slope per rate of ``point`` (R, S) and its 95 % bootstrap interval from
+    ``reps`` (B, R, S).
+
+    A replicate counts only where it has every size the point estimate has (a resample whose
+    std is 0 or median infinite would otherwise be fitted over fewer sizes than the slope it
+    is meant to vary); with fewer than half the replicates valid the interval is NaN.
+    """
+    slope = loglog_slope(sizes, point)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        usable = np.isfinite(point) & (point > 0)
+        valid = np.all(~usable[None] | (np.isfinite(reps) & (reps > 0)), axis=-1)
+    rep_slopes = np.where(valid, loglog_slope(sizes, np.where(usable[None], reps, np.nan)),
+                          np.nan)
+    lo, hi = _interval(rep_slopes)
+    enough = valid.mean(axis=0) >= 0.5
+    return slope, np.where(enough, lo, np.nan), np.where(enough, hi, np.nan)
+
+
+def _holds(value: float, lo: float, hi: float, half_width: float) -> bool:
+    """The interval holds ``value`` and is narrow enough to say so."""
+    return bool(np.isfinite(lo) and lo <= value <= hi and (hi - lo) / 2 <= half_width)
 
 
 def spearman(x, y) -> float:
@@ -245,9 +305,14 @@ def _ci(v, lo, hi, fmt="{:.3f}") -> str:
     return f"{fmt.format(v)} ({fmt.format(lo)} … {fmt.format(hi)})"
 
 
+def markdown_cell(text: str) -> str:
+    """Text safe inside a Markdown table cell (a bare | would start a new cell)."""
+    return str(text).replace("|", "\\|")
+
+
 def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
+    out = ["| " + " | ".join(markdown_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(markdown_cell(c) for c in r) + " |" for r in rows]
     return out
 
 
@@ -259,7 +324,8 @@ def _verdict(score: int, of: int) -> str:
 # The claims
 # ------------------------------------------------------------------------------------------
 def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
-                   model: dict | None, field_size: float | None = None) -> list[Claim]:
+                   model: dict | None, field_size: float | None = None, sizes=None,
+                   rates=None) -> list[Claim]:
     """Every claim of the paper (1–10), measured on ``table``.
 
     Parameters
@@ -273,8 +339,14 @@ def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
         "not measurable yet").
     field_size : float, optional
         The size of the damage-map figure (Fig. 6: 400 µm); default the middle size.
+    sizes, rates : array_like, optional
+        The campaign's grid (default: the sizes and rates that have finished rows); the
+        claims' arrays are on it, NaN where a cell has too few realizations.
     """
-    grid = grid_of(table)
+    grid = grid_of(table, sizes, rates)
+    if not any(len(cell) for row in grid.rows for cell in row):
+        return [Claim(k, STATEMENTS[k], "not measurable yet", "no finished realization")
+                for k in range(1, 11)]
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     boot = _boot_indices(grid, rng)
     sigma = _cell_values(grid, table["nominal_strength_pa"])
@@ -292,14 +364,16 @@ def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
         _claim_std_rate(grid, std, std_b),
         _claim_dif(grid, mean, mean_b),
     ]
-    return claims
+    # Every claim's arrays are on this grid: (rates,) or (rates, sizes).
+    return [dataclasses.replace(c, values={**c.values, "rates": grid.rates, "sizes": grid.sizes})
+            for c in claims]
 
 
 def _claim_static(table, grid, sigma) -> Claim:
-    statement = "50 µm, quasi-static: mean σ_N ≈ 120 MPa (the paper's calibration target)."
+    statement = STATEMENTS[1]
     i, j = 0, 0
-    if grid.rates.size == 0 or not np.isclose(grid.sizes[0], 50e-6):
-        return Claim(1, statement, "not measurable yet", "no 50 µm cell yet")
+    if not (np.isclose(grid.sizes[0], 50e-6) and grid.rates[0] <= QUASI_STATIC_RATE):
+        return Claim(1, statement, "not measurable yet", "no quasi-static 50 µm cell")
     x = sigma[i][j]
     st = cell_statistics(x)
     modulus = np.asarray(table.get("initial_modulus_pa", np.full(len(table["status"]), np.nan)),
@@ -328,7 +402,7 @@ def _claim_static(table, grid, sigma) -> Claim:
 
 
 def _claim_localisation(table, grid, boot, field_size) -> Claim:
-    statement = ("Damage localised in one band at low rates, diffuse at high rates (Fig. 6).")
+    statement = STATEMENTS[2]
     if "band_width_at_peak_rel" not in table:
         return Claim(2, statement, "not measurable yet", "no localisation scalars in the records")
     width = _cell_values(grid, table["band_width_at_peak_rel"])
@@ -370,13 +444,10 @@ def _claim_localisation(table, grid, boot, field_size) -> Claim:
 
 
 def _claim_softening(grid, boot, softening) -> Claim:
-    statement = ("At low rates the post-peak softening steepens with size; at high rates the "
-                 "size dependence of the post-peak fades (Fig. 5).")
+    statement = STATEMENTS[3]
     vals = _cell_values(grid, softening)
-    med, med_b = _statistic(vals, boot, _nanmedian)
-    slope = loglog_slope(grid.sizes, med)
-    slope_b = loglog_slope(grid.sizes, med_b)
-    lo, hi = _interval(slope_b)
+    med, med_b = _statistic(vals, boot, _median)
+    slope, lo, hi = slope_interval(grid.sizes, med, med_b)
     rows = [[format_rate(r)] + [("–" if not np.isfinite(med[i, j]) else f"{med[i, j]:.2f}")
                           for j in range(grid.sizes.size)] + [_ci(slope[i], lo[i], hi[i])]
             for i, r in enumerate(grid.rates)]
@@ -386,10 +457,11 @@ def _claim_softening(grid, boot, softening) -> Claim:
     ok = np.flatnonzero(np.isfinite(slope))
     if ok.size < 2:
         return Claim(3, statement, "not measurable yet", "fewer than two rates with a slope",
-                     tuple(lines))
+                     tuple(lines), {"slope": slope, "ci": (lo, hi), "median": med})
     low, high = ok[0], ok[-1]
     steepens = hi[low] < 0
-    fades = (lo[high] <= 0 <= hi[high]) or abs(slope[high]) < 0.5 * abs(slope[low])
+    fades = (abs(slope[high]) < 0.5 * abs(slope[low])
+             or _holds(0.0, lo[high], hi[high], INFORMATIVE_HALF_WIDTH["softening"]))
     verdict = _verdict(int(steepens) + int(fades), 2)
     reason = (f"slope {slope[low]:+.3f} at {format_rate(grid.rates[low])} "
               f"({'below 0' if steepens else 'interval not below 0'}), {slope[high]:+.3f} at "
@@ -404,19 +476,19 @@ def _slope_table(grid, slope, lo, hi, what) -> list[str]:
 
 
 def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
-    statement = ("The mean size effect diminishes as the rate increases and vanishes at high "
-                 "rates (Fig. 7).")
-    slope = loglog_slope(grid.sizes, mean)
-    lo, hi = _interval(loglog_slope(grid.sizes, mean_b))
+    statement = STATEMENTS[4]
+    slope, lo, hi = slope_interval(grid.sizes, mean, mean_b)
     lines = [f"Log–log slope d ln σ̄_N / d ln D over {format_size(grid.sizes[0])}–{format_size(grid.sizes[-1])} "
              "(least squares over the sizes; 95 % stratified bootstrap CI):", ""]
     lines += _slope_table(grid, slope, lo, hi, "slope of the mean")
     ok = np.flatnonzero(np.isfinite(slope))
     if ok.size < 2:
-        return Claim(4, statement, "not measurable yet", "fewer than two rates", tuple(lines))
+        return Claim(4, statement, "not measurable yet", "fewer than two rates", tuple(lines),
+                     {"slope": slope, "ci": (lo, hi)})
     low, high = ok[0], ok[-1]
     negative = hi[low] < 0
-    vanishes = (lo[high] <= 0 <= hi[high]) or (-FLAT_SLOPE <= lo[high] and hi[high] <= FLAT_SLOPE)
+    vanishes = (_holds(0.0, lo[high], hi[high], INFORMATIVE_HALF_WIDTH["mean"])
+                or (-FLAT_SLOPE <= lo[high] and hi[high] <= FLAT_SLOPE))
     rho = spearman(grid.rates[ok], np.abs(slope[ok]))
     falls = rho < 0
     verdict = _verdict(int(negative) + int(vanishes) + int(falls), 3)
@@ -425,13 +497,14 @@ def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
     reason = (f"slope {slope[low]:+.3f} at {format_rate(grid.rates[low])}"
               f"{'' if negative else ' (interval not below 0)'}, {slope[high]:+.3f} "
               f"({lo[high]:+.3f} … {hi[high]:+.3f}) at {format_rate(grid.rates[high])}"
-              f"{'' if vanishes else ' (not zero)'}; Spearman ρ(rate, |slope|) = {rho:+.2f}")
+              f"{'' if vanishes else ' (not shown to be zero)'}; Spearman ρ(rate, abs(slope)) = "
+              f"{rho:+.2f}")
     return Claim(4, statement, verdict, reason, tuple(lines),
                  {"slope": slope, "ci": (lo, hi)})
 
 
 def _claim_eq9(fit_report) -> Claim:
-    statement = "Eq. (9) fits the mean size-effect curve at every rate."
+    statement = STATEMENTS[5]
     if not fit_report:
         return Claim(5, statement, "not measurable yet", "no calibration")
     rows, within, total, r2_ok = [], 0, 0, True
@@ -490,10 +563,22 @@ def _fit_entries(fit_report, names_static, names_rate) -> list[dict]:
     return out
 
 
+def _ratio_entry(rate_entry: dict | None, static_entry: dict | None) -> dict | None:
+    """The entry of a rate function f = m/m0 (likewise g, q): SE(ln f)² = SE(ln m)² +
+    SE(ln m0)², the two fitted at different rates on independent realizations; a held m0
+    contributes nothing."""
+    if not rate_entry:
+        return rate_entry
+    se = rate_entry.get("relative_se")
+    se0 = (static_entry or {}).get("relative_se")
+    se0 = se0 if (se0 is not None and np.isfinite(se0)
+                  and (static_entry or {}).get("status") != "fixed") else 0.0
+    combined = None if se is None or not np.isfinite(se) else float(np.hypot(se, se0))
+    return {**rate_entry, "relative_se": combined}
+
+
 def _claim_l0(fit_report, model, grid) -> Claim:
-    statement = ("l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep "
-                 "rise above 5×10⁴/s; at high rates every specimen is smaller than the RVE "
-                 "(Fig. 8).")
+    statement = STATEMENTS[6]
     if not model:
         return Claim(6, statement, "not measurable yet", "no calibration")
     from ratescale.stats.calibrate import L_INF
@@ -510,9 +595,12 @@ def _claim_l0(fit_report, model, grid) -> Claim:
              "standard error of ln l0, or held where the five sizes cannot determine it):", ""]
     lines += markdown_table(["rate", "l0"], rows)
     low = rates <= 1e4
+    if low.sum() < 2 or not np.any(np.isclose(rates, 3e4)) or not np.any(np.isclose(rates, 5e4)):
+        return Claim(6, statement, "not measurable yet", "the fit lacks rates ≤ 10⁴/s, 3×10⁴/s "
+                     "or 5×10⁴/s", tuple(lines))
     constant = bool(np.all((l0[low] <= 2 * l0s) & (l0[low] >= l0s / 2)))
     k3, k5 = np.flatnonzero(np.isclose(rates, 3e4)), np.flatnonzero(np.isclose(rates, 5e4))
-    rise = bool(k3.size and k5.size and l0[k5[0]] > l0[k3[0]])
+    rise = bool(l0[k5[0]] > l0[k3[0]])
     high = rates >= 1e5
     beyond = bool(high.any() and np.all(l0[high] > grid.sizes.max()))
     score = int(constant) + int(rise) + int(beyond)
@@ -525,8 +613,7 @@ def _claim_l0(fit_report, model, grid) -> Claim:
 
 
 def _claim_tail(fit_report, model) -> Claim:
-    statement = ("m rises (f > 1) and P_gr falls (g < 1) with rate; the tail is not identifiable "
-                 "above 7,500/s; the static-RVE std falls mildly with rate (Fig. 9).")
+    statement = STATEMENTS[7]
     if not model or not fit_report:
         return Claim(7, statement, "not measurable yet", "no calibration")
     rf = model["rate_functions"]
@@ -540,12 +627,12 @@ def _claim_tail(fit_report, model) -> Claim:
     fitted_p = np.array([any(s.get(k) == "fitted" for k in ("p_gr0", "g")) for s in status])
     entries = _fit_entries(fit_report, ("m0", "p_gr0", "delta0"), ("f", "g", "q"))
     entries += [{}] * (rates.size - len(entries))
-    rows = [[format_rate(r)] + [_log_interval(v[i], entries[i].get(k) if i else None)
-                                for v, k in ((f, "f"), (g, "g"), (q, "q"))]
-            for i, r in enumerate(rates)]
+    rows = [[format_rate(r)] + [
+        _log_interval(v[i], _ratio_entry(entries[i].get(k), entries[0].get(k)) if i else None)
+        for v, k in ((f, "f"), (g, "g"), (q, "q"))] for i, r in enumerate(rates)]
     lines = ["Rate functions of the static-RVE statistics (the first rate defines them: 1; "
-             "95 % intervals from the standard error of the rate's own parameter, m, P_gr or "
-             "δ_G; held: not identifiable, fixed):", ""]
+             "95 % intervals from the fit's standard errors of the rate's parameter and of the "
+             "static one, m, P_gr or δ_G, combined; held: not identifiable, fixed):", ""]
     lines += markdown_table(["rate", "f = m/m0", "g = P_gr/P_gr0", "q = δ/δ0"], rows)
     rho_f = spearman(rates[fitted_m], f[fitted_m])
     rho_g = spearman(rates[fitted_p], g[fitted_p])
@@ -562,19 +649,18 @@ def _claim_tail(fit_report, model) -> Claim:
 
 
 def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
-    statement = ("The std falls with size at every rate: at low rates an intricate size effect "
-                 "ending at the Weibull asymptote (Eq. 26), at ≥ 10⁵/s a power law ∝ D⁻¹ "
-                 "(Eq. 27); the model predicts the simulated std (Fig. 10).")
-    slope = loglog_slope(grid.sizes, std)
-    lo, hi = _interval(loglog_slope(grid.sizes, std_b))
+    statement = STATEMENTS[8]
+    slope, lo, hi = slope_interval(grid.sizes, std, std_b)
     lines = ["Log–log slope of the std of σ_N against D (95 % stratified bootstrap CI):", ""]
     lines += _slope_table(grid, slope, lo, hi, "slope of the std")
     ok = np.isfinite(slope)
     if ok.sum() < 1:
-        return Claim(8, statement, "not measurable yet", "no std yet", tuple(lines))
+        return Claim(8, statement, "not measurable yet", "no std yet", tuple(lines),
+                     {"slope": slope, "ci": (lo, hi)})
     falls = bool(np.all(hi[ok] < 0))
-    high = ok & (grid.rates >= 1e5)
-    minus_one = bool(high.any() and np.all((lo[high] <= -1) & (hi[high] >= -1)))
+    high = np.flatnonzero(ok & (grid.rates >= 1e5))
+    minus_one = bool(high.size) and all(
+        _holds(-1.0, lo[k], hi[k], INFORMATIVE_HALF_WIDTH["std"]) for k in high)
     checks = [falls, minus_one]
     model_part = ""
     if fit_report:
@@ -590,6 +676,9 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
             lines += ["", f"Model against simulation: (predicted − simulated std) / SE of the "
                           f"simulated std, over {errs.size} cells: median |error| "
                           f"{np.median(np.abs(errs)):.2f} SE, {share:.0%} within 2 SE."]
+    if not np.isfinite(lo[ok]).all():
+        lines += ["", "An interval of “–” had fewer than half its bootstrap replicates usable "
+                      "(cells too thin for a std)."]
     reason = (f"std slope interval {'below 0 at every rate' if falls else 'not below 0 at every rate'}"
               f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
     return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
@@ -608,6 +697,9 @@ def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Cl
     lines = [f"{what}, {format_rate(grid.rates[high])} over {format_rate(grid.rates[low])}, per size "
              "(95 % stratified bootstrap CI):", ""] + markdown_table(["size", what], rows)
     ok = np.isfinite(ratio)
+    if not ok.any():
+        return Claim(number, statement, "not measurable yet", "no size has both rates",
+                     tuple(lines))
     passed = (lo[ok] > 1) if above else (hi[ok] < 1)
     n_pass = int(np.sum(passed))
     verdict = ("reproduced" if n_pass == ok.sum() and ok.any() else
@@ -618,13 +710,13 @@ def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Cl
 
 
 def _claim_std_rate(grid, std, std_b) -> Claim:
-    return _ratio_claim(9, "For a given size, a higher rate lowers the std.", grid, std, std_b,
+    return _ratio_claim(9, STATEMENTS[9], grid, std, std_b,
                         "std ratio", above=False)
 
 
 def _claim_dif(grid, mean, mean_b) -> Claim:
-    return _ratio_claim(10, "The mean strength rises with rate (dynamic increase factor per "
-                            "size).", grid, mean, mean_b, "dynamic increase factor", above=True)
+    return _ratio_claim(10, STATEMENTS[10], grid, mean, mean_b, "dynamic increase factor",
+                        above=True)
 
 
 def completeness(table: dict, sizes, rates, expected: int) -> dict:

@@ -99,7 +99,7 @@ def _cell_rows(table, grid, softening) -> tuple[list[str], list[list]]:
               "damaged_fraction_at_peak_mean", "softening_ratio_median", "cpu_s_total",
               "cpu_s_median", "wall_s_median"]
     rows = []
-    sigma = np.asarray(table["nominal_strength_pa"], float)
+    sigma = np.asarray(table.get("nominal_strength_pa", np.full(cpu.size, np.nan)), float)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for i, r in enumerate(grid.rates):
@@ -147,17 +147,18 @@ def _jsonable(value):
     return value
 
 
-def _fit(table):
+def _fit(store):
     """The paper's mean-curve fit of the store's strengths (None with the reason when the
     store cannot be fitted yet)."""
     from ratescale.errors import InputError
     from ratescale.stats import calibrate as cal
 
     try:
+        strengths = cal.table_from_store(store)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return cal.fit_table(table, cal.FitOptions(maximum_likelihood=False,
-                                                       skip_incomplete=True)), None
+            return cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=False,
+                                                           skip_incomplete=True)), None
     except InputError as err:
         return None, str(err)
 
@@ -181,7 +182,6 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     """
     from ratescale.campaign.store import open_store
     from ratescale.report.html import write_report
-    from ratescale.stats import calibrate as cal
 
     say = progress or (lambda message: None)
     store = open_store(store_path)
@@ -194,20 +194,26 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
 
     say("reading the store")
     table = store.table()
+    n_done = int(np.sum(np.asarray(table["status"]).astype(str) == "done"))
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
-    strengths = cal.table_from_store(store)
     say("calibrating (mean-curve fit)")
-    fit, fit_problem = _fit(strengths)
+    fit, fit_problem = _fit(store)
     say("post-peak measures of every curve")
     softening = softening_ratios(store, table)
     grid = cl.grid_of(table, spec.sizes, spec.rates)
 
     say("figures")
     drawn = []
+    # Files of an earlier run that this one may not write again (no fit, no fields yet).
+    for name in REPORT_FIGURES + ("size_exponents.png", "crack_positions.png"):
+        (figures_dir / name).unlink(missing_ok=True)
+    for name in DATA_FILES:
+        (data_dir / name).unlink(missing_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            write_report(store, model=fit, out_dir=tmp)
+            if n_done:
+                write_report(store, model=fit, out_dir=tmp)
         for name in REPORT_FIGURES:
             if (pathlib.Path(tmp) / name).is_file():
                 shutil.copyfile(pathlib.Path(tmp) / name, figures_dir / name)
@@ -219,7 +225,8 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     model = fit.model_dict() if fit is not None else None
 
     say("claims")
-    measured = cl.measure_claims(table, softening, fit_report, model, field_size=FIG6_SIZE)
+    measured = cl.measure_claims(table, softening, fit_report, model, field_size=FIG6_SIZE,
+                                 sizes=spec.sizes, rates=spec.rates)
     mean_slopes = measured[3].values.get("slope"), *measured[3].values.get("ci", (None, None))
     std_slopes = measured[7].values.get("slope"), *measured[7].values.get("ci", (None, None))
     series = {label: s for label, s in (("mean σ̄_N (claim 4)", mean_slopes),
@@ -245,8 +252,8 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
                                           + "\n", encoding="utf-8")
     written = [n for n in DATA_FILES if (data_dir / n).is_file()]
     manifest = _manifest(store, table, grid, state, data_dir, written)
-    (data_dir / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",
-                                            encoding="utf-8")
+    (data_dir / "manifest.json").write_text(
+        json.dumps(_jsonable(manifest), indent=1, allow_nan=False) + "\n", encoding="utf-8")
 
     say("document")
     text = _document(store, table, grid, state, measured, fit_problem, drawn, cracks, rows,
@@ -298,8 +305,8 @@ def _manifest(store, table, grid, state, data_dir, written) -> dict:
         for j, d in enumerate(grid.sizes):
             sel = list(grid.rows[i][j])
             cells.append({"rate_per_s": float(r), "size_m": float(d), "count": len(sel),
-                          "cpu_s_total": float(np.sum(cpu[sel])),
-                          "wall_s_total": float(np.sum(wall[sel]))})
+                          "cpu_s_total": float(np.nansum(cpu[sel])),
+                          "wall_s_total": float(np.nansum(wall[sel]))})
     distinct = lambda key: sorted({str(v) for v in np.asarray(table.get(key, []))  # noqa: E731
                                    [done] if str(v)})
     return {
@@ -314,8 +321,8 @@ def _manifest(store, table, grid, state, data_dir, written) -> dict:
         "commits": distinct("commit"),
         "cpu_models": distinct("cpu_model"),
         "hosts": distinct("host"),
-        "cpu_s_total": float(np.sum(cpu[done])),
-        "wall_s_total": float(np.sum(wall[done])),
+        "cpu_s_total": float(np.nansum(cpu[done])),
+        "wall_s_total": float(np.nansum(wall[done])),
         "cells": cells,
         "files": {n: _sha256(data_dir / n) for n in written},
         "produced_by": "make validation-report (ratescale validation)",
