@@ -193,6 +193,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         directory.mkdir(parents=True, exist_ok=True)
 
     say("reading the store")
+    _refresh_tables(store)
     table = store.table()
     n_done = int(np.sum(np.asarray(table["status"]).astype(str) == "done"))
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
@@ -264,6 +265,22 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
                             claims=tuple(measured), completeness=state)
 
 
+def _refresh_tables(store) -> None:
+    """Rewrite the store's ``table.csv`` and ``summary.csv`` from its records (a campaign
+    stopped by a kill never wrote them), unless a campaign is writing the store right now."""
+    from ratescale.errors import InputError
+
+    try:
+        store.lock()
+    except (InputError, OSError):
+        return
+    try:
+        if any(store.records_dir.glob("*.json")):
+            store.write_tables()
+    finally:
+        store.unlock()
+
+
 def _crack_positions(table, grid) -> dict:
     """Main-crack positions at the lowest rate per size and the outer-tenth counts."""
     from scipy.stats import binomtest
@@ -290,6 +307,16 @@ def _crack_positions(table, grid) -> dict:
                             f"{p:.2g}"])
         out["total"] = (total_k, total_n, p)
     out["rate"] = float(grid.rates[0])
+    # Over the whole grid: the outer-tenth share per rate, all sizes pooled.
+    out["by_rate"] = []
+    for i, r in enumerate(grid.rates):
+        x = pos[[k for cell in grid.rows[i] for k in cell]]
+        x = x[np.isfinite(x)]
+        if x.size:
+            k = int(np.sum((x < OUTER) | (x > 1 - OUTER)))
+            p = binomtest(k, x.size, 2 * OUTER, alternative="greater").pvalue
+            out["by_rate"].append([cl.format_rate(r), f"{k}/{x.size}", f"{k / x.size:.0%}",
+                                   f"{p:.2g}"])
     return out
 
 
@@ -501,6 +528,11 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
                   "−0.170 to −0.118. That study, with σ_N under both treatments side by side, is "
                   "`docs/decisions/solver.md`, \"Boundary layer at the grips\" "
                   "(`python benchmarks/validate_boundary.py`)."]
+        if cracks.get("by_rate"):
+            L += ["", "Over the whole grid, all sizes pooled per rate (uniform positions: 20 %):",
+                  ""]
+            L += cl.markdown_table(["rate", "outer tenths", "share", "p (more than uniform)"],
+                                   cracks["by_rate"])
         treatments = _treatments()
         if treatments:
             L += [""] + treatments
