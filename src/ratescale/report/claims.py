@@ -84,16 +84,19 @@ RULES = {
        "than at 3×10⁴/s, and every rate ≥ 10⁵/s has l0 above the largest size; partly when "
        "one or two hold",
     7: "reproduced when f (= m/m0) rises and g (= P_gr/P_gr0) falls with rate where fitted "
-       "(Spearman), the tail is held (not identifiable) above 7,500/s, and q ≤ 1; partly when "
+       "(Spearman), the tail is held (not identifiable) above 7,500/s, and q ≤ 1 where fitted; "
+       "a part the fit cannot measure (too few fitted rates) counts for neither; partly when "
        "some hold",
     8: "reproduced when the std's size slope is negative at every rate (interval below 0), its "
        "interval at ≥ 10⁵/s holds −1 (Eq. 27) with a half-width of at most "
        f"{INFORMATIVE_HALF_WIDTH['std']}, and the model's std lies within 2 SE of the simulated "
        "one in ≥ 90 % of the cells; partly when some hold",
     9: "reproduced when, at every size, the std at the highest rate is below that at the "
-       "lowest (ratio interval below 1); partly at some sizes",
+       "lowest (ratio interval below 1); partly when that holds at some sizes, or when every "
+       "size's estimate is below 1 without its interval; else not",
     10: "reproduced when the mean at the highest rate exceeds that at the lowest at every size "
-        "(dynamic increase factor interval above 1); partly at some sizes",
+        "(dynamic increase factor interval above 1); partly when that holds at some sizes, or "
+        "when every size's estimate is above 1 without its interval; else not",
 }
 
 
@@ -638,14 +641,26 @@ def _claim_tail(fit_report, model) -> Claim:
     rho_g = spearman(rates[fitted_p], g[fitted_p])
     above = rates > 7500
     held_above = bool(above.any() and not np.any(fitted_m[above] | fitted_p[above]))
-    q_ok = bool(np.all(q[1:] <= 1.0 + 1e-9)) if q.size > 1 else False
-    checks = [rho_f > 0, rho_g < 0, held_above, q_ok]
+    fitted_q = np.array([s.get("q") == "fitted" for s in status] + [False] * (rates.size
+                                                                             - len(status)))
+    q_ok = bool(np.all(q[fitted_q] <= 1.0 + 1e-9)) if fitted_q.any() else None
+    # A part the fit cannot measure (no fitted rate above the static one) is neither passed nor
+    # failed: the verdict is "reproduced" only when all four were measured and hold.
+    parts = [None if not np.isfinite(rho_f) else rho_f > 0,
+             None if not np.isfinite(rho_g) else rho_g < 0, held_above, q_ok]
+    measured = [p for p in parts if p is not None]
     rho = lambda v: "too few fitted rates" if not np.isfinite(v) else f"{v:+.2f}"  # noqa: E731
+    q_text = ("not fitted at any rate" if q_ok is None else
+              "≤ 1 where fitted" if q_ok else "exceeds 1 somewhere")
     reason = (f"ρ(rate, f) = {rho(rho_f)}, ρ(rate, g) = {rho(rho_g)} over the fitted rates; the "
-              f"tail is {'held' if held_above else 'fitted somewhere'} above 7,500/s; q "
-              f"{'≤ 1' if q_ok else 'exceeds 1 somewhere'}")
-    return Claim(7, statement, _verdict(sum(bool(c) for c in checks), 4), reason, tuple(lines),
-                 {"f": f, "g": g, "q": q})
+              f"tail is {'held' if held_above else 'fitted somewhere'} above 7,500/s; q {q_text}")
+    if not measured:
+        verdict = "not measurable yet"
+    elif len(measured) == len(parts):
+        verdict = _verdict(sum(measured), len(parts))
+    else:
+        verdict = "partly" if any(measured) else "not reproduced"
+    return Claim(7, statement, verdict, reason, tuple(lines), {"f": f, "g": g, "q": q})
 
 
 def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
@@ -701,10 +716,17 @@ def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Cl
         return Claim(number, statement, "not measurable yet", "no size has both rates",
                      tuple(lines))
     passed = (lo[ok] > 1) if above else (hi[ok] < 1)
-    n_pass = int(np.sum(passed))
-    verdict = ("reproduced" if n_pass == ok.sum() and ok.any() else
-               "partly" if n_pass else "not reproduced")
-    reason = f"{n_pass} of {int(ok.sum())} sizes with the interval {'above' if above else 'below'} 1"
+    leaning = (ratio[ok] > 1) if above else (ratio[ok] < 1)
+    n_pass, n_lean = int(np.sum(passed)), int(np.sum(leaning))
+    if n_pass == ok.sum():
+        verdict = "reproduced"
+    elif n_pass or n_lean == ok.sum():
+        verdict = "partly"
+    else:
+        verdict = "not reproduced"
+    side = "above" if above else "below"
+    reason = (f"{n_pass} of {int(ok.sum())} sizes with the interval {side} 1, "
+              f"{n_lean} with the estimate {side} 1")
     return Claim(number, statement, verdict, reason, tuple(lines),
                  {"ratio": ratio, "ci": (lo, hi)})
 

@@ -490,9 +490,15 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
                                      for row in cell_rows if row[0] == r]
                     for r in grid.rates])
     # --- verdicts at a glance
-    L += ["", "## Verdicts", "", "| # | claim | verdict | why |", "|---|---|---|---|"]
-    for c in measured:
-        L.append(f"| {c.number} | {c.statement} | {_VERDICT_MARK[c.verdict]} | {c.reason} |")
+    L += ["", "## Verdicts", ""]
+    if state["thin"] or state["missing"]:
+        low, high = int(count.min()), int(count.max())
+        L += [f"**Provisional**: the cells hold {low}–{high} of {spec.realizations} "
+              f"realizations; cells with fewer than {cl.MIN_CELL} enter no statistic over "
+              "several cells. The verdicts follow the data as the grid fills.", ""]
+    L += cl.markdown_table(["#", "claim", "verdict", "why"],
+                           [[str(c.number), c.statement, _VERDICT_MARK[c.verdict], c.reason]
+                            for c in measured])
     if fit_problem:
         L += ["", f"The calibration could not run on this store yet: {fit_problem}"]
     # --- claims
