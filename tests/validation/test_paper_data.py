@@ -1,0 +1,73 @@
+"""Integrity of the shipped reference data of the paper's grid (validation/paper/).
+
+Every record of the store passes its checksums (a corrupt file is named), the manifest's counts
+per cell are the store's, the derived files have the manifest's checksums, and numbers in
+docs/validation.md are recomputed from the store's records.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from ratescale.campaign.store import open_store
+from ratescale.campaign.summary import cell_statistics
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+PAPER = ROOT / "validation" / "paper"
+DOC = ROOT / "docs" / "validation.md"
+
+
+@pytest.fixture(scope="module")
+def store():
+    return open_store(PAPER / "store")
+
+
+@pytest.fixture(scope="module")
+def manifest():
+    return json.loads((PAPER / "manifest.json").read_text())
+
+
+def test_every_record_passes_its_checksums(store):
+    states = store.states(arrays=True)
+    corrupt = sorted(f"records/{tid}.json|.npz" for tid, s in states.items() if s == "corrupt")
+    assert not corrupt, f"corrupt records in {PAPER / 'store'}: {', '.join(corrupt)}"
+    assert sum(s == "done" for s in states.values()) > 0
+
+
+def test_derived_files_have_the_manifests_checksums(manifest):
+    bad = [name for name, digest in manifest["files"].items()
+           if hashlib.sha256((PAPER / name).read_bytes()).hexdigest() != digest]
+    assert not bad, f"files changed since `make validation-report`: {', '.join(bad)}"
+    assert {"cells.csv", "mean_curves.csv", "claims.json"} <= set(manifest["files"])
+
+
+def test_manifest_counts_are_the_stores(store, manifest):
+    table = store.table()
+    done = np.asarray(table["status"]).astype(str) == "done"
+    assert manifest["records"] == int(done.sum())
+    assert manifest["spec_digest"] == store.digest
+    finished = done & np.isfinite(np.asarray(table["nominal_strength_pa"], float))
+    for cell in manifest["cells"]:
+        here = finished & np.isclose(table["size_m"], cell["size_m"]) & np.isclose(
+            table["rate_per_s"], cell["rate_per_s"])
+        assert cell["count"] == int(here.sum()), cell
+
+
+def test_document_numbers_come_from_the_records(store, manifest):
+    text = DOC.read_text()
+    assert f"**{manifest['records']} of {manifest['expected']} realizations finished**" in text
+    table = store.table()
+    done = np.asarray(table["status"]).astype(str) == "done"
+    static = done & np.isclose(table["size_m"], 50e-6) & np.isclose(table["rate_per_s"], 1.0)
+    st = cell_statistics(np.asarray(table["nominal_strength_pa"])[static])
+    assert (f"mean σ_N = **{st['mean'] / 1e6:.1f} MPa** (95 % CI {st['mean_ci_low'] / 1e6:.1f} … "
+            f"{st['mean_ci_high'] / 1e6:.1f})") in text
+    claims = json.loads((PAPER / "claims.json").read_text())
+    for c in claims:
+        section = text.split(f"## Claim {c['claim']}\n")[1].split("\n## ")[0]
+        assert f"**Verdict: {c['verdict']}**" in section, c["claim"]
