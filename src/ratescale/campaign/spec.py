@@ -13,7 +13,7 @@ A campaign is the grid ``sizes × rates × realizations`` of independent simulat
     store = "../stores/demo"     # optional, relative to this file; default <file stem>.store
     keep_fields = "first"        # "first" (realization 0 of each cell), "all" or "none"
     field_sizes = ["100um"]      # optional: only these sizes keep fields (default: every size)
-    curve_points = 128           # optional: curves thinned to ≤ 128 points, float32 (default 0: all)
+    curve_points = 128           # optional: curves thinned to ≤ 128 points, float32 (default 0)
 
     [material]                   # inline keys for Material.from_mapping, or
     file = "aln.toml"            # a material file (relative to this file)
@@ -344,7 +344,8 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
     return CampaignSpec(
         name=name, root_seed=root_seed, realizations=realizations, sizes=sizes, rates=rates,
         thickness=thickness, l_min=l_min, store=store, keep_fields=keep_fields,
-        field_sizes=field_sizes, curve_points=curve_points, material=_freeze(material), field=_freeze(field_table), solver=_freeze(solver),
+        field_sizes=field_sizes, curve_points=curve_points, material=_freeze(material),
+        field=_freeze(field_table), solver=_freeze(solver),
         slurm=slurm_from_mapping(data.get("slurm", {})),
     )
 

@@ -52,12 +52,18 @@ FLAT_SLOPE = 0.01
 STATEMENTS = {
     1: "50 µm, quasi-static: mean σ_N ≈ 120 MPa (the paper's calibration target).",
     2: 'Damage localised in one band at low rates, diffuse at high rates (Fig. 6).',
-    3: 'At low rates the post-peak softening steepens with size; at high rates the size dependence of the post-peak fades (Fig. 5).',
-    4: 'The mean size effect diminishes as the rate increases and vanishes at high rates (Fig. 7).',
+    3: ('At low rates the post-peak softening steepens with size; at high rates the size '
+        'dependence of the post-peak fades (Fig. 5).'),
+    4: ('The mean size effect diminishes as the rate increases and vanishes at high rates '
+        '(Fig. 7).'),
     5: 'Eq. (9) fits the mean size-effect curve at every rate.',
-    6: 'l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep rise above 5×10⁴/s; at high rates every specimen is smaller than the RVE (Fig. 8).',
-    7: 'm rises (f > 1) and P_gr falls (g < 1) with rate; the tail is not identifiable above 7,500/s; the static-RVE std falls mildly with rate (Fig. 9).',
-    8: 'The std falls with size at every rate: at low rates an intricate size effect ending at the Weibull asymptote (Eq. 26), at ≥ 10⁵/s a power law ∝ D⁻¹ (Eq. 27); the model predicts the simulated std (Fig. 10).',
+    6: ('l0(ε̇) about constant at low rates, a mild rise over 3×10⁴–5×10⁴/s, a steep rise '
+        'above 5×10⁴/s; at high rates every specimen is smaller than the RVE (Fig. 8).'),
+    7: ('m rises (f > 1) and P_gr falls (g < 1) with rate; the tail is not identifiable above'
+        ' 7,500/s; the static-RVE std falls mildly with rate (Fig. 9).'),
+    8: ('The std falls with size at every rate: at low rates an intricate size effect ending '
+        'at the Weibull asymptote (Eq. 26), at ≥ 10⁵/s a power law ∝ D⁻¹ (Eq. 27); the model '
+        'predicts the simulated std (Fig. 10).'),
     9: 'For a given size, a higher rate lowers the std.',
     10: 'The mean strength rises with rate (dynamic increase factor per size).',
 }
@@ -385,7 +391,8 @@ def _claim_static(table, grid, sigma) -> Claim:
     stiffness = ("" if not np.isfinite(em["mean"]) else
                  f"; network modulus {em['mean'] / 1e9:.0f} GPa ({em['mean_ci_low'] / 1e9:.0f} … "
                  f"{em['mean_ci_high'] / 1e9:.0f}; the paper matched AlN's ≈ 310–320 GPa)")
-    lines = [f"At {format_size(grid.sizes[j])}, {format_rate(grid.rates[i])}, {int(st['count'])} realizations: "
+    lines = [f"At {format_size(grid.sizes[j])}, {format_rate(grid.rates[i])}, "
+             f"{int(st['count'])} realizations: "
              f"mean σ_N = **{st['mean'] / 1e6:.1f} MPa** (95 % CI {st['mean_ci_low'] / 1e6:.1f} … "
              f"{st['mean_ci_high'] / 1e6:.1f}), std {st['std'] / 1e6:.1f} MPa{stiffness}."]
     lo, hi = st["mean_ci_low"], st["mean_ci_high"]
@@ -437,7 +444,8 @@ def _claim_localisation(table, grid, boot, field_size) -> Claim:
         verdict = "partly"
     else:
         verdict = "not reproduced"
-    reason = (f"at {format_size(grid.sizes[j])}: width {w[low, j]:.2f} at {format_rate(grid.rates[low])} "
+    reason = (f"at {format_size(grid.sizes[j])}: width {w[low, j]:.2f} at "
+              f"{format_rate(grid.rates[low])} "
               f"({'below' if localised else 'not below'} {LOCALISED_WIDTH}), {w[high, j]:.2f} at "
               f"{format_rate(grid.rates[high])} ({'above' if diffuse else 'not above'} "
               f"{DIFFUSE_WIDTH}); Spearman ρ(rate, width) = {rho:+.2f}; damaged fraction at "
@@ -481,7 +489,8 @@ def _slope_table(grid, slope, lo, hi, what) -> list[str]:
 def _claim_mean_size_effect(grid, mean, mean_b) -> Claim:
     statement = STATEMENTS[4]
     slope, lo, hi = slope_interval(grid.sizes, mean, mean_b)
-    lines = [f"Log–log slope d ln σ̄_N / d ln D over {format_size(grid.sizes[0])}–{format_size(grid.sizes[-1])} "
+    lines = [f"Log–log slope d ln σ̄_N / d ln D over {format_size(grid.sizes[0])}–"
+             f"{format_size(grid.sizes[-1])} "
              "(least squares over the sizes; 95 % stratified bootstrap CI):", ""]
     lines += _slope_table(grid, slope, lo, hi, "slope of the mean")
     ok = np.flatnonzero(np.isfinite(slope))
@@ -694,7 +703,7 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
     if not np.isfinite(lo[ok]).all():
         lines += ["", "An interval of “–” had fewer than half its bootstrap replicates usable "
                       "(cells too thin for a std)."]
-    reason = (f"std slope interval {'below 0 at every rate' if falls else 'not below 0 at every rate'}"
+    reason = (f"std slope interval {'' if falls else 'not '}below 0 at every rate"
               f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
     return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
                  tuple(lines), {"slope": slope, "ci": (lo, hi)})
@@ -709,7 +718,8 @@ def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Cl
         ratio = stat[high] / stat[low]
         lo, hi = _interval(stat_b[:, high] / stat_b[:, low])
     rows = [[format_size(d), _ci(ratio[j], lo[j], hi[j])] for j, d in enumerate(grid.sizes)]
-    lines = [f"{what}, {format_rate(grid.rates[high])} over {format_rate(grid.rates[low])}, per size "
+    lines = [f"{what}, {format_rate(grid.rates[high])} over {format_rate(grid.rates[low])}, "
+             "per size "
              "(95 % stratified bootstrap CI):", ""] + markdown_table(["size", what], rows)
     ok = np.isfinite(ratio)
     if not ok.any():

@@ -300,7 +300,8 @@ def _crack_positions(table, grid) -> dict:
         total_k += k
         total_n += x.size
         p = binomtest(k, x.size, 2 * OUTER, alternative="greater").pvalue
-        out["rows"].append([cl.format_size(d), f"{k}/{x.size}", f"{2 * OUTER * x.size:.1f}", f"{p:.2g}"])
+        out["rows"].append([cl.format_size(d), f"{k}/{x.size}", f"{2 * OUTER * x.size:.1f}",
+                            f"{p:.2g}"])
     if total_n:
         p = binomtest(total_k, total_n, 2 * OUTER, alternative="greater").pvalue
         out["rows"].append(["all", f"{total_k}/{total_n}", f"{2 * OUTER * total_n:.1f}",
@@ -377,7 +378,8 @@ _FIGURE_OF_CLAIM = {
 #: Why the project may differ, per claim (stated whatever the verdict; the numbers decide it).
 _CONTEXT = {
     1: ("The strength level does not come from the grips: with h = 1 (no random field) the "
-        "50 µm quasi-static strength is 123.5 ± 0.9 MPa (`python benchmarks/validate_strength.py`), "
+        "50 µm quasi-static strength is 123.5 ± 0.9 MPa "
+        "(`python benchmarks/validate_strength.py`), "
         "the paper's ≈ 120 MPa. The Gauss–Weibull field of facet strengths (CoV 20 %) takes "
         "some 10 % off the mean of a specimen this small, which the paper's calibration (made "
         "with its field) absorbed in E0 and α; the reconstruction of the law and its constants "
@@ -421,7 +423,8 @@ def _treatments(path=BOUNDARY_RESULTS) -> list[str]:
                      f"{100 * p['mean_relative_difference']:+.1f} ± {100 * p['ci95']:.1f} %",
                      f"{a['first_layer']['count']}/{a['first_layer']['n']} / "
                      f"{b['first_layer']['count']}/{b['first_layer']['n']}"])
-    slopes = [f"{s['sizes_um'][0]:g} → {s['sizes_um'][1]:g} µm: {s['slope']:+.3f} / {t['slope']:+.3f}"
+    slopes = [f"{s['sizes_um'][0]:g} → {s['sizes_um'][1]:g} µm: {s['slope']:+.3f} / "
+              f"{t['slope']:+.3f}"
               for s, t in zip(old["size_effect"], new["size_effect"])]
     lines = ["Side by side on the same seeds (1/s, random field; mean ± 95 % t half-width; "
              f"`{new.get('command', 'python benchmarks/validate_boundary.py')}` and the runs "
@@ -483,7 +486,8 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
               f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
               f"(hosts: {', '.join(manifest['hosts']) or '?'}), code "
               f"{', '.join(manifest['commits']) or '?'}; that is {per_real:.0f} CPU-s per "
-              f"realization of all {len(grid.rates) * len(grid.sizes)} cells. Median CPU seconds per "
+              f"realization of all {len(grid.rates) * len(grid.sizes)} cells. Median CPU seconds "
+              "per "
               "task:", ""]
     L += cl.markdown_table(["rate"] + [cl.format_size(d) for d in grid.sizes],
                    [[cl.format_rate(r)] + [("–" if not math.isfinite(row[13]) else f"{row[13]:.1f}")
