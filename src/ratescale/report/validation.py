@@ -60,31 +60,8 @@ class ValidationOutput:
     completeness: dict
 
 
-def softening_ratios(store, table: dict) -> np.ndarray:
-    """:func:`~ratescale.report.claims.softening_ratio` of every finished row's curve."""
-    out = np.full(len(table["task_id"]), np.nan)
-    status = np.asarray(table["status"]).astype(str)
-    for row, (tid, state) in enumerate(zip(table["task_id"], status)):
-        if state != "done":
-            continue
-        with np.load(store.records_dir / f"{tid}.npz") as npz:
-            if "curve__strain" in npz.files and "curve__stress_pa" in npz.files:
-                out[row] = cl.softening_ratio(npz["curve__strain"], npz["curve__stress_pa"])
-    return out
-
-
 def _sha256(path: pathlib.Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _csv_text(header: list[str], rows: list[list]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow(["" if (isinstance(v, float) and not math.isfinite(v)) else
-                    (f"{v:.10g}" if isinstance(v, float) else v) for v in r])
-    return buf.getvalue()
 
 
 def _cell_rows(table, grid, softening) -> tuple[list[str], list[list]]:
@@ -116,21 +93,31 @@ def _cell_rows(table, grid, softening) -> tuple[list[str], list[list]]:
     return header, rows
 
 
-def _mean_curves(store, grid) -> str:
+def _curve_measures(store, table: dict, grid) -> tuple[np.ndarray, str]:
+    """One pass over every cell's curves (read, checksums verified, by the store): the
+    :func:`~ratescale.report.claims.softening_ratio` of each table row (NaN where none) and
+    the mean stress–strain curve of each cell as CSV text."""
     from ratescale.report.html import mean_curve
 
+    softening = np.full(len(table["task_id"]), np.nan)
+    realization = np.asarray(table["realization"])
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["rate_per_s", "size_m", "realizations", "strain", "stress_pa"])
-    for r in grid.rates:
-        for d in grid.sizes:
-            cs = [c for c in store.curves(float(d), float(r)) if "strain" in c]
+    for i, r in enumerate(grid.rates):
+        for j, d in enumerate(grid.sizes):
+            row_of = {int(realization[k]): k for k in grid.rows[i][j]}
+            cs = [c for c in store.curves(float(d), float(r))
+                  if "strain" in c and c["realization"] in row_of]
+            for c in cs:
+                softening[row_of[c["realization"]]] = cl.softening_ratio(c["strain"],
+                                                                         c["stress_pa"])
             if not cs:
                 continue
             e, s = mean_curve(cs)
             for a, b in zip(e, s):
                 w.writerow([f"{r:g}", f"{d:g}", len(cs), f"{a:.8g}", f"{b:.8g}"])
-    return buf.getvalue()
+    return softening, buf.getvalue()
 
 
 def _jsonable(value):
@@ -180,7 +167,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     progress : callable, optional
         ``progress(message)`` for each stage.
     """
-    from ratescale.campaign.store import open_store
+    from ratescale.campaign.store import open_store, table_to_csv
     from ratescale.report.html import write_report
 
     say = progress or (lambda message: None)
@@ -199,9 +186,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
     say("calibrating (mean-curve fit)")
     fit, fit_problem = _fit(store)
-    say("post-peak measures of every curve")
-    softening = softening_ratios(store, table)
     grid = cl.grid_of(table, spec.sizes, spec.rates)
+    say("post-peak measures and mean curves of every cell")
+    softening, mean_curves_csv = _curve_measures(store, table, grid)
 
     say("figures")
     drawn = []
@@ -244,8 +231,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
 
     say("reference data")
     header, rows = _cell_rows(table, grid, softening)
-    (data_dir / "cells.csv").write_text(_csv_text(header, rows), encoding="utf-8")
-    (data_dir / "mean_curves.csv").write_text(_mean_curves(store, grid), encoding="utf-8")
+    columns = {name: np.array([row[k] for row in rows]) for k, name in enumerate(header)}
+    (data_dir / "cells.csv").write_text(table_to_csv(columns), encoding="utf-8")
+    (data_dir / "mean_curves.csv").write_text(mean_curves_csv, encoding="utf-8")
     claims_doc = [{"claim": c.number, "statement": c.statement, "verdict": c.verdict,
                    "reason": c.reason, "rule": cl.RULES[c.number],
                    "values": _jsonable(c.values)} for c in measured]
