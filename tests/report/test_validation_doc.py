@@ -54,3 +54,46 @@ def test_validation_of_an_empty_store(tmp_path, capsys):
     text = doc.read_text()
     assert "**0 of 27 realizations finished**" in text
     assert text.count("**Verdict: not measurable yet**") == 10
+
+
+def test_code_changes_between_the_commits_of_a_store(tmp_path):
+    # Records of two commits are one simulation when the solver, specimen, field and seed
+    # sources agree; a change in how records are written does not split them, one in the
+    # solver does.
+    import subprocess
+
+    from ratescale.report.validation import _code_sentence, code_changes
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
+                              capture_output=True, text=True).stdout.strip()
+
+    git("init", "-q")
+    git("config", "user.email", "t@t")
+    git("config", "user.name", "t")
+    solver = tmp_path / "src/ratescale/discrete/newmark.py"
+    writer = tmp_path / "src/ratescale/campaign/tasks.py"
+    for path in (solver, writer):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("a = 1\n")
+    commits = []
+    for path in (None, writer, solver):
+        if path is not None:
+            path.write_text(path.read_text() + "b = 2\n")
+        git("add", "-A")
+        git("commit", "-q", "--allow-empty", "-m", "step")
+        commits.append(git("rev-parse", "--short=12", "HEAD"))
+    same = code_changes(commits[:2], tmp_path)
+    assert same == {"against": commits[0], "changes": [
+        {"commit": commits[1], "simulation": [], "record": ["src/ratescale/campaign/tasks.py"]}]}
+    sentence = _code_sentence({"records_per_commit": {commits[0]: 3, commits[1]: 1},
+                               "code_changes": same})
+    assert "is the same in all of them" in sentence and "tasks.py" in sentence
+    split = code_changes(commits, tmp_path)
+    assert split["changes"][1]["simulation"] == ["src/ratescale/discrete/newmark.py"]
+    assert "not one simulation" in _code_sentence({"records_per_commit": {},
+                                                   "code_changes": split})
+    # Nothing to compare, or nothing git can compare: said, not guessed.
+    assert code_changes(commits[:1], tmp_path) == {"unchecked": "one commit"}
+    assert "unchecked" in code_changes([commits[0], commits[1] + "-dirty"], tmp_path)
+    assert "unchecked" in code_changes([commits[0], "0" * 12], tmp_path)

@@ -309,6 +309,67 @@ def _crack_positions(table, grid) -> dict:
     return out
 
 
+#: The source that computes a record's numbers (specimen, field, solver, seeds), and the source
+#: that writes it (which summary scalars, how the curves are thinned). Records made by commits
+#: that agree on the first are one simulation, whatever else changed between them.
+SIMULATION_SOURCES = ("src/ratescale/discrete", "src/ratescale/meso", "src/ratescale/stats",
+                      "src/ratescale/campaign/seeds.py")
+RECORD_SOURCES = ("src/ratescale/campaign/tasks.py", "src/ratescale/report/localisation.py")
+
+
+def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
+    """What differs between the first of ``commits`` and each other one (``git diff``).
+
+    Returns ``{"against": first, "changes": [{"commit", "simulation": [files], "record":
+    [files]}]}``, or ``{"unchecked": reason}`` when there is nothing to compare or git cannot
+    (not a checkout, a commit unknown to it, a ``-dirty`` one).
+    """
+    import subprocess
+
+    commits = [c for c in commits if c]
+    if len(commits) < 2:
+        return {"unchecked": "one commit"}
+    if any(c.endswith("-dirty") for c in commits):
+        return {"unchecked": "a record was computed with uncommitted changes"}
+
+    def changed(a: str, b: str, paths) -> list[str]:
+        done = subprocess.run(["git", "-C", str(repository), "diff", "--name-only", a, b,
+                               "--", *paths], capture_output=True, text=True, timeout=30)
+        if done.returncode != 0:
+            lines = done.stderr.strip().splitlines()
+            raise OSError(lines[0] if lines else f"git diff {a} {b} failed")
+        return sorted(done.stdout.split())
+
+    first = commits[0]
+    try:
+        changes = [{"commit": c, "simulation": changed(first, c, SIMULATION_SOURCES),
+                    "record": changed(first, c, RECORD_SOURCES)} for c in commits[1:]]
+    except (OSError, subprocess.SubprocessError) as exc:
+        return {"unchecked": f"git: {exc}"}
+    return {"against": first, "changes": changes}
+
+
+def _code_sentence(manifest: dict) -> str:
+    """One sentence on whether the records' commits ran the same simulation."""
+    per = manifest.get("records_per_commit", {})
+    listed = ", ".join(f"{c} ({n} records)" for c, n in per.items()) or "?"
+    check = manifest.get("code_changes", {})
+    if "changes" not in check:
+        return f"Code: {listed}."
+    sim = sorted({f for ch in check["changes"] for f in ch["simulation"]})
+    rec = sorted({f for ch in check["changes"] for f in ch["record"]})
+    if sim:
+        what = ("the simulation differs between them, in " + ", ".join(f"`{f}`" for f in sim)
+                + ": the records are not one simulation")
+    else:
+        what = ("the simulation source (" + ", ".join(f"`{p}`" for p in SIMULATION_SOURCES)
+                + ") is the same in all of them")
+        if rec:
+            what += ("; what differs is how a record is written (" +
+                     ", ".join(f"`{f}`" for f in rec) + ")")
+    return f"Code: {listed}; {what} (`git diff`)."
+
+
 def _manifest(store, table, grid, state, data_dir, written) -> dict:
     from ratescale import __version__
     from ratescale.campaign.tasks import code_provenance
@@ -325,6 +386,11 @@ def _manifest(store, table, grid, state, data_dir, written) -> dict:
                           "wall_s_total": float(np.nansum(wall[sel]))})
     distinct = lambda key: sorted({str(v) for v in np.asarray(table.get(key, []))  # noqa: E731
                                    [done] if str(v)})
+    # the commits that computed the records, most records first
+    commit_of = np.asarray(table.get("commit", [""] * len(done))).astype(str)[done]
+    names, counts = np.unique(commit_of, return_counts=True)
+    per_commit = {str(names[k]): int(counts[k]) for k in np.argsort(-counts, kind="stable")
+                  if names[k]}
     return {
         "format": "ratescale-validation/1",
         "store": os.path.relpath(store.path, data_dir),
@@ -335,6 +401,8 @@ def _manifest(store, table, grid, state, data_dir, written) -> dict:
         "failed": int(state["failed"]),
         "expected": int(len(grid.rates) * len(grid.sizes) * state["expected"]),
         "commits": distinct("commit"),
+        "records_per_commit": per_commit,
+        "code_changes": code_changes(list(per_commit), _REPOSITORY),
         "cpu_models": distinct("cpu_model"),
         "hosts": distinct("host"),
         "cpu_s_total": float(np.nansum(cpu[done])),
@@ -387,8 +455,10 @@ _CONTEXT = {
 }
 
 
+#: The source checkout this module lives in (git history, benchmark results).
+_REPOSITORY = pathlib.Path(__file__).resolve().parents[3]
 #: The boundary-treatment study (``benchmarks/validate_boundary.py``), in a source checkout.
-BOUNDARY_RESULTS = (pathlib.Path(__file__).resolve().parents[3] / "benchmarks" / "results"
+BOUNDARY_RESULTS = (_REPOSITORY / "benchmarks" / "results"
                     / "validate_boundary.json")
 
 
@@ -472,11 +542,9 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
     per_real = manifest["cpu_s_total"] / max(n_done, 1) * len(grid.rates) * len(grid.sizes)
     L += ["", f"Cost so far: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
               f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
-              f"(hosts: {', '.join(manifest['hosts']) or '?'}), code "
-              f"{', '.join(manifest['commits']) or '?'}; that is {per_real:.0f} CPU-s per "
-              f"realization of all {len(grid.rates) * len(grid.sizes)} cells. Median CPU seconds "
-              "per "
-              "task:", ""]
+              f"(hosts: {', '.join(manifest['hosts']) or '?'}); that is {per_real:.0f} CPU-s per "
+              f"realization of all {len(grid.rates) * len(grid.sizes)} cells. "
+              f"{_code_sentence(manifest)} Median CPU seconds per task:", ""]
     L += cl.markdown_table(["rate"] + [cl.format_size(d) for d in grid.sizes],
                    [[cl.format_rate(r)] + [("–" if not math.isfinite(row[13]) else f"{row[13]:.1f}")
                                      for row in cell_rows if row[0] == r]
