@@ -40,9 +40,11 @@ def _inputs(mix: str, m: int, rng: np.random.Generator):
 
 
 def _parallel(law, strain, state):
+    # The raw kernel, as FacetLaw.evaluate calls it but without its thread policy (the
+    # crossover below measures where that policy should switch).
     return law_module._kernel(
         strain, state.e_n_max, state.e_t_max, state.omega, law.ft, law.Kt, law.n_t,
-        law.E0, law.alpha, law.eta, law.mu, law.psi0,
+        law.E0, law.alpha, law.eta, law.mu, law.psi0, law.elastic_ratio,
     )
 
 
@@ -50,8 +52,7 @@ def main() -> int:
     rng = np.random.default_rng(2024)
     max_threads = numba.config.NUMBA_NUM_THREADS
     rows = []
-    print(f"facet law, {N_FACETS} facets, ns per facet evaluation: median (best) of 15 calls;"
-          " machine shared with other jobs")
+    print(f"facet law, {N_FACETS} facets, ns per facet evaluation: median (best) of 15 calls")
     print(f"{'mix':10s} {'numpy':>16s} {'numba 1 thread':>16s} {'numba 2 threads':>16s}  damaging")
     for mix in ("elastic", "mixed", "softening"):
         law, strain, state = _inputs(mix, N_FACETS, rng)
@@ -97,7 +98,7 @@ def main() -> int:
 
     path = save("law", {"rows": rows, "crossover": crossover,
                         "parallel_min_facets": law_module.PARALLEL_MIN_FACETS,
-                        "note": "2-core machine shared with other jobs; medians"})
+                        "note": "medians; say in the docs whether the machine was idle"})
     print(f"\nwrote {path}")
     return 0
 
