@@ -57,7 +57,10 @@ def provenance() -> dict:
     command = " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, sys.argv[1:])])
     return {"command": command,
             "date": datetime.datetime.now(datetime.timezone.utc).date().isoformat(),
-            "machine": machine()}
+            "machine": machine(),
+            # 1-, 5- and 15-minute load averages when the result is written: on a 2-core
+            # machine a value near 2 or above means the timings were taken beside other work.
+            "load_average": [round(x, 2) for x in os.getloadavg()]}
 
 
 def save(name: str, payload: dict) -> pathlib.Path:

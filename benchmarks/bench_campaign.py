@@ -3,8 +3,8 @@
     python benchmarks/bench_campaign.py            # everything (runs campaigns/demo.toml: minutes)
     python benchmarks/bench_campaign.py --no-demo  # skip the demo campaign and the cost estimate
 
-Measured on the shared 2-core machine, under contention from other processes: medians, and the
-load average at the start is printed with the table. Writes ``benchmarks/results/campaign.json``.
+Medians; the load average at the start is printed with the table (and the one at the end is
+stored with the results). Writes ``benchmarks/results/campaign.json``.
 
 What is measured
 ----------------
@@ -12,7 +12,7 @@ What is measured
   result with the arrays of a real 50 µm result, checksums, atomic writes with fsync, log),
   from campaigns of null tasks: (wall(N) − wall(1)) / (N − 1), 1 worker.
 * ``task_s_50um``: median worker time of a real 50 µm simulation (rate 1e4 /s).
-* ``overhead_fraction``: driver_overhead_s / task_s_50um (the issue asks ≤ 2 %), and the
+* ``overhead_fraction``: driver_overhead_s / task_s_50um (target ≤ 2 %), and the
   end-to-end fraction (campaign wall − Σ task time) / Σ task time of a 1-worker campaign of
   real 50 µm tasks, which also carries the worker start-up (spawn, imports, numba cache load).
 * ``speedup_2_workers``: wall(1 worker) / wall(2 workers) for the same real 50 µm tasks; next
@@ -217,7 +217,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--tasks", type=int, default=8, help="real 50 µm tasks per run")
     args = parser.parse_args(argv)
     load = _load()
-    print(f"load average at start: {load} (2-core machine shared with other work)", flush=True)
+    print(f"load average at start: {load}", flush=True)
     results: dict = {"load_average_start": load}
     with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmpdir:
         tmp = pathlib.Path(tmpdir)

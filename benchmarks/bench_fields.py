@@ -4,7 +4,7 @@ Random facet centroids in a D × D × 10 µm box with the facet counts of the pa
 (spec §9: ≈ 450, 2000, 8200, 34000, 160000 facets for D = 50 … 800 µm). For each size: the
 median wall time of the basis (grid + 1-D eigen-decompositions + truncation), of the EOLE
 projection, of the transform, and of a whole ``sample`` call that builds its own basis.
-Target (issue 3): the 800 µm field in ≤ 5 s on the 2-core machine.
+Target: the 800 µm field in ≤ 5 s on the 2-core machine.
 
 Run: ``.venv/bin/python benchmarks/bench_fields.py`` → table + ``results/fields.json``.
 The script measures twice: with the BLAS threads of the calling environment, and in a child
@@ -107,7 +107,7 @@ def main() -> int:
     path = save(
         "fields",
         {
-            "note": "medians; 2-core machine shared with other engineers' tests (contention)",
+            "note": "medians",
             "rows": rows,
             "slope_sample_vs_facets_2d_200_800um": summary,
         },

@@ -1,11 +1,14 @@
 """Wall time of the calibration on a paper-sized synthetic table.
 
 5 sizes (50-800 um) x 10 rates (the paper's, 1 to 2e5 /s) x 70 realizations, sampled from an
-illustrative model with the statistics module. Times (medians, ``_common.median_time``):
+illustrative model with the statistics module. Wall times:
 
-* the mean-curve fit alone (the paper's procedure),
-* the maximum-likelihood fit without bootstrap,
-* one bootstrap resample (a run with B resamples costs about ML + B x this).
+* the mean-curve fit alone (the paper's procedure; median of 3),
+* the maximum-likelihood point fit (no uncertainty: ``bootstrap=0``, 2 Laplace draws, no
+  widening; median of 3),
+* the default ``FitOptions`` (ML, 20 bootstrap resamples, widened draws: what ``ratescale fit``
+  runs; one run),
+* ``bootstrap=0`` (ML, 200 draws of the observed-information uncertainty, widened; one run).
 
 The table also reports how well the fit recovers the generating model's mean and std curves.
 Run: ``.venv/bin/python benchmarks/bench_fit.py``.
@@ -45,35 +48,37 @@ def table(n=70, seed=1) -> cal.StrengthTable:
 def main() -> None:
     t = table()
     mean_only = cal.FitOptions(maximum_likelihood=False)
-    with_ml = cal.FitOptions(bootstrap=0)
-    with_boot = cal.FitOptions(bootstrap=2)
+    point_ml = cal.FitOptions(bootstrap=0, covariance_draws=2, widen=False)
+    laplace = cal.FitOptions(bootstrap=0)
     t_mean = median_time(lambda: cal.fit_table(t, mean_only), repeat=3, warmup=1)
-    t_ml = median_time(lambda: cal.fit_table(t, with_ml), repeat=3, warmup=0)
-    start = time.perf_counter()
-    res = cal.fit_table(t, with_boot, rng=np.random.default_rng(0))
-    t_boot2 = time.perf_counter() - start
-    per_boot = max((t_boot2 - t_ml) / 2, 0.0)
+    t_ml = median_time(lambda: cal.fit_table(t, point_ml, rng=np.random.default_rng(0)),
+                       repeat=3, warmup=0)
+
+    def once(options):
+        start = time.perf_counter()
+        result = cal.fit_table(t, options, rng=np.random.default_rng(0))
+        return result, time.perf_counter() - start
+
+    res, t_default = once(cal.FitOptions())
+    _, t_laplace = once(laplace)
     mean_err, std_err = [], []
     for rf in res.rate_fits:
         m, s = TRUTH.mean_std(rf.sizes, rf.rate)
         mean_err.append(np.max(np.abs(rf.model_mean - m) / rf.se))
         std_err.append(np.sqrt(np.mean(((rf.model_std - s) / s) ** 2)))
-    print("calibration, 5 sizes x 10 rates x 70 realizations (3500 rows); 2 shared cores, "
-          "timings under contention")
-    print(f"{'step':<38}{'median wall (s)':>16}")
-    print(f"{'mean-curve fit (paper)':<38}{t_mean:>16.2f}")
-    print(f"{'mean-curve + ML fit, no bootstrap':<38}{t_ml:>16.2f}")
-    print(f"{'one bootstrap resample (ML refit)':<38}{per_boot:>16.2f}")
-    print(f"{'default (ML + 20 resamples), estimate':<38}{t_ml + 20 * per_boot:>16.1f}")
+    print("calibration, 5 sizes x 10 rates x 70 realizations (3500 rows)")
+    print(f"{'step':<46}{'wall (s)':>10}")
+    print(f"{'mean-curve fit (paper), median of 3':<46}{t_mean:>10.2f}")
+    print(f"{'ML point fit, median of 3':<46}{t_ml:>10.2f}")
+    print(f"{'defaults: ML + 20 bootstrap resamples, widened':<46}{t_default:>10.1f}")
+    print(f"{'bootstrap 0: ML + 200 Laplace draws, widened':<46}{t_laplace:>10.1f}")
     print("\nrecovery of the generating model, per rate:")
     print(f"{'rate (1/s)':>10} {'max |mean err|/SE':>18} {'RMS rel err std':>16}  fixed")
     for rf, me, se in zip(res.rate_fits, mean_err, std_err):
         print(f"{rf.rate:>10g} {me:>18.2f} {se:>16.1%}  {', '.join(sorted(rf.fixed))}")
     path = save("fit", {"rows": len(t), "sizes": len(SIZES), "rates": len(RATES),
-                        "mean_fit_s": t_mean, "mean_and_ml_fit_s": t_ml,
-                        "per_bootstrap_resample_s": per_boot,
-                        "default_estimate_s": t_ml + 20 * per_boot,
-                        "note": "2 shared cores, under contention",
+                        "mean_fit_s": t_mean, "ml_point_fit_s": t_ml,
+                        "default_fit_s": t_default, "laplace_fit_s": t_laplace,
                         "max_mean_error_over_se": [float(x) for x in mean_err],
                         "std_rms_relative_error": [float(x) for x in std_err]})
     print(f"\nwrote {path}")

@@ -12,6 +12,7 @@ Prints a table, the log-log slope of time against bodies, and writes
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -69,13 +70,13 @@ def main(argv: list[str]) -> int:
     slope_large = float(np.polyfit(b[-3:], s[-3:], 1)[0]) if len(rows) >= 3 else slope_all
     print(f"log-log slope of time vs bodies: {slope_all:.2f} (all sizes), "
           f"{slope_large:.2f} (three largest)")
-    print(f"import baseline RSS {base / 1e6:.0f} MB; machine shared with other jobs "
-          f"(timings under contention), {time.strftime('%Y-%m-%d %H:%M')}")
+    print(f"import baseline RSS {base / 1e6:.0f} MB; load average {os.getloadavg()[0]:.2f}, "
+          f"{time.strftime('%Y-%m-%d %H:%M')}")
     path = save("geometry", {"l_min_um": 6, "thickness_um": 10, "rows": rows,
                              "import_rss_bytes": base, "slope_all": slope_all,
                              "slope_three_largest": slope_large,
                              "targets": {"800um_time_s": 20, "800um_peak_bytes": 2e9},
-                             "note": "2 shared cores; medians under contention"})
+                             "note": "medians"})
     print(f"wrote {path}")
     return 0
 

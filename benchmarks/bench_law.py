@@ -1,7 +1,7 @@
 """Facet law: nanoseconds per facet evaluation, numpy reference versus the numba kernel.
 
 Run: ``.venv/bin/python benchmarks/bench_law.py``. Writes ``benchmarks/results/law.json``.
-Target (issue 4): ≤ 50 ns per facet evaluation with 2×10⁵ facets.
+Target: ≤ 50 ns per facet evaluation with 2×10⁵ facets.
 
 Three strain mixes, because the kernel skips exp/pow on the elastic branch:
 ``elastic`` (virgin facets below the strength), ``mixed`` (random strains, about a quarter of

@@ -1,4 +1,4 @@
-"""Benchmark of the weakest-link statistics (issue 2 targets: ≤ 5 ms per point, ≤ 1 s per
+"""Benchmark of the weakest-link statistics (targets: ≤ 5 ms per point, ≤ 1 s per
 200-size curve).
 
 Cold = fresh distribution objects and an empty graft-root cache (what an optimiser that
@@ -58,7 +58,7 @@ def main() -> int:
     print(f"{'case':<48} {'cold [ms]':>10} {'warm [ms]':>10}")
     for r in rows:
         print(f"{r['case']:<48} {r['cold_s'] * 1e3:10.3f} {r['warm_s'] * 1e3:10.3f}")
-    out = save("stats", {"note": "medians of 7 runs, shared 2-core machine (contention)",
+    out = save("stats", {"note": "medians of 7 runs",
                          "targets": {"point_s": 5e-3, "curve_200_s": 1.0}, "rows": rows})
     print(f"wrote {out}")
     return 0

@@ -144,20 +144,21 @@ def test_bad_size_in_realization():
 
 # -- elastic constants of real Voronoi specimens (slow) ----------------------------------------
 
-def _static_moduli(D, seed):
-    """Static uniaxial tension: nominal E (reaction), interior-gauge E, ν."""
+def _static_moduli(D, seed, bodies="nuclei", with_meso=False):
+    """Static uniaxial tension with clamped grips on ``bodies`` (see ``loading``): nominal E
+    (reaction), interior-gauge E, ν (and the mesostructure with ``with_meso``)."""
     import scipy.sparse as sp
 
     from ratescale.discrete import assemble, kinematics as kin
     from ratescale.discrete.linsolve import factorize
-    from ratescale.discrete.simulate import loading
+    from ratescale.discrete.simulate import gripped_bodies, loading
     from ratescale.meso.geometry import generate
 
     meso = generate((D, D, 10e-6), 6e-6, np.random.default_rng(seed))
     B = kin.strain_operator(meso)
     Dm = np.array([530e9, 0.17 * 530e9, 0.17 * 530e9])
     K = assemble.stiffness_matrix(B, assemble.stiffness_weights(meso, Dm))
-    dofs, vel = loading(meso, 1.0)
+    dofs, vel = loading(meso, 1.0, bodies=bodies)
     eps = 1e-4
     up = np.zeros(K.shape[0])
     up[dofs] = vel * eps
@@ -169,14 +170,15 @@ def _static_moduli(D, seed):
     u[free] = factorize(sp.csc_matrix(A)).solve(-(K @ up)[free])
     f = K @ u
     area = meso.size[1] * meso.size[2]
-    n_lo, n_hi = len(meso.on_face["x1_min"]), len(meso.on_face["x1_max"])
+    n_lo, n_hi = (len(g) for g in gripped_bodies(meso, bodies))
     E_nom = np.sum(f[dofs[n_lo:n_lo + n_hi]]) / area / eps  # u1 reactions of the x1 = D face
     U = u.reshape(-1, 6)
     x = meso.nuclei
     inner = np.all((x[:, :2] > 0.25 * D) & (x[:, :2] < 0.75 * D), axis=1)
     e11 = np.polyfit(x[inner, 0], U[inner, 0], 1)[0]
     e22 = np.polyfit(x[inner, 1], U[inner, 1], 1)[0]
-    return E_nom, E_nom * eps / e11, -e22 / e11
+    moduli = (E_nom, E_nom * eps / e11, -e22 / e11)
+    return (*moduli, meso) if with_meso else moduli
 
 
 def test_voronoi_elastic_constants():
@@ -199,6 +201,35 @@ def test_voronoi_nominal_and_gauge_modulus_agree():
     for D, seed in ((100e-6, 1), (200e-6, 3)):
         E_nom, E_gauge, _ = _static_moduli(D, seed)
         assert E_nom == pytest.approx(E_gauge, rel=0.03)
+
+
+def _grip_depth(meso, bodies):
+    """How far the gripped cells reach into the specimen from x1 = 0 and from x1 = D [m]."""
+    from ratescale.discrete.simulate import gripped_bodies
+
+    c = meso.cells
+    depth = []
+    for side, group in zip((0, 1), gripped_bodies(meso, bodies)):
+        x1 = []
+        for k in group:
+            for f in c["cell_faces"][c["cell_offsets"][k]:c["cell_offsets"][k + 1]]:
+                ids = c["face_vertices"][c["face_offsets"][f]:c["face_offsets"][f + 1]]
+                x1.append(c["vertices"][ids, 0])
+        x1 = np.concatenate(x1)
+        depth.append(x1.max() if side == 0 else meso.size[0] - x1.min())
+    return depth
+
+
+def test_gripped_cells_stiffen_the_nominal_modulus_by_at_most_their_depth():
+    # With every cell touching a loaded face gripped (the default), those cells move rigidly
+    # with the plates: u/D spreads the plate displacement over D although only the part between
+    # the gripped layers deforms, so E_nom ≥ E_gauge, by at most D / (D − a0 − aD) with a the
+    # reach of the gripped cells. The interior gauge (middle half) scatters by ~1 % (the
+    # on-face-nuclei grips above, where the ratio is 1 in the mean: 0.99–1.01 on these seeds).
+    for D, seed in ((100e-6, 1), (200e-6, 3)):
+        E_nom, E_gauge, _, meso = _static_moduli(D, seed, bodies="cells", with_meso=True)
+        a0, aD = _grip_depth(meso, "cells")
+        assert 0.99 <= E_nom / E_gauge <= D / (D - a0 - aD) + 0.01
 
 
 def test_clamped_grip_adds_the_rotations_of_the_loaded_nuclei():
