@@ -71,3 +71,36 @@ def test_document_numbers_come_from_the_records(store, manifest):
     for c in claims:
         section = text.split(f"## Claim {c['claim']}\n")[1].split("\n## ")[0]
         assert f"**Verdict: {c['verdict']}**" in section, c["claim"]
+
+
+def test_the_shipped_data_stays_within_its_budget_at_the_full_grid(store, manifest):
+    # The reference data lives in git (≤ 50 MB). Only realization 0 of a cell keeps its fields
+    # (keep_fields = "first"); the others are alike in size. So the full grid's size is what
+    # is there plus, per cell, the mean size of its other records times the realizations
+    # still missing (a cell without such records counts at the largest cell mean).
+    import subprocess
+
+    listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard",
+                             "--", str(PAPER)], capture_output=True, text=True)
+    if listed.returncode != 0:
+        pytest.skip("not a git checkout")
+    files = [ROOT / name for name in listed.stdout.split()]
+    now = sum(f.stat().st_size for f in files if f.is_file())
+    per_cell, missing = {}, {}
+    for f in (PAPER / "store" / "records").glob("*.json"):
+        cell, realization = f.stem.rsplit("-", 1)
+        if realization == "n00000":
+            continue
+        size = f.stat().st_size + f.with_suffix(".npz").stat().st_size
+        per_cell.setdefault(cell, []).append(size)
+    realizations = manifest["spec"]["realizations"]
+    largest = max(np.mean(v) for v in per_cell.values())
+    cells = {f"d{i:02d}-r{j:02d}" for i in range(len(manifest["spec"]["sizes_m"]))
+             for j in range(len(manifest["spec"]["rates_per_s"]))}
+    for cell in cells:
+        sizes = per_cell.get(cell, [])
+        done = len(sizes) + (PAPER / "store" / "records" / f"{cell}-n00000.json").is_file()
+        missing[cell] = (realizations - done) * (np.mean(sizes) if sizes else largest)
+    projected = now + sum(missing.values())
+    assert now <= 50e6, f"validation/paper holds {now / 1e6:.0f} MB"
+    assert projected <= 50e6, f"the full grid would ship {projected / 1e6:.0f} MB"
