@@ -1,7 +1,7 @@
-"""Campaign machinery: per-task overhead, 1 vs 2 workers, demo wall time, paper-grid cost.
+"""Campaign machinery: per-task overhead, 1 vs 2 workers, demo wall time.
 
     python benchmarks/bench_campaign.py            # everything (runs campaigns/demo.toml: minutes)
-    python benchmarks/bench_campaign.py --no-demo  # skip the demo campaign and the cost estimate
+    python benchmarks/bench_campaign.py --no-demo  # skip the demo campaign
 
 Medians; the load average at the start is printed with the table (and the one at the end is
 stored with the results). Writes ``benchmarks/results/campaign.json``.
@@ -20,10 +20,9 @@ What is measured
   started by hand (``raw_two_process_ratio``): on a machine shared with other work the last one
   is the ceiling, and the pool's ratio is judged against it.
 * ``demo_wall_s``: ``campaigns/demo.toml`` with 2 workers, from an empty store.
-* ``paper_core_hours``: Σ over the paper grid of 70 × the per-(size, rate) median task CPU
-  time, measured on the demo sizes (demo store) and extrapolated to the larger sizes with a
-  power law in the number of bodies per rate (bodies ∝ D² beyond the measured sizes); rates
-  between the measured ones interpolated in log–log, rates beyond them held at the end value.
+
+The cost of the paper grid is measured, not extrapolated: ``benchmarks/bench_paper_grid.py``
+(one realization per cell) or the grid's own store (``docs/campaign.md``).
 """
 
 from __future__ import annotations
@@ -171,46 +170,6 @@ def measure_driver_overhead(tmp: pathlib.Path, shapes: dict, n_tasks: int, repea
     return statistics.median(per_task)
 
 
-def paper_cost(store_path: pathlib.Path) -> dict:
-    """Core-hour estimate of the paper grid from the per-(size, rate) task times of a store."""
-    paper = load_spec(ROOT / "campaigns" / "paper.toml")
-    table = open_store(store_path).table()
-    ok = table["status"] == "done"
-    sizes = sorted(set(table["size_m"][ok].tolist()))
-    rates = sorted(set(table["rate_per_s"][ok].tolist()))
-    median = {}
-    bodies = {}
-    for s in sizes:
-        for r in rates:
-            sel = ok & (table["size_m"] == s) & (table["rate_per_s"] == r)
-            # CPU time: what a core-hour estimate needs, and robust to other load.
-            median[s, r] = float(np.median(table["task_cpu_s"][sel]))
-        sel = ok & (table["size_m"] == s)
-        bodies[s] = float(np.median(table["n_bodies"][sel])) if "n_bodies" in table else s**2
-    # Cost at each measured rate as a power law in the number of bodies (fit on the sizes).
-    logb = np.log([bodies[s] for s in sizes])
-    exponents, cost = {}, {}
-    for r in rates:
-        slope, icpt = np.polyfit(logb, np.log([median[s, r] for s in sizes]), 1)
-        exponents[r] = float(slope)
-        for s in paper.sizes:
-            # Bodies of unmeasured sizes scale as D² (a slab of fixed thickness).
-            b = bodies.get(s, bodies[sizes[-1]] * (s / sizes[-1]) ** 2)
-            cost[s, r] = float(np.exp(icpt + slope * np.log(b))) if s not in sizes else median[s, r]
-    total_s = 0.0
-    per_size = {}
-    for s in paper.sizes:
-        row = [float(np.exp(np.interp(np.log(q), np.log(rates), np.log([cost[s, r] for r in rates]))))
-               for q in paper.rates]
-        per_size[f"{s * 1e6:g}um"] = {"mean_task_s": float(np.mean(row)),
-                                     "core_hours": paper.realizations * sum(row) / 3600}
-        total_s += paper.realizations * sum(row)
-    return {"measured_median_task_cpu_s": {f"{s * 1e6:g}um@{r:g}": v for (s, r), v in median.items()},
-            "bodies": {f"{s * 1e6:g}um": b for s, b in bodies.items()},
-            "cost_exponent_in_bodies": {f"{r:g}": e for r, e in exponents.items()},
-            "per_size": per_size, "core_hours": total_s / 3600}
-
-
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-demo", action="store_true", help="skip the demo campaign")
@@ -256,9 +215,8 @@ def main(argv: list[str]) -> int:
             start = time.perf_counter()
             report = run_campaign(demo, workers=2, progress=False)
             wall = time.perf_counter() - start
-            cost = paper_cost(tmp / "demo")
             results.update({"demo_wall_s": wall, "demo_tasks": report.ran,
-                            "demo_failed": report.failed, "paper_cost": cost})
+                            "demo_failed": report.failed})
             print(f"| campaigns/demo.toml, 2 workers ({report.ran} tasks, {report.failed} "
                   f"failed) | {wall:.0f} s |")
             table = open_store(tmp / "demo").table()
@@ -266,14 +224,6 @@ def main(argv: list[str]) -> int:
             results["demo_cpu_s"] = cpu
             print(f"| demo: Σ worker CPU time → ideal 2-core wall | {cpu:.0f} core-s → "
                   f"{cpu / 2:.0f} s |")
-            for key, value in cost["measured_median_task_cpu_s"].items():
-                print(f"| median task CPU, {key} /s | {value:.1f} s |")
-            for r, e in cost["cost_exponent_in_bodies"].items():
-                print(f"| cost ∝ bodies^k at {r} /s: k | {e:.2f} |")
-            for size, row in cost["per_size"].items():
-                print(f"| paper grid, {size}: mean task {row['mean_task_s']:.1f} s | "
-                      f"{row['core_hours']:.1f} core-h |")
-            print(f"| paper grid (3500 tasks), estimate | {cost['core_hours']:.0f} core-hours |")
     path = save("campaign", results)
     print(f"\nwrote {path}")
     return 0
