@@ -32,8 +32,13 @@ def test_validation_of_a_partial_store(tmp_path, capsys):
     # Every claim has a verdict line; the figures it links exist.
     for k in range(1, 11):
         assert f"## Claim {k}" in text
-    for name in ("fig7_mean_size_effect.png", "fig10_std_size_effect.png", "size_exponents.png"):
+    for name in ("fig7_mean_size_effect.png", "fig10_std_size_effect.png", "size_exponents.png",
+                 "fig10_std_ml_fit.png"):
         assert (figs / name).is_file() and f"figs/{name}" in text
+    # The shipped model is the paper's mean-curve fit; the ML fit only adds claim 8's curves.
+    model = json.loads((data / "model.json").read_text())
+    assert model["fit"]["model_parameters_from"] == "mean" and "uncertainty" not in model
+    assert "calibrated by maximum likelihood over every realization" in text
     manifest = json.loads((data / "manifest.json").read_text())
     counts = {(c["rate_per_s"], c["size_m"]): c["count"] for c in manifest["cells"]}
     assert counts[(1e5, 200e-6)] == 0 and counts[(1.0, 50e-6)] == 6
@@ -85,7 +90,8 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
         commits.append(git("rev-parse", "--short=12", "HEAD"))
     same = code_changes(commits[:2], tmp_path)
     assert same == {"against": commits[0], "changes": [
-        {"commit": commits[1], "simulation": [], "record": ["src/ratescale/campaign/tasks.py"]}]}
+        {"commit": commits[1], "simulation": [], "record": ["src/ratescale/campaign/tasks.py"],
+         "documentation": []}]}
     sentence = _code_sentence({"records_per_commit": {commits[0]: 3, commits[1]: 1},
                                "code_changes": same})
     assert "is the same in all of them" in sentence and "tasks.py" in sentence
@@ -93,7 +99,28 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     assert split["changes"][1]["simulation"] == ["src/ratescale/discrete/newmark.py"]
     assert "not one simulation" in _code_sentence({"records_per_commit": {},
                                                    "code_changes": split})
+    # A docstring, a comment and a blank line change no syntax tree: documentation only.
+    solver.write_text('"""The solver."""\n\n# why\na = 1\nb = 2\n')
+    git("commit", "-q", "-am", "docs")
+    documented = code_changes([commits[2], git("rev-parse", "--short=12", "HEAD")], tmp_path)
+    assert documented["changes"][0]["simulation"] == []
+    assert documented["changes"][0]["documentation"] == ["src/ratescale/discrete/newmark.py"]
+    assert "docstrings and comments only" in _code_sentence({"records_per_commit": {},
+                                                             "code_changes": documented})
     # Nothing to compare, or nothing git can compare: said, not guessed.
     assert code_changes(commits[:1], tmp_path) == {"unchecked": "one commit"}
     assert "unchecked" in code_changes([commits[0], commits[1] + "-dirty"], tmp_path)
     assert "unchecked" in code_changes([commits[0], "0" * 12], tmp_path)
+
+
+def test_ml_std_errors_are_in_units_of_the_sample_std_standard_error():
+    """(ML std − sample std) / SE with SE = s/√(2(n−1)), the normal-theory standard error of a
+    sample std: a prediction 2 SE above reads +2, one equal to the sample std reads 0."""
+    from ratescale.report.claims import _ml_std_errors
+
+    s, n = 10e6, 9
+    se = s / np.sqrt(2 * (n - 1))
+    report = {"rates": [{"points": [{"std_pa": s, "std_se_pa": se, "count": n}] * 2}],
+              "maximum_likelihood": {"agreement": [{"predicted_std_pa": [s + 2 * se, s]}]}}
+    np.testing.assert_allclose(_ml_std_errors(report), [2.0, 0.0], atol=1e-12)
+    assert _ml_std_errors({"rates": []}).size == 0

@@ -154,7 +154,8 @@ def register(app: typer.Typer) -> None:
         """The paper's claims measured on a campaign store: document, figures, reference data.
 
         Reads the store only (no simulation): calibrates the model with the paper's mean-curve
-        fit, draws the figures, gives every claim its numbers, 95 % intervals and a verdict,
+        fit (the shipped model) and by maximum likelihood (claim 8's fitted std curves), draws
+        the figures, gives every claim its numbers, 95 % intervals and a verdict,
         and names the cells that are missing or have fewer than 30 realizations.
         """
         import time

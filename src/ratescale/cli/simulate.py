@@ -3,7 +3,8 @@
 ::
 
     ratescale simulate --size 100um --rate 1e4 --seed 7 [--material FILE] [--out DIR]
-                       [--json] [--check-dt] [--uniform-field]
+                       [--json] [--check-dt] [--uniform-field] [--threads 1]
+                       [--integrator auto|implicit|explicit]
 
 Prints σ_N, strain at peak, modulus, bodies, facets, steps, wall time (or one JSON object with
 ``--json``). ``--out DIR`` writes ``curve.csv``, ``stress_strain.png``, ``damage_midplane.png``,
@@ -33,8 +34,8 @@ def simulate_cmd(
     dt_scale: float = typer.Option(1.0, "--dt-scale", help="Multiplies the automatic time step."),
     threads: int = typer.Option(1, "--threads",
                                 help="Threads of the sparse solver and the facet pass (1: one "
-                                     "core, as campaigns run; 2 made an 800 µm quasi-static run "
-                                     "1.4x faster on a 2-core machine, 698 -> 490 s)."),
+                                     "core, as campaigns run; a large run alone on the machine "
+                                     "may take more)."),
     integrator: str = typer.Option(
         "auto", "--integrator",
         help="Time integration: auto (explicit central differences from ~640/s on; below, "

@@ -67,8 +67,8 @@ class SolverOptions:
         Threads of the sparse factorisation and solves (MKL/OpenMP, CHOLMOD's BLAS) and of the
         fused facet pass inside the run; numpy's own BLAS stays at one thread (its idle threads
         would spin beside the solver's). 0 leaves every pool as it is. Campaigns run one
-        realization per core with 1; a single large run on an idle 2-core machine gains from 2
-        (800 µm, 1/s: 490 s with 2, 698 s with 1; ``docs/solver.md``, "Performance").
+        realization per core with 1; a single large run alone on the machine may take 2
+        (``docs/decisions/solver.md``, "Threads").
     start : str
         Where the iterations of a step start: ``"extrapolate"`` (u_n plus the last increment
         scaled to Δt) or ``"predictor"`` (the Newmark predictor ũ).

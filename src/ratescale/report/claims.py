@@ -700,6 +700,17 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
             lines += ["", f"Model against simulation: (predicted − simulated std) / SE of the "
                           f"simulated std, over {errs.size} cells: median |error| "
                           f"{np.median(np.abs(errs)):.2f} SE, {share:.0%} within 2 SE."]
+        ml_errs = _ml_std_errors(fit_report)
+        if ml_errs.size:
+            lines += ["", "The same model calibrated by maximum likelihood over every "
+                          "realization (the default of `ratescale fit`), whose std curves are "
+                          "fitted rather than predicted, since that fit uses the spread of the "
+                          f"realizations: median |error| {np.median(np.abs(ml_errs)):.2f} SE, "
+                          f"{np.mean(np.abs(ml_errs) <= 2):.0%} of {ml_errs.size} cells within "
+                          "2 SE. The mean curve alone leaves the std parameter δ and its rate "
+                          "function q weakly determined (the fit report's q); the spread "
+                          "determines them. The verdict follows the paper's method, the "
+                          "prediction from the mean fit."]
     if not np.isfinite(lo[ok]).all():
         lines += ["", "An interval of “–” had fewer than half its bootstrap replicates usable "
                       "(cells too thin for a std)."]
@@ -707,6 +718,18 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
               f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
     return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
                  tuple(lines), {"slope": slope, "ci": (lo, hi)})
+
+
+def _ml_std_errors(fit_report: dict) -> np.ndarray:
+    """(ML std − simulated std) / SE of the simulated std per cell, from the fit report's
+    maximum-likelihood agreement (empty when the report has none)."""
+    ml = fit_report.get("maximum_likelihood") or {}
+    errors = []
+    for agreement, rate in zip(ml.get("agreement", ()), fit_report["rates"]):
+        for predicted, point in zip(agreement["predicted_std_pa"], rate["points"]):
+            errors.append((predicted - point["std_pa"]) / point["std_se_pa"])
+    errors = np.array(errors, dtype=float)
+    return errors[np.isfinite(errors)]
 
 
 def _ratio_claim(number, statement, grid, stat, stat_b, what, above: bool) -> Claim:

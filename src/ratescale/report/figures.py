@@ -245,12 +245,13 @@ def rve_statistics(rates, m, p_gr, mu, delta, path, held=None) -> pathlib.Path:
 
 
 def std_size_effect(sizes, rates, std, path, model_sizes=None, model_std=None,
-                    weibull=None, high_rate=None) -> pathlib.Path:
-    """Fig. 10: simulated std vs size per rate, the predicted curves and the asymptotes.
+                    weibull=None, high_rate=None, title=None) -> pathlib.Path:
+    """Fig. 10: simulated std vs size per rate, the model's curves and the asymptotes.
 
     Parameters
     ----------
-    std : (R, S) Pa; model_std : (R, k) Pa (predicted, not fitted)
+    std : (R, S) Pa; model_std : (R, k) Pa (by default predicted from the mean fits, not
+        fitted; ``title`` says otherwise when they are)
     weibull : (k,) Pa, optional -- Eq. (26) asymptote at the lowest rate
     high_rate : dict rate -> (k,) Pa, optional -- Eq. (27) at rates with l0 -> inf
     """
@@ -275,7 +276,7 @@ def std_size_effect(sizes, rates, std, path, model_sizes=None, model_std=None,
     ax.set_ylabel("std of nominal strength δ_N (MPa)")
     ax.grid(alpha=0.3, which="major")
     ax.legend(fontsize=7, ncol=2)
-    ax.set_title("Std size effect: simulations and PREDICTED curves (Eq. 10) (Fig. 10)",
+    ax.set_title(title or "Std size effect: simulations and PREDICTED curves (Eq. 10) (Fig. 10)",
                  fontsize=10)
     return _save(fig, path)
 

@@ -4,9 +4,11 @@
 without simulating anything
 
 * calibrates the model on it (the paper's mean-curve fit, :func:`ratescale.stats.calibrate.
-  fit_table`);
-* draws the report's figures (:func:`ratescale.report.html.write_report`) and two more (the
-  size-effect exponents against rate, the main-crack positions);
+  fit_table`, which is the shipped model; then a maximum-likelihood point fit over every
+  realization, whose std curves claim 8 shows beside the mean fit's predicted ones);
+* draws the report's figures (:func:`ratescale.report.html.write_report`) and three more (the
+  size-effect exponents against rate, the main-crack positions, Fig. 10 with the
+  maximum-likelihood curves);
 * measures every claim (:func:`ratescale.report.claims.measure_claims`);
 * writes the reference data beside the store (``cells.csv``, ``mean_curves.csv``, ``model.json``,
   ``fit_report.md``/``.json``, ``claims.json`` and ``manifest.json`` with the checksums of all
@@ -28,6 +30,7 @@ import os
 import pathlib
 import shutil
 import tempfile
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -40,6 +43,8 @@ from ratescale.report import figures
 REPORT_FIGURES = ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig6_damage_final.png",
                   "localisation.png", "fig7_mean_size_effect.png", "fig8_rve_size.png",
                   "fig9_rve_statistics.png", "fig10_std_size_effect.png", "rate_effect.png")
+#: Claim 8's second figure: the std curves of the maximum-likelihood fit.
+ML_STD_FIGURE = "fig10_std_ml_fit.png"
 #: Files written beside the store, covered by the manifest's checksums.
 DATA_FILES = ("cells.csv", "mean_curves.csv", "model.json", "fit_report.md", "fit_report.json",
               "claims.json")
@@ -135,8 +140,14 @@ def _jsonable(value):
 
 
 def _fit(store):
-    """The paper's mean-curve fit of the store's strengths (None with the reason when the
-    store cannot be fitted yet)."""
+    """The paper's mean-curve fit of the store's strengths, followed by the maximum-likelihood
+    fit over every realization (the project's default calibration: it uses the spread of the
+    realizations as data); None with the reason when the store cannot be fitted yet.
+
+    The maximum-likelihood part is a point estimate: one bootstrap replicate (the least the
+    fit takes) and no widening, because only its std curves enter the report, not its
+    intervals; the 20 replicates of ``ratescale fit`` would take ~1.5 min more.
+    """
     from ratescale.errors import InputError
     from ratescale.stats import calibrate as cal
 
@@ -144,10 +155,38 @@ def _fit(store):
         strengths = cal.table_from_store(store)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=False,
+            return cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=True,
+                                                           bootstrap=1, widen=False,
                                                            skip_incomplete=True)), None
     except InputError as err:
         return None, str(err)
+
+
+def _ml_std_figure(store, fit, path) -> None:
+    """Fig. 10 with the std curves of the maximum-likelihood parameters (fitted, not
+    predicted: that fit uses the spread of the realizations)."""
+    from ratescale.stats import calibrate as cal
+
+    summary = cal.summarise(cal.table_from_store(store))
+    sizes = np.geomspace(summary.sizes.min() / 1.5, summary.sizes.max() * 1.5, 60)
+    curves = _ml_std_curves(fit, sizes)
+    # Rows of the fit are its rates; the summary may hold rates the fit skipped (thin cells).
+    rows = [int(np.flatnonzero(np.isclose(fit.rates, r))[0]) if np.isclose(fit.rates, r).any()
+            else None for r in summary.rates]
+    model = np.array([curves[k] if k is not None else np.full(sizes.size, np.nan)
+                      for k in rows])
+    figures.std_size_effect(summary.sizes, summary.rates, summary.std, path, sizes, model,
+                            title="Std size effect: simulations and the maximum-likelihood "
+                                  "fit's curves (Eq. 10)")
+
+
+def _ml_std_curves(fit, sizes):
+    """Std of σ_N [Pa] (R, k) of the maximum-likelihood parameters at ``sizes`` [m]."""
+    from ratescale.stats import likelihood as lk
+
+    l0s = fit.ml.params[0].l0
+    return np.array([lk.moments(sizes, p, l0s, fit.options.bundle_count)[1]
+                     for p in fit.ml.params])
 
 
 def write_validation(store_path, document="docs/validation.md", figures_dir="docs/validation",
@@ -184,8 +223,11 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     table = store.table()
     n_done = int(np.sum(np.asarray(table["status"]).astype(str) == "done"))
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
-    say("calibrating (mean-curve fit)")
+    say("calibrating (mean-curve fit, then maximum likelihood)")
     fit, fit_problem = _fit(store)
+    # The shipped model and fit report are the paper's mean-curve fit; the ML fit only adds
+    # its std curves to claim 8 (fit_report's "maximum_likelihood" entry) and a figure.
+    mean_fit = dataclasses.replace(fit, ml=None) if fit is not None else None
     grid = cl.grid_of(table, spec.sizes, spec.rates)
     say("post-peak measures and mean curves of every cell")
     softening, mean_curves_csv = _curve_measures(store, table, grid)
@@ -193,7 +235,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     say("figures")
     drawn = []
     # Files of an earlier run that this one may not write again (no fit, no fields yet).
-    for name in REPORT_FIGURES + ("size_exponents.png", "crack_positions.png"):
+    for name in REPORT_FIGURES + ("size_exponents.png", "crack_positions.png", ML_STD_FIGURE):
         (figures_dir / name).unlink(missing_ok=True)
     for name in DATA_FILES:
         (data_dir / name).unlink(missing_ok=True)
@@ -201,7 +243,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if n_done:
-                write_report(store, model=fit, out_dir=tmp)
+                write_report(store, model=mean_fit, out_dir=tmp)
         for name in REPORT_FIGURES:
             if (pathlib.Path(tmp) / name).is_file():
                 shutil.copyfile(pathlib.Path(tmp) / name, figures_dir / name)
@@ -210,7 +252,10 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
             if (pathlib.Path(tmp) / name).is_file():
                 shutil.copyfile(pathlib.Path(tmp) / name, data_dir / name)
     fit_report = fit.report_dict() if fit is not None else None
-    model = fit.model_dict() if fit is not None else None
+    model = mean_fit.model_dict() if fit is not None else None
+    if fit is not None and fit.ml is not None and n_done:
+        _ml_std_figure(store, fit, figures_dir / ML_STD_FIGURE)
+        drawn.append(ML_STD_FIGURE)
 
     say("claims")
     measured = cl.measure_claims(table, softening, fit_report, model, field_size=FIG6_SIZE,
@@ -317,14 +362,50 @@ SIMULATION_SOURCES = ("src/ratescale/discrete", "src/ratescale/meso", "src/rates
 RECORD_SOURCES = ("src/ratescale/campaign/tasks.py", "src/ratescale/report/localisation.py")
 
 
+def _code_without_docs(source: str) -> str | None:
+    """The syntax tree of Python ``source`` without its docstrings, as text (comments are not
+    in the tree); None when it does not parse."""
+    import ast
+
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return None
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False)
+
+
 def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
     """What differs between the first of ``commits`` and each other one (``git diff``).
 
     Returns ``{"against": first, "changes": [{"commit", "simulation": [files], "record":
-    [files]}]}``, or ``{"unchecked": reason}`` when there is nothing to compare or git cannot
-    (not a checkout, a commit unknown to it, a ``-dirty`` one).
+    [files], "documentation": [files]}]}``, or ``{"unchecked": reason}`` when there is nothing
+    to compare or git cannot (not a checkout, a commit unknown to it, a ``-dirty`` one).
+    A Python file whose syntax tree is the same once docstrings are dropped (it differs in
+    docstrings, comments or layout only) is listed under "documentation", not as a change of
+    the simulation or of the record writing.
     """
     import subprocess
+
+    def show(commit: str, path: str) -> str | None:
+        done = subprocess.run(["git", "-C", str(repository), "show", f"{commit}:{path}"],
+                              capture_output=True, text=True, timeout=30)
+        return done.stdout if done.returncode == 0 else None
+
+    def same_code(a: str, b: str, path: str) -> bool:
+        if not path.endswith(".py"):
+            return False
+        old, new = show(a, path), show(b, path)
+        if old is None or new is None:
+            return False
+        old, new = _code_without_docs(old), _code_without_docs(new)
+        return old is not None and old == new
 
     commits = [c for c in commits if c]
     if len(commits) < 2:
@@ -342,8 +423,16 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
 
     first = commits[0]
     try:
-        changes = [{"commit": c, "simulation": changed(first, c, SIMULATION_SOURCES),
-                    "record": changed(first, c, RECORD_SOURCES)} for c in commits[1:]]
+        changes = []
+        for c in commits[1:]:
+            entry = {"commit": c, "documentation": []}
+            for key, paths in (("simulation", SIMULATION_SOURCES), ("record", RECORD_SOURCES)):
+                files = changed(first, c, paths)
+                docs = [f for f in files if same_code(first, c, f)]
+                entry[key] = [f for f in files if f not in docs]
+                entry["documentation"] += docs
+            entry["documentation"].sort()
+            changes.append(entry)
     except (OSError, subprocess.SubprocessError) as exc:
         return {"unchecked": f"git: {exc}"}
     return {"against": first, "changes": changes}
@@ -367,7 +456,11 @@ def _code_sentence(manifest: dict) -> str:
         if rec:
             what += ("; what differs is how a record is written (" +
                      ", ".join(f"`{f}`" for f in rec) + ")")
-    return f"Code: {listed}; {what} (`git diff`)."
+    docs = sorted({f for ch in check["changes"] for f in ch.get("documentation", ())})
+    if docs:
+        what += ("; " + ", ".join(f"`{f}`" for f in docs) + " differ in docstrings and "
+                 "comments only")
+    return f"Code: {listed}; {what} (`git diff`, syntax trees compared without docstrings)."
 
 
 def _manifest(store, table, grid, state, data_dir, written) -> dict:
@@ -427,7 +520,7 @@ _FIGURE_OF_CLAIM = {
     5: [],
     6: ["fig8_rve_size.png"],
     7: ["fig9_rve_statistics.png"],
-    8: ["fig10_std_size_effect.png"],
+    8: ["fig10_std_size_effect.png", ML_STD_FIGURE],
     10: ["rate_effect.png"],
 }
 
