@@ -15,9 +15,10 @@ $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory cholmod
 	@touch $(STAMP)
 
-# CHOLMOD (scikit-sparse) is the fast sparse Cholesky. It has no wheel: it needs the system
-# SuiteSparse headers, which we install with apt where we are root. Without it the solver
-# falls back to scipy's SuperLU with a symmetric ordering (slower, same answers).
+# CHOLMOD (scikit-sparse) is the sparse Cholesky where the `mkl` wheel (MKL PARDISO, the
+# default back-end) is absent. It has no wheel: it needs the system SuiteSparse headers, which
+# we install with apt where we are root. Without either, the solver falls back to scipy's
+# SuperLU with a symmetric ordering (slower, same answers).
 # CHOLMOD links the system BLAS; Debian's default is the reference BLAS, with which a
 # factorisation takes 2x as long as with OpenBLAS (docs/decisions/solver.md), so OpenBLAS is
 # installed beside it (it takes over libblas.so.3 through update-alternatives).
