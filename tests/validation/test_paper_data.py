@@ -1,8 +1,9 @@
 """Integrity of the shipped reference data of the paper's grid (validation/paper/).
 
 Every record of the store passes its checksums (a corrupt file is named), the manifest's counts
-per cell are the store's, the derived files have the manifest's checksums, and numbers in
-docs/validation.md are recomputed from the store's records.
+per cell are the store's, the derived files have the manifest's checksums, numbers in
+docs/validation.md are recomputed from the store's records, and the current code, rerun on a few
+records' seeds, gives their σ_N.
 """
 
 from __future__ import annotations
@@ -104,3 +105,32 @@ def test_the_shipped_data_stays_within_its_budget_at_the_full_grid(store, manife
     projected = now + sum(missing.values())
     assert now <= 50e6, f"validation/paper holds {now / 1e6:.0f} MB"
     assert projected <= 50e6, f"the full grid would ship {projected / 1e6:.0f} MB"
+
+
+#: Shipped records at explicit rates, rerun by the current code: 50 µm at 2×10⁵/s and 10⁴/s,
+#: 100 µm at 10⁵/s (0.1–0.4 s each).
+_RERUN = ("d00-r09-n00000", "d00-r05-n00001", "d01-r08-n00000")
+
+
+def test_the_current_code_reproduces_shipped_records(store):
+    """The shipped σ_N are what the current code computes from the records' seeds.
+
+    The records at these rates are explicit central-difference runs at a fixed Δt: no linear
+    solve, no iteration tolerance and no step decision that rounding could flip, one thread
+    (deterministic summation order). What a different CPU or compiler can change is rounding,
+    ~1e-16 per operation, grown over the ~10²–10³ steps before the peak to far below 1e-9; a
+    change of the simulation (law, field, geometry, seeds, loading) moves σ_N by 1e-4 or more.
+    The bound 1e-7 separates the two by orders of magnitude either way.
+    """
+    from ratescale.campaign.tasks import make_tasks, simulate_task, simulation_parameters
+
+    table = store.table()
+    ids = list(np.asarray(table["task_id"]).astype(str))
+    tasks = {t.task_id: t for t in make_tasks(store.spec)}
+    params = simulation_parameters(store.spec)
+    for tid in _RERUN:
+        if tid not in ids:
+            pytest.skip(f"{tid} is not in the store")
+        shipped = float(table["nominal_strength_pa"][ids.index(tid)])
+        again = float(simulate_task(tasks[tid], params).summary()["nominal_strength_pa"])
+        assert abs(again / shipped - 1.0) <= 1e-7, (tid, shipped, again)
