@@ -47,8 +47,8 @@ def _load_task_fn(text: str):
 def run(
     file: pathlib.Path = typer.Argument(..., help="Campaign TOML file (see docs/campaign.md)."),
     workers: Optional[int] = typer.Option(
-        None, "--workers", "-w", help="Local worker processes (default: all cores; 0: run in "
-                                      "this process)."),
+        None, "--workers", "-w", help="Local worker processes (default: the cores this "
+                                      "process may use; 0: run in this process)."),
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 (instead of "
                                   "local processes)."),

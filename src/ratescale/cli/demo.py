@@ -40,7 +40,8 @@ def register(app: typer.Typer) -> None:
         out: pathlib.Path = typer.Option(pathlib.Path("demo-out"), "--out",
                                          help="Directory for the store, model and report."),
         workers: Optional[int] = typer.Option(None, "--workers", "-w",
-                                              help="Worker processes (default: all cores)."),
+                                              help="Worker processes (default: the cores "
+                                                   "this process may use)."),
     ) -> None:
         """Run a small campaign, fit the model, write the report and predict curves."""
         from ratescale.cli.main import app as root
