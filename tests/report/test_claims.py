@@ -119,3 +119,37 @@ def test_completeness_names_missing_and_thin_cells():
     assert state["missing"] == [(1e5, 800e-6)]
     assert len(state["thin"]) == 9 and all(c == 3 for *_, c in state["thin"])
     assert state["count"].tolist() == [[3] * 5, [3] * 4 + [0]]
+
+
+def _cracking_table(one_crack_at_low_rate: bool, n=40, seed=2):
+    """Cracked fractions of one crack across each specimen (facets ∝ D of ∝ D²: 4 % (50 µm/D))
+    at rate 1, or the same volume share at both rates (9 %), each with 10 % scatter."""
+    rng = np.random.default_rng(seed)
+    rows = {k: [] for k in ("size_m", "rate_per_s", "nominal_strength_pa", "status",
+                            "band_width_at_peak_rel", "damaged_fraction_at_peak",
+                            "cracked_fraction_final")}
+    for rate in (1.0, 1e5):
+        for d in SIZES:
+            share = 0.04 * 50e-6 / d if (rate == 1.0 and one_crack_at_low_rate) else 0.09
+            rows["cracked_fraction_final"] += list(share * np.exp(0.1 * rng.standard_normal(n)))
+            rows["size_m"] += [d] * n
+            rows["rate_per_s"] += [rate] * n
+            rows["nominal_strength_pa"] += list(100e6 + rng.standard_normal(n))
+            rows["status"] += ["done"] * n
+            rows["band_width_at_peak_rel"] += [0.7] * n
+            rows["damaged_fraction_at_peak"] += [0.1 if rate == 1.0 else 0.3] * n
+    return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def test_one_crack_and_volume_cracking_are_told_apart_by_the_size_exponent():
+    table = _cracking_table(one_crack_at_low_rate=True)
+    claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
+    lo, hi = claim.values["cracked_ci"]
+    assert lo[0] < -1.0 < hi[0] and lo[1] < 0.0 < hi[1]       # the exponents built in
+    assert claim.verdict == "reproduced"
+    # The same volume share at both rates: not one crack at the low rate; the damaged
+    # fraction at peak still grows with rate, so "partly".
+    table = _cracking_table(one_crack_at_low_rate=False)
+    claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
+    assert claim.values["cracked_ci"][0][0] > cl.ONE_CRACK_SLOPE
+    assert claim.verdict == "partly"

@@ -42,9 +42,10 @@ PAPER_STATIC_MEAN_PA = 120e6
 MATCH_TOLERANCE = 0.05
 #: The highest rate that counts as quasi-static (the paper's lowest rate is 1/s).
 QUASI_STATIC_RATE = 10.0
-#: Relative band width (of the damage at peak, 80 % of it) below which damage is "one band",
-#: and above which it is "diffuse" (0.8 is uniform damage).
-LOCALISED_WIDTH, DIFFUSE_WIDTH = 0.3, 0.6
+#: Size exponent of the cracked fraction halfway between one crack across the specimen (its
+#: facets ∝ D of all ∝ D²: −1) and cracking through the volume (0): below it, one band.
+ONE_CRACK_SLOPE = -0.5
+_ONE_CRACK_TEXT = f"{ONE_CRACK_SLOPE:.1f}".replace("-", "\N{MINUS SIGN}")
 #: A slope whose interval lies within ± this is "no size effect" (a 3 % change over 16×).
 FLAT_SLOPE = 0.01
 
@@ -72,10 +73,13 @@ STATEMENTS = {
 RULES = {
     1: f"reproduced when the mean lies within 120 MPa ± {MATCH_TOLERANCE:.0%}, partly within "
        "± 15 %, else not (the interval says whether the difference is beyond sampling error)",
-    2: f"reproduced when, at the size of Fig. 6, the lowest rate's band width (80 % of the "
-       f"damage at peak, / D) is below {LOCALISED_WIDTH} and the highest rate's above "
-       f"{DIFFUSE_WIDTH}; partly when only one of the two holds, or when the width or the "
-       "damaged fraction at peak grows with rate (Spearman ρ > 0)",
+    2: "reproduced when the fraction of facets cracked at the end of the run (ω > 0.99) "
+       "scales with size as one crack across the specimen at the lowest rate and as cracking "
+       "through the volume at the highest: its log–log size slope (one crack: −1, its facets "
+       "growing as D and all facets as D²; the volume: 0) has an interval below "
+       f"{_ONE_CRACK_TEXT} at the lowest rate and above it at the highest; partly when one of "
+       "the two holds, or when the band width or the damaged fraction at peak grows with rate "
+       "at the size of Fig. 6 (Spearman ρ > 0)",
     3: "reproduced when, at the lowest rate, the post-peak strain (peak to half the peak, / "
        "strain at peak) falls with size (slope interval below 0) and at the highest rate its "
        "size slope is less than half as steep, or its interval holds 0 with a half-width of at "
@@ -412,46 +416,63 @@ def _claim_static(table, grid, sigma) -> Claim:
 
 
 def _claim_localisation(table, grid, boot, field_size) -> Claim:
+    """Claim 2. One band or many: a crack across the specimen holds facets ∝ D of the ∝ D²
+    facets, so the cracked fraction falls as D⁻¹; cracking through the volume keeps it
+    constant. The band width at peak and the damaged fraction at peak are shown beside it:
+    they count the scattered microcracking before the band forms."""
     statement = STATEMENTS[2]
-    if "band_width_at_peak_rel" not in table:
+    if "band_width_at_peak_rel" not in table or "cracked_fraction_final" not in table:
         return Claim(2, statement, "not measurable yet", "no localisation scalars in the records")
     width = _cell_values(grid, table["band_width_at_peak_rel"])
     frac = _cell_values(grid, table["damaged_fraction_at_peak"])
+    cracked = _cell_values(grid, table["cracked_fraction_final"])
     w, w_b = _statistic(width, boot, _nanmean)
     f, _ = _statistic(frac, boot, _nanmean)
+    c, c_b = _statistic(cracked, boot, _nanmean)
     w_lo, w_hi = _interval(w_b)
+    slope, s_lo, s_hi = slope_interval(grid.sizes, c, c_b)
     header = ["rate"] + [format_size(d) for d in grid.sizes]
+    rows = [[format_rate(r)] + [("–" if not np.isfinite(c[i, j]) else f"{c[i, j]:.2%}")
+                                for j in range(grid.sizes.size)] + [_ci(slope[i], s_lo[i],
+                                                                       s_hi[i])]
+            for i, r in enumerate(grid.rates)]
+    lines = ["Fraction of the facets cracked (ω > 0.99) at the end of the run (mean per cell) "
+             "and its log–log slope against D (95 % stratified bootstrap CI): −1 is one crack "
+             "across the specimen, 0 cracking through the volume:", ""]
+    lines += markdown_table(header + ["slope"], rows)
     rows = [[format_rate(r)] + [("–" if not np.isfinite(w[i, j]) else
                            f"{w[i, j]:.2f} ({w_lo[i, j]:.2f} … {w_hi[i, j]:.2f}); {f[i, j]:.0%}")
                           for j in range(grid.sizes.size)] for i, r in enumerate(grid.rates)]
-    lines = ["Band width at peak / D (mean, 95 % bootstrap CI) and the fraction of facets "
-             "with any damage at peak, per cell:", ""] + markdown_table(header, rows)
+    lines += ["", "Band width at peak / D (mean, 95 % bootstrap CI) and the fraction of facets "
+                  "with any damage at peak, per cell:", ""] + markdown_table(header, rows)
     if field_size is None:
         field_size = float(grid.sizes[grid.sizes.size // 2])
     j = int(np.argmin(np.abs(grid.sizes - field_size)))
-    ok = np.flatnonzero(np.isfinite(w[:, j]))
+    ok = np.flatnonzero(np.isfinite(slope))
     if ok.size < 2:
         return Claim(2, statement, "not measurable yet", "fewer than two rates measured",
                      tuple(lines))
     low, high = ok[0], ok[-1]
-    localised = w_hi[low, j] < LOCALISED_WIDTH
-    diffuse = w_lo[high, j] > DIFFUSE_WIDTH
-    rho = spearman(grid.rates[ok], w[ok, j])
-    rho_f = spearman(grid.rates[ok], f[ok, j])
+    localised = bool(s_hi[low] < ONE_CRACK_SLOPE)
+    diffuse = bool(s_lo[high] > ONE_CRACK_SLOPE)
+    at_size = np.flatnonzero(np.isfinite(w[:, j]))
+    rho = spearman(grid.rates[at_size], w[at_size, j])
+    rho_f = spearman(grid.rates[at_size], f[at_size, j])
     if localised and diffuse:
         verdict = "reproduced"
     elif rho > 0 or rho_f > 0 or localised or diffuse:
         verdict = "partly"
     else:
         verdict = "not reproduced"
-    reason = (f"at {format_size(grid.sizes[j])}: width {w[low, j]:.2f} at "
-              f"{format_rate(grid.rates[low])} "
-              f"({'below' if localised else 'not below'} {LOCALISED_WIDTH}), {w[high, j]:.2f} at "
-              f"{format_rate(grid.rates[high])} ({'above' if diffuse else 'not above'} "
-              f"{DIFFUSE_WIDTH}); Spearman ρ(rate, width) = {rho:+.2f}; damaged fraction at "
-              f"peak {f[low, j]:.0%} → {f[high, j]:.0%}, ρ = {rho_f:+.2f}")
+    reason = (f"cracked fraction ∝ D^{slope[low]:.2f} at {format_rate(grid.rates[low])} "
+              f"({'one crack' if localised else 'not shown to be one crack'}), "
+              f"D^{slope[high]:.2f} at {format_rate(grid.rates[high])} "
+              f"({'through the volume' if diffuse else 'not shown to be diffuse'}); at "
+              f"{format_size(grid.sizes[j])} the damaged fraction at peak grows "
+              f"{f[low, j]:.0%} → {f[high, j]:.0%} with rate (ρ = {rho_f:+.2f})")
     return Claim(2, statement, verdict, reason, tuple(lines),
-                 {"width": w, "fraction": f, "size_index": j})
+                 {"cracked_slope": slope, "cracked_ci": (s_lo, s_hi), "cracked_fraction": c,
+                  "width": w, "fraction": f, "size_index": j})
 
 
 def _claim_softening(grid, boot, softening) -> Claim:
@@ -658,11 +679,15 @@ def _claim_tail(fit_report, model) -> Claim:
     parts = [None if not np.isfinite(rho_f) else rho_f > 0,
              None if not np.isfinite(rho_g) else rho_g < 0, held_above, q_ok]
     measured = [p for p in parts if p is not None]
-    rho = lambda v: "too few fitted rates" if not np.isfinite(v) else f"{v:+.2f}"  # noqa: E731
+    def trend(name: str, value: float) -> str:
+        if np.isfinite(value):
+            return f"ρ(rate, {name}) = {value:+.2f} over the rates where it is fitted"
+        return f"{name} fitted at fewer than two rates (no trend to measure)"
+
     q_text = ("not fitted at any rate" if q_ok is None else
               "≤ 1 where fitted" if q_ok else "exceeds 1 somewhere")
-    reason = (f"ρ(rate, f) = {rho(rho_f)}, ρ(rate, g) = {rho(rho_g)} over the fitted rates; the "
-              f"tail is {'held' if held_above else 'fitted somewhere'} above 7,500/s; q {q_text}")
+    reason = (f"{trend('f', rho_f)}; {trend('g', rho_g)}; the tail is "
+              f"{'held' if held_above else 'fitted somewhere'} above 7,500/s; q {q_text}")
     if not measured:
         verdict = "not measurable yet"
     elif len(measured) == len(parts):

@@ -355,8 +355,9 @@ def size_exponents(rates, series: dict, path, reference: dict | None = None,
     for ax, (label, (slope, lo, hi)) in zip(axes[0], series.items()):
         slope, lo, hi = (np.asarray(a, dtype=float) for a in (slope, lo, hi))
         ok = np.isfinite(slope)
-        # Each panel spans its intervals (and 0), within ``limits``.
-        ends = np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)], [0.0]])
+        # Each panel spans its intervals, 0 and its reference lines, within ``limits``.
+        refs = [value for panel, value in (reference or {}).values() if panel == label]
+        ends = np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)], [0.0], refs])
         lo_lim = max(limits[0], float(ends.min()) - 0.05)
         hi_lim = min(limits[1], float(ends.max()) + 0.05)
         lo_c, hi_c = np.clip(lo, lo_lim, hi_lim), np.clip(hi, lo_lim, hi_lim)

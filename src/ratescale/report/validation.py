@@ -262,12 +262,17 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
                                  sizes=spec.sizes, rates=spec.rates)
     mean_slopes = measured[3].values.get("slope"), *measured[3].values.get("ci", (None, None))
     std_slopes = measured[7].values.get("slope"), *measured[7].values.get("ci", (None, None))
+    cracked_slopes = (measured[1].values.get("cracked_slope"),
+                      *measured[1].values.get("cracked_ci", (None, None)))
     series = {label: s for label, s in (("mean σ̄_N (claim 4)", mean_slopes),
-                                        ("std δ_N (claim 8)", std_slopes))
+                                        ("std δ_N (claim 8)", std_slopes),
+                                        ("cracked fraction (claim 2)", cracked_slopes))
               if s[0] is not None}
     if series:
         figures.size_exponents(grid.rates, series, figures_dir / "size_exponents.png",
-                               reference={"Eq. (27): std ∝ D⁻¹": ("std δ_N (claim 8)", -1.0)})
+                               reference={"Eq. (27): std ∝ D⁻¹": ("std δ_N (claim 8)", -1.0),
+                                          "one crack: ∝ D⁻¹": ("cracked fraction (claim 2)",
+                                                               -1.0)})
         drawn.append("size_exponents.png")
     cracks = _crack_positions(table, grid)
     if cracks["positions"]:
@@ -514,7 +519,8 @@ _VERDICT_MARK = {"reproduced": "✅ reproduced", "partly": "◐ partly",
                  "not reproduced": "❌ not reproduced", "not measurable yet": "… not measurable yet"}
 
 _FIGURE_OF_CLAIM = {
-    2: ["fig6_damage_maps.png", "fig6_damage_final.png", "localisation.png"],
+    2: ["fig6_damage_maps.png", "fig6_damage_final.png", "localisation.png",
+        "size_exponents.png"],
     3: ["fig5_stress_strain.png"],
     4: ["fig7_mean_size_effect.png", "size_exponents.png"],
     5: [],
@@ -540,12 +546,15 @@ _CONTEXT = {
         "estimate (319 GPa), and the 10 µm (1.7 l_min) slab softer still, e.g. 272 GPa at "
         "b = 10 µm against 295 GPa at b = 20 µm (80 µm, static; `docs/decisions/solver.md`, "
         "\"Elastic constants and quasi-static strength\")."),
-    2: ("Two measures, because 'localised' has two readings. The band width (the shortest "
-        "interval along x₁ holding 80 % of Σω) weighs every damaged facet, so at peak it also "
-        "counts the scattered microcracking that precedes the band (uniform damage gives 0.8); "
-        "the damaged fraction counts how much of the specimen is involved at all. The maps show "
-        "one realization at 400 µm at peak and at the end of the run, where a quasi-static band "
-        "has become one crack."),
+    2: ("What decides is how the cracks fill the specimen at the end of the run: one crack "
+        "across a D × D slab holds a number of facets ∝ D out of ∝ D², so its share falls as "
+        "D⁻¹, while cracking throughout the volume keeps the share fixed. The band width (the "
+        "shortest interval along x₁ holding 80 % of Σω) weighs every damaged facet, so at peak "
+        "it also counts the scattered microcracking that precedes the band (uniform damage "
+        "gives 0.8), and the damaged fraction at peak counts how much of the specimen is "
+        "involved at all; both are shown for the paper's reading of Fig. 6 but do not decide. "
+        "The maps show one realization at 400 µm at peak and at the end of the run, where a "
+        "quasi-static band has become one crack."),
     6: ("l0 is identified from five sizes per rate; with its relative standard error above 1 "
         "it is held (see the fit report), which is how the paper's 'very large' l0 appears "
         "here as well."),
