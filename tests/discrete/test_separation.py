@@ -172,14 +172,19 @@ def test_separated_stop_keeps_the_strength():
     assert np.mean(short.fields()["damage_final"][plane]) > 0.5
 
 
+#: Realization d01-r00-n00010 of the paper grid (100 µm, 1/s, the default options), which the
+#: grid's record shows stopped as separated.
+_GRID_SEPARATED_SEED = 3383845866548537773
+
+
 @pytest.mark.slow
-def test_separated_stop_on_a_random_200um_specimen():
+def test_separated_stop_on_a_random_100um_specimen():
     # The case the stop was made for: a quasi-static run of a random-field specimen that breaks
-    # through (200 µm, seed 1: separated a few steps after σ_a fell below half the peak).
+    # through, with the default options (grips on every cell touching a loaded face).
     from ratescale.discrete.realization import simulate_realization
 
-    short = simulate_realization(size=200e-6, strain_rate=1.0, seed=1)
-    full = simulate_realization(size=200e-6, strain_rate=1.0, seed=1,
+    short = simulate_realization(size=100e-6, strain_rate=1.0, seed=_GRID_SEPARATED_SEED)
+    full = simulate_realization(size=100e-6, strain_rate=1.0, seed=_GRID_SEPARATED_SEED,
                                 options=SolverOptions(stop_separated=False))
     assert short.summary()["stop_reason"] == "separated"
     assert short.nominal_strength == full.nominal_strength
