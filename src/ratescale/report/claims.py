@@ -741,8 +741,11 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
                       "(cells too thin for a std)."]
     reason = (f"std slope interval {'' if falls else 'not '}below 0 at every rate"
               f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
+    values = {"slope": slope, "ci": (lo, hi)}
+    if fit_report:
+        values["ml_std_error_over_se"] = _ml_std_errors(fit_report)
     return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
-                 tuple(lines), {"slope": slope, "ci": (lo, hi)})
+                 tuple(lines), values)
 
 
 def _ml_std_errors(fit_report: dict) -> np.ndarray:
