@@ -312,16 +312,20 @@ def _save_rate_plot(fig, ax, path, ylabel: str, title: str) -> pathlib.Path:
     return _save(fig, path)
 
 
-def localisation(sizes, rates, fraction, width, path) -> pathlib.Path:
-    """Damaged fraction and relative band width at peak against rate, one line per size.
+def localisation(sizes, rates, fraction, width, path, cracked=None) -> pathlib.Path:
+    """Damaged fraction and relative band width at peak against rate, one line per size, and
+    (``cracked`` given) the fraction cracked at the end of the run on a log axis.
 
-    ``fraction`` and ``width`` are (R, S) means over realizations (width relative to D).
+    ``fraction``, ``width`` and ``cracked`` are (R, S) means over realizations (width relative
+    to D).
     """
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), constrained_layout=True)
+    panels = (fraction, width) if cracked is None else (fraction, width, cracked)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 4.0),
+                             constrained_layout=True)
     colors = _colors(len(sizes))
     for j, (d, c) in enumerate(zip(sizes, colors)):
-        for ax, y in zip(axes, (fraction, width)):
+        for ax, y in zip(axes, panels):
             ok = np.isfinite(y[:, j])
             if ok.any():
                 ax.plot(rates[ok], y[ok, j], "o-", color=c, label=f"D = {d * 1e6:g} µm")
@@ -332,10 +336,18 @@ def localisation(sizes, rates, fraction, width, path) -> pathlib.Path:
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xlabel("strain rate ε̇ (1/s)")
-        ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3, which="major")
+    for ax in axes[:2]:
+        ax.set_ylim(0, 1.05)
+    if cracked is not None:
+        axes[2].set_yscale("log")
+        _log_ticks_y(axes[2])
+        axes[2].set_ylabel("cracked fraction at the end, ω > 0.99 (-)")
+        axes[2].set_title("one crack: ∝ 1/D; through the volume: flat in D", fontsize=9)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Damage localisation at peak load against strain rate and size", fontsize=11)
+    fig.suptitle("Damage localisation against strain rate and size (at peak; right: at the "
+                 "end of the run)" if cracked is not None else
+                 "Damage localisation at peak load against strain rate and size", fontsize=11)
     return _save(fig, path)
 
 

@@ -165,6 +165,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     # Fields: localisation per cell and the mid-plane damage maps (Fig. 6)
     frac = np.full((rates.size, sizes.size), np.nan)
     width = np.full((rates.size, sizes.size), np.nan)
+    cracked = np.full((rates.size, sizes.size), np.nan)
     first_field: dict = {}
     t = store.table()
     done = np.asarray(t["status"]).astype(str) == "done"
@@ -178,6 +179,9 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
             if scalars:
                 fr = list(np.asarray(t["damaged_fraction_at_peak"], float)[sel])
                 wd = list(np.asarray(t["band_width_at_peak_rel"], float)[sel])
+            if "cracked_fraction_final" in t and sel.any():
+                cr = np.asarray(t["cracked_fraction_final"], float)[sel]
+                cracked[i, j] = np.nanmean(cr) if np.isfinite(cr).any() else np.nan
             for k, seed in zip(np.asarray(t["realization"])[sel][:MAX_FIELDS_PER_CELL],
                                np.asarray(t["seed"])[sel]):
                 if scalars and (i, j) in first_field:
@@ -196,11 +200,17 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     if first_field:
         _damage_maps(store, sizes, rates, first_field, out, entries, notes)
     if np.isfinite(frac).any():
-        figures.localisation(sizes, rates, frac, width, out / "localisation.png")
+        has_cracked = bool(np.isfinite(cracked).any())
+        figures.localisation(sizes, rates, frac, width, out / "localisation.png",
+                             cracked=cracked if has_cracked else None)
         entries.append(("Damage localisation against rate and size", "localisation.png",
-                        "Left: fraction of facets with any damage at peak. Right: width of "
+                        "Left: fraction of facets with any damage at peak. Middle: width of "
                         "the shortest band along the loading axis holding 80 % of the total "
-                        "damage, relative to D (0.8 = uniform damage). Means over "
+                        "damage, relative to D (0.8 = uniform damage)."
+                        + (" Right: fraction of facets cracked (ω > 0.99) at the end of the "
+                           "run; one crack across the specimen gives a share ∝ 1/D, cracking "
+                           "through the volume one independent of D." if has_cracked else "")
+                        + " Means over "
                         + ("every realization of each cell (the records' localisation "
                            "scalars)." if scalars else
                            f"up to {MAX_FIELDS_PER_CELL} realizations per cell (their kept "
