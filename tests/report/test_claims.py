@@ -144,11 +144,13 @@ def _cracking_table(one_crack_at_low_rate: bool, n=40, seed=2):
 def test_one_crack_and_volume_cracking_are_told_apart_by_the_size_exponent():
     table = _cracking_table(one_crack_at_low_rate=True)
     claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
-    lo, hi = claim.values["cracked_ci"]
-    assert lo[0] < -1.0 < hi[0] and lo[1] < 0.0 < hi[1]       # the exponents built in
+    # The exponents built in, −1 and 0, to within the scatter: 10 % per specimen, 40 per
+    # cell, so a cell mean is known to ~1.6 % and a slope over ln 16 to ~0.01.
+    slope = claim.values["cracked_slope"]
+    assert abs(slope[0] + 1.0) < 0.05 and abs(slope[1]) < 0.05
     assert claim.verdict == "reproduced"
-    # The same volume share at both rates: not one crack at the low rate; the damaged
-    # fraction at peak still grows with rate, so "partly".
+    # The same volume share at both rates: not one crack at the low rate, cracking through the
+    # volume at the high one: one of the two holds, so "partly".
     table = _cracking_table(one_crack_at_low_rate=False)
     claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
     assert claim.values["cracked_ci"][0][0] > cl.ONE_CRACK_SLOPE

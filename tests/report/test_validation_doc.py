@@ -122,5 +122,12 @@ def test_ml_std_errors_are_in_units_of_the_sample_std_standard_error():
     se = s / np.sqrt(2 * (n - 1))
     report = {"rates": [{"points": [{"std_pa": s, "std_se_pa": se, "count": n}] * 2}],
               "maximum_likelihood": {"agreement": [{"predicted_std_pa": [s + 2 * se, s]}]}}
+    report["rates"][0]["rate_per_s"] = 1.0
+    report["rates"][0]["points"] = [dict(p, size_m=d) for p, d in
+                                    zip(report["rates"][0]["points"], (50e-6, 100e-6))]
     np.testing.assert_allclose(_ml_std_errors(report), [2.0, 0.0], atol=1e-12)
     assert _ml_std_errors({"rates": []}).size == 0
+    # A cell of equal strengths (std 0, SE 0) has no error in SE units: left out, no raise.
+    report["rates"][0]["points"][1] = dict(report["rates"][0]["points"][1], std_pa=0.0,
+                                           std_se_pa=0.0)
+    np.testing.assert_allclose(_ml_std_errors(report), [2.0], atol=1e-12)

@@ -116,11 +116,15 @@ def test_the_current_code_reproduces_shipped_records(store):
     """The shipped σ_N are what the current code computes from the records' seeds.
 
     The records at these rates are explicit central-difference runs at a fixed Δt: no linear
-    solve, no iteration tolerance and no step decision that rounding could flip, one thread
-    (deterministic summation order). What a different CPU or compiler can change is rounding,
-    ~1e-16 per operation, grown over the ~10²–10³ steps before the peak to far below 1e-9; a
-    change of the simulation (law, field, geometry, seeds, loading) moves σ_N by 1e-4 or more.
-    The bound 1e-7 separates the two by orders of magnitude either way.
+    solve, no iteration tolerance, one thread (deterministic summation order); Δt comes from a
+    Lanczos estimate of ω_max to 1e-3 whose stopping test rounding could flip only in a
+    near-tie. What a different CPU or compiler can change is rounding, ~1e-16 per operation,
+    grown over the ~10²–10³ steps before the peak to far below 1e-9; a change of the
+    simulation (law, field, geometry, seeds, loading) moves σ_N by 1e-4 or more. The bound
+    1e-7 separates the two by orders of magnitude either way. The implicit path (iteration
+    tolerance, step decisions) is not covered. The field's eigenvectors come from LAPACK's
+    ``eigh``, whose signs are the library's choice: a numpy built on another LAPACK (MKL,
+    Accelerate) than PyPI's OpenBLAS can draw another realization from the same seed.
     """
     from ratescale.campaign.tasks import make_tasks, simulate_task, simulation_parameters
 

@@ -467,9 +467,12 @@ def _claim_localisation(table, grid, boot, field_size) -> Claim:
     reason = (f"cracked fraction ∝ D^{slope[low]:.2f} at {format_rate(grid.rates[low])} "
               f"({'one crack' if localised else 'not shown to be one crack'}), "
               f"D^{slope[high]:.2f} at {format_rate(grid.rates[high])} "
-              f"({'through the volume' if diffuse else 'not shown to be diffuse'}); at "
-              f"{format_size(grid.sizes[j])} the damaged fraction at peak grows "
-              f"{f[low, j]:.0%} → {f[high, j]:.0%} with rate (ρ = {rho_f:+.2f})")
+              f"({'through the volume' if diffuse else 'not shown to be diffuse'})")
+    if at_size.size >= 2:
+        first, last = at_size[0], at_size[-1]
+        reason += (f"; at {format_size(grid.sizes[j])} the damaged fraction at peak goes from "
+                   f"{f[first, j]:.0%} to {f[last, j]:.0%} over the rates (ρ = {rho_f:+.2f}), "
+                   f"the band width at peak has ρ = {rho:+.2f}")
     return Claim(2, statement, verdict, reason, tuple(lines),
                  {"cracked_slope": slope, "cracked_ci": (s_lo, s_hi), "cracked_fraction": c,
                   "width": w, "fraction": f, "size_index": j})
@@ -743,20 +746,29 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
               f"; {'holds' if minus_one else 'does not hold'} −1 at ≥ 10⁵/s" + model_part)
     values = {"slope": slope, "ci": (lo, hi)}
     if fit_report:
-        values["ml_std_error_over_se"] = _ml_std_errors(fit_report)
+        values["ml_std_error_over_se"] = _ml_std_cells(fit_report)
     return Claim(8, statement, _verdict(sum(bool(c) for c in checks), len(checks)), reason,
                  tuple(lines), values)
 
 
-def _ml_std_errors(fit_report: dict) -> np.ndarray:
-    """(ML std − simulated std) / SE of the simulated std per cell, from the fit report's
-    maximum-likelihood agreement (empty when the report has none)."""
+def _ml_std_cells(fit_report: dict) -> list[dict]:
+    """Per cell of the fit, (ML std − simulated std) / SE of the simulated std, from the fit
+    report's maximum-likelihood agreement (empty when the report has none); NaN where the
+    simulated std is 0 (a cell of equal strengths)."""
     ml = fit_report.get("maximum_likelihood") or {}
-    errors = []
+    cells = []
     for agreement, rate in zip(ml.get("agreement", ()), fit_report["rates"]):
         for predicted, point in zip(agreement["predicted_std_pa"], rate["points"]):
-            errors.append((predicted - point["std_pa"]) / point["std_se_pa"])
-    errors = np.array(errors, dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                error = np.float64(predicted - point["std_pa"]) / np.float64(point["std_se_pa"])
+            cells.append({"rate_per_s": rate["rate_per_s"], "size_m": point["size_m"],
+                          "error_over_se": float(error) if np.isfinite(error) else math.nan})
+    return cells
+
+
+def _ml_std_errors(fit_report: dict) -> np.ndarray:
+    """The finite errors of :func:`_ml_std_cells`."""
+    errors = np.array([c["error_over_se"] for c in _ml_std_cells(fit_report)], dtype=float)
     return errors[np.isfinite(errors)]
 
 

@@ -325,8 +325,10 @@ def localisation(sizes, rates, fraction, width, path, cracked=None) -> pathlib.P
                              constrained_layout=True)
     colors = _colors(len(sizes))
     for j, (d, c) in enumerate(zip(sizes, colors)):
-        for ax, y in zip(axes, panels):
-            ok = np.isfinite(y[:, j])
+        for k, (ax, y) in enumerate(zip(axes, panels)):
+            # The cracked fraction is drawn on a log axis, where a cell without cracks has no
+            # place.
+            ok = np.isfinite(y[:, j]) & ((y[:, j] > 0) if k == 2 else True)
             if ok.any():
                 ax.plot(rates[ok], y[ok, j], "o-", color=c, label=f"D = {d * 1e6:g} µm")
     axes[0].set_ylabel("damaged fraction of facets at peak (-)")

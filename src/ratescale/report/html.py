@@ -204,7 +204,8 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         figures.localisation(sizes, rates, frac, width, out / "localisation.png",
                              cracked=cracked if has_cracked else None)
         entries.append(("Damage localisation against rate and size", "localisation.png",
-                        "Left: fraction of facets with any damage at peak. Middle: width of "
+                        "Left: fraction of facets with any damage at peak. "
+                        + ("Middle" if has_cracked else "Right") + ": width of "
                         "the shortest band along the loading axis holding 80 % of the total "
                         "damage, relative to D (0.8 = uniform damage)."
                         + (" Right: fraction of facets cracked (ω > 0.99) at the end of the "

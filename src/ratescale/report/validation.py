@@ -30,7 +30,6 @@ import os
 import pathlib
 import shutil
 import tempfile
-import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -140,13 +139,16 @@ def _jsonable(value):
 
 
 def _fit(store):
-    """The paper's mean-curve fit of the store's strengths, followed by the maximum-likelihood
-    fit over every realization (the project's default calibration: it uses the spread of the
-    realizations as data); None with the reason when the store cannot be fitted yet.
+    """The paper's mean-curve fit of the store's strengths (the shipped model), and a
+    maximum-likelihood point fit over every realization (the project's default calibration,
+    which uses the spread of the realizations as data) for claim 8's fitted std curves.
 
-    The maximum-likelihood part is a point estimate: one bootstrap replicate (the least the
-    fit takes) and no widening, because only its std curves enter the report, not its
-    intervals; the 20 replicates of ``ratescale fit`` would take ~1.5 min more.
+    Returns (mean fit or None, ML fit or None, why the mean fit could not run or None). The
+    ML fit is a separate call, so that the shipped fit keeps its own notes and statements of
+    what the data do not determine, and a failure of the ML stage costs only claim 8's extra
+    curves. It is a point estimate: one bootstrap replicate and no widening, because only its
+    std curves enter the report (0 replicates would switch to observed-information draws,
+    which cost more; the 20 replicates of ``ratescale fit`` ~1.5 min more).
     """
     from ratescale.errors import InputError
     from ratescale.stats import calibrate as cal
@@ -155,11 +157,19 @@ def _fit(store):
         strengths = cal.table_from_store(store)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=True,
-                                                           bootstrap=1, widen=False,
-                                                           skip_incomplete=True)), None
+            mean_fit = cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=False,
+                                                               skip_incomplete=True))
     except InputError as err:
-        return None, str(err)
+        return None, None, str(err)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ml_fit = cal.fit_table(strengths, cal.FitOptions(maximum_likelihood=True,
+                                                             bootstrap=1, widen=False,
+                                                             skip_incomplete=True))
+    except Exception:  # noqa: BLE001 -- the report goes on without the extra curves
+        ml_fit = None
+    return mean_fit, ml_fit, None
 
 
 def _ml_std_figure(store, fit, path) -> None:
@@ -224,10 +234,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     n_done = int(np.sum(np.asarray(table["status"]).astype(str) == "done"))
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
     say("calibrating (mean-curve fit, then maximum likelihood)")
-    fit, fit_problem = _fit(store)
-    # The shipped model and fit report are the paper's mean-curve fit; the ML fit only adds
-    # its std curves to claim 8 (fit_report's "maximum_likelihood" entry) and a figure.
-    mean_fit = dataclasses.replace(fit, ml=None) if fit is not None else None
+    mean_fit, ml_fit, fit_problem = _fit(store)
     grid = cl.grid_of(table, spec.sizes, spec.rates)
     say("post-peak measures and mean curves of every cell")
     softening, mean_curves_csv = _curve_measures(store, table, grid)
@@ -251,10 +258,13 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         for name in ("model.json", "fit_report.md", "fit_report.json"):
             if (pathlib.Path(tmp) / name).is_file():
                 shutil.copyfile(pathlib.Path(tmp) / name, data_dir / name)
-    fit_report = fit.report_dict() if fit is not None else None
-    model = mean_fit.model_dict() if fit is not None else None
-    if fit is not None and fit.ml is not None and n_done:
-        _ml_std_figure(store, fit, figures_dir / ML_STD_FIGURE)
+    fit_report = mean_fit.report_dict() if mean_fit is not None else None
+    model = mean_fit.model_dict() if mean_fit is not None else None
+    # The shipped model and fit report are the mean-curve fit's; the ML fit only adds its std
+    # curves to claim 8 (the "maximum_likelihood" entry the claims read) and a figure.
+    if fit_report is not None and ml_fit is not None and ml_fit.ml is not None:
+        fit_report["maximum_likelihood"] = ml_fit.report_dict()["maximum_likelihood"]
+        _ml_std_figure(store, ml_fit, figures_dir / ML_STD_FIGURE)
         drawn.append(ML_STD_FIGURE)
 
     say("claims")
@@ -400,7 +410,8 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
 
     def show(commit: str, path: str) -> str | None:
         done = subprocess.run(["git", "-C", str(repository), "show", f"{commit}:{path}"],
-                              capture_output=True, text=True, timeout=30)
+                              capture_output=True, text=True, encoding="utf-8",
+                              errors="replace", timeout=30)
         return done.stdout if done.returncode == 0 else None
 
     def same_code(a: str, b: str, path: str) -> bool:
@@ -420,7 +431,8 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
 
     def changed(a: str, b: str, paths) -> list[str]:
         done = subprocess.run(["git", "-C", str(repository), "diff", "--name-only", a, b,
-                               "--", *paths], capture_output=True, text=True, timeout=30)
+                               "--", *paths], capture_output=True, text=True,
+                              encoding="utf-8", errors="replace", timeout=30)
         if done.returncode != 0:
             lines = done.stderr.strip().splitlines()
             raise OSError(lines[0] if lines else f"git diff {a} {b} failed")
@@ -461,7 +473,8 @@ def _code_sentence(manifest: dict) -> str:
         if rec:
             what += ("; what differs is how a record is written (" +
                      ", ".join(f"`{f}`" for f in rec) + ")")
-    docs = sorted({f for ch in check["changes"] for f in ch.get("documentation", ())})
+    docs = sorted({f for ch in check["changes"] for f in ch.get("documentation", ())}
+                  - set(sim) - set(rec))
     if docs:
         what += ("; " + ", ".join(f"`{f}`" for f in docs) + " differ in docstrings and "
                  "comments only")
