@@ -133,8 +133,8 @@ def test_the_current_code_reproduces_shipped_records(store):
     tasks = {t.task_id: t for t in make_tasks(store.spec)}
     params = simulation_parameters(store.spec)
     for tid in _RERUN:
-        if tid not in ids:
-            pytest.skip(f"{tid} is not in the store")
+        # Realizations 0 and 1 of every cell are shipped; a missing one is a defect of the data.
+        assert tid in ids, f"{tid} is missing from {PAPER / 'store'}"
         shipped = float(table["nominal_strength_pa"][ids.index(tid)])
         again = float(simulate_task(tasks[tid], params).summary()["nominal_strength_pa"])
         assert abs(again / shipped - 1.0) <= 1e-7, (tid, shipped, again)

@@ -172,20 +172,15 @@ def _fit(store):
     return mean_fit, ml_fit, None
 
 
-def _ml_std_figure(store, fit, path) -> None:
+def _ml_std_figure(fit, path) -> None:
     """Fig. 10 with the std curves of the maximum-likelihood parameters (fitted, not
-    predicted: that fit uses the spread of the realizations)."""
-    from ratescale.stats import calibrate as cal
-
-    summary = cal.summarise(cal.table_from_store(store))
-    sizes = np.geomspace(summary.sizes.min() / 1.5, summary.sizes.max() * 1.5, 60)
-    curves = _ml_std_curves(fit, sizes)
-    # Rows of the fit are its rates; the summary may hold rates the fit skipped (thin cells).
-    rows = [int(np.flatnonzero(np.isclose(fit.rates, r))[0]) if np.isclose(fit.rates, r).any()
-            else None for r in summary.rates]
-    model = np.array([curves[k] if k is not None else np.full(sizes.size, np.nan)
-                      for k in rows])
-    figures.std_size_effect(summary.sizes, summary.rates, summary.std, path, sizes, model,
+    predicted: that fit uses the spread of the realizations), over the cells the fit used."""
+    cell_sizes = np.unique(np.concatenate([rf.sizes for rf in fit.rate_fits]))
+    std = np.full((len(fit.rate_fits), cell_sizes.size), np.nan)
+    for i, rf in enumerate(fit.rate_fits):
+        std[i, np.searchsorted(cell_sizes, rf.sizes)] = rf.std
+    sizes = np.geomspace(cell_sizes.min() / 1.5, cell_sizes.max() * 1.5, 60)
+    figures.std_size_effect(cell_sizes, fit.rates, std, path, sizes, _ml_std_curves(fit, sizes),
                             title="Std size effect: simulations and the maximum-likelihood "
                                   "fit's curves (Eq. 10)")
 
@@ -264,7 +259,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     # curves to claim 8 (the "maximum_likelihood" entry the claims read) and a figure.
     if fit_report is not None and ml_fit is not None and ml_fit.ml is not None:
         fit_report["maximum_likelihood"] = ml_fit.report_dict()["maximum_likelihood"]
-        _ml_std_figure(store, ml_fit, figures_dir / ML_STD_FIGURE)
+        _ml_std_figure(ml_fit, figures_dir / ML_STD_FIGURE)
         drawn.append(ML_STD_FIGURE)
 
     say("claims")
