@@ -407,9 +407,11 @@ def _claim_static(table, grid, sigma) -> Claim:
                      tuple(lines))
     verdict = ("reproduced" if abs(gap) <= MATCH_TOLERANCE else
                "partly" if abs(gap) <= 0.15 else "not reproduced")
-    sampling = ("within sampling error" if lo <= target <= hi else
-                "beyond sampling error: 120 MPa lies outside the interval")
-    reason = f"the mean is {gap:+.1%} from 120 MPa ({sampling})"
+    tolerance = ("within" if abs(gap) <= MATCH_TOLERANCE else "beyond")
+    sampling = ("120 MPa lies inside the 95 % interval" if lo <= target <= hi else
+                "120 MPa lies outside the 95 % interval")
+    reason = (f"the mean is {gap:+.1%} from 120 MPa, {tolerance} the ±{MATCH_TOLERANCE:.0%} "
+              f"match tolerance ({sampling})")
     return Claim(1, statement, verdict, reason, tuple(lines),
                  {"mean_pa": st["mean"], "ci_pa": (lo, hi), "count": int(st["count"]),
                   "modulus_pa": em["mean"]})
@@ -738,7 +740,9 @@ def _claim_std_size_effect(grid, std, std_b, fit_report) -> Claim:
                           "2 SE. The mean curve alone leaves the std parameter δ and its rate "
                           "function q weakly determined (the fit report's q); the spread "
                           "determines them. The verdict follows the paper's method, the "
-                          "prediction from the mean fit."]
+                          "prediction from the mean fit. The model's curves step where the "
+                          "fibres of a bundle, ⌈n_b⌉ with n_b = min(D², l0²) / l0s² (Eqs. 5–6), "
+                          "grow by one: the spec's whole-number bundle count."]
     if not np.isfinite(lo[ok]).all():
         lines += ["", "An interval of “–” had fewer than half its bootstrap replicates usable "
                       "(cells too thin for a std)."]
