@@ -410,7 +410,7 @@ def _claim_static(table, grid, sigma) -> Claim:
     tolerance = ("within" if abs(gap) <= MATCH_TOLERANCE else "beyond")
     sampling = ("120 MPa lies inside the 95 % interval" if lo <= target <= hi else
                 "120 MPa lies outside the 95 % interval")
-    reason = (f"the mean is {gap:+.1%} from 120 MPa, {tolerance} the ±{MATCH_TOLERANCE:.0%} "
+    reason = (f"the mean is {gap:+.2%} from 120 MPa, {tolerance} the ±{MATCH_TOLERANCE:.0%} "
               f"match tolerance ({sampling})")
     return Claim(1, statement, verdict, reason, tuple(lines),
                  {"mean_pa": st["mean"], "ci_pa": (lo, hi), "count": int(st["count"]),
