@@ -405,13 +405,12 @@ def _claim_static(table, grid, sigma) -> Claim:
     if not np.isfinite(lo):
         return Claim(1, statement, "not measurable yet", "fewer than two realizations",
                      tuple(lines))
-    verdict = ("reproduced" if abs(gap) <= MATCH_TOLERANCE else
+    matches = abs(gap) <= MATCH_TOLERANCE
+    verdict = ("reproduced" if matches else
                "partly" if abs(gap) <= 0.15 else "not reproduced")
-    tolerance = ("within" if abs(gap) <= MATCH_TOLERANCE else "beyond")
-    sampling = ("120 MPa lies inside the 95 % interval" if lo <= target <= hi else
-                "120 MPa lies outside the 95 % interval")
-    reason = (f"the mean is {gap:+.2%} from 120 MPa, {tolerance} the ±{MATCH_TOLERANCE:.0%} "
-              f"match tolerance ({sampling})")
+    reason = (f"the mean is {gap:+.2%} from 120 MPa, {'within' if matches else 'beyond'} the "
+              f"±{MATCH_TOLERANCE:.0%} match tolerance (120 MPa lies "
+              f"{'inside' if lo <= target <= hi else 'outside'} the 95 % interval)")
     return Claim(1, statement, verdict, reason, tuple(lines),
                  {"mean_pa": st["mean"], "ci_pa": (lo, hi), "count": int(st["count"]),
                   "modulus_pa": em["mean"]})
