@@ -187,11 +187,7 @@ def _ml_std_figure(fit, path) -> None:
 
 def _ml_std_curves(fit, sizes):
     """Std of σ_N [Pa] (R, k) of the maximum-likelihood parameters at ``sizes`` [m]."""
-    from ratescale.stats import likelihood as lk
-
-    l0s = fit.ml.params[0].l0
-    return np.array([lk.moments(sizes, p, l0s, fit.options.bundle_count)[1]
-                     for p in fit.ml.params])
+    return np.array([fit.ml_moments(i, sizes)[1] for i in range(len(fit.ml.params))])
 
 
 def write_validation(store_path, document="docs/validation.md", figures_dir="docs/validation",
@@ -654,7 +650,7 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
                   "Intervals from thin cells are wide, and a verdict on them is provisional."]
     cpu_h = manifest["cpu_s_total"] / 3600
     per_real = manifest["cpu_s_total"] / max(n_done, 1) * len(grid.rates) * len(grid.sizes)
-    L += ["", f"Cost so far: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
+    L += ["", f"{'Cost' if complete else 'Cost so far'}: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
               f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
               f"(hosts: {', '.join(manifest['hosts']) or '?'}); that is {per_real:.0f} CPU-s per "
               f"realization of all {len(grid.rates) * len(grid.sizes)} cells. "

@@ -422,6 +422,12 @@ class FitResult:
             doc["uncertainty"] = ParameterDraws.from_fit(self).to_dict()
         return doc
 
+    def ml_moments(self, i: int, sizes) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std of σ_N [Pa] at ``sizes`` [m] of the maximum-likelihood parameters of
+        rate ``i`` (the static l0 of the ML fit as l0s)."""
+        return lk.moments(sizes, self.ml.params[i], self.ml.params[0].l0,
+                          self.options.bundle_count)
+
     def report_dict(self) -> dict:
         """Parameters, their uncertainty and status, residuals, R^2, std agreement (JSON-able)."""
         per_rate = []
@@ -471,8 +477,7 @@ class FitResult:
             # The ML parameters' predictions of the same simulated means and stds.
             agree = []
             for i, rf in enumerate(self.rate_fits):
-                p = self.ml.params[i]
-                m, sd = lk.moments(rf.sizes, p, self.ml.params[0].l0, self.options.bundle_count)
+                m, sd = self.ml_moments(i, rf.sizes)
                 agree.append({"rate_per_s": rf.rate,
                               "model_mean_pa": [float(v) for v in m],
                               "predicted_std_pa": [float(v) for v in sd],
