@@ -180,14 +180,10 @@ def _ml_std_figure(fit, path) -> None:
     for i, rf in enumerate(fit.rate_fits):
         std[i, np.searchsorted(cell_sizes, rf.sizes)] = rf.std
     sizes = np.geomspace(cell_sizes.min() / 1.5, cell_sizes.max() * 1.5, 60)
-    figures.std_size_effect(cell_sizes, fit.rates, std, path, sizes, _ml_std_curves(fit, sizes),
+    model_std = np.array([fit.ml_moments(i, sizes)[1] for i in range(len(fit.ml.params))])
+    figures.std_size_effect(cell_sizes, fit.rates, std, path, sizes, model_std,
                             title="Std size effect: simulations and the maximum-likelihood "
                                   "fit's curves (Eq. 10)")
-
-
-def _ml_std_curves(fit, sizes):
-    """Std of σ_N [Pa] (R, k) of the maximum-likelihood parameters at ``sizes`` [m]."""
-    return np.array([fit.ml_moments(i, sizes)[1] for i in range(len(fit.ml.params))])
 
 
 def write_validation(store_path, document="docs/validation.md", figures_dir="docs/validation",
@@ -650,7 +646,8 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
                   "Intervals from thin cells are wide, and a verdict on them is provisional."]
     cpu_h = manifest["cpu_s_total"] / 3600
     per_real = manifest["cpu_s_total"] / max(n_done, 1) * len(grid.rates) * len(grid.sizes)
-    L += ["", f"{'Cost' if complete else 'Cost so far'}: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
+    cost = "Cost" if complete else "Cost so far"
+    L += ["", f"{cost}: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
               f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
               f"(hosts: {', '.join(manifest['hosts']) or '?'}); that is {per_real:.0f} CPU-s per "
               f"realization of all {len(grid.rates) * len(grid.sizes)} cells. "
