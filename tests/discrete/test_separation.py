@@ -189,3 +189,40 @@ def test_separated_stop_on_a_random_100um_specimen():
     assert short.summary()["stop_reason"] == "separated"
     assert short.nominal_strength == full.nominal_strength
     _assert_later_stress_within_the_stop_bound(short, full)
+
+
+def test_separation_checks_are_spaced_by_work(monkeypatch):
+    # Each check is a double-precision factorisation; in an explicit tail the step-count
+    # doubling alone would check after 8, 16, 32 … sub-steps. Between two checks the run must
+    # have done at least _SEPARATION_CHECK_WORK of stepping (explicit sub-steps, an implicit
+    # iteration counting handover_iteration_cost), and the stop must still come.
+    from ratescale.discrete import explicit as explicit_module
+    from ratescale.discrete import simulate as simulate_module
+
+    sub_steps = [0]
+    step = explicit_module.CentralDifference.step
+
+    def counted_step(self, state, dt):
+        sub_steps[0] += 1
+        return step(self, state, dt)
+
+    checks = []
+    separated = simulate_module._separated
+
+    def recorded(integ, *args, **kwargs):
+        checks.append(sub_steps[0] + SolverOptions().handover_iteration_cost
+                      * integ.stats.iterations)
+        return separated(integ, *args, **kwargs)
+
+    monkeypatch.setattr(explicit_module.CentralDifference, "step", counted_step)
+    monkeypatch.setattr(simulate_module, "_separated", recorded)
+    meso = generate((300e-6, 20e-6, 10e-6), 6e-6, np.random.default_rng(3))
+    x = meso.nuclei[:, 0][meso.facet_bodies]
+    plane = (x.min(axis=1) < 150e-6) & (x.max(axis=1) >= 150e-6)
+    law = FacetLaw.build(default_material(), meso.facet_length, np.where(plane, 0.7, 1.0))
+    # With the checks from 0.7·σ_N on, the first one comes while the bar still carries load
+    # (with the default 0.5 the first check already stops it).
+    result = simulate(meso, law, 1.0, SolverOptions(stop_drop=0.7))
+    assert result.summary()["stop_reason"] == "separated"
+    assert len(checks) >= 2
+    assert np.all(np.diff(checks) >= simulate_module._SEPARATION_CHECK_WORK)

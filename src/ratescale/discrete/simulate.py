@@ -134,6 +134,15 @@ def _separated(integ: Integrator, state, pulled: np.ndarray, D: float, area: flo
 #: factor of ~e per step and crosses any such limit within a few dozen steps.
 _EXPLICIT_ENERGY_LIMIT = 0.1
 
+#: The least work between two separation checks, in explicit sub-steps (an implicit iteration
+#: counts ``handover_iteration_cost``). A check is one double-precision factorisation, as much
+#: as ~120 explicit sub-steps at 200 µm and ~310 at 800 µm on one thread. In an explicit tail
+#: the step-count doubling alone checked after 8, 16, 32 … sub-steps, each check costing 10–40
+#: times the stepping since the last; with this floor a check costs about as much as the
+#: stepping before it, and an implicit phase (~100 per step) is still checked every 8 steps
+#: (docs/decisions/solver.md, "Separation stop").
+_SEPARATION_CHECK_WORK = 256.0
+
 
 def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
     """The explicit scheme or None, Δt_crit [s] (NaN if not needed), and whether the whole run
@@ -340,8 +349,13 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     damage_at_peak = np.array(state.law_state.omega, copy=True)
     peak_damaged = False
     # Separation checks (one factorisation each) after the drop: at the first dropped step,
-    # then after as many steps again as have passed since (a handful of checks per run).
-    next_check, first_drop = None, None
+    # then after as many steps again as have passed since, and at least
+    # _SEPARATION_CHECK_WORK of stepping after the last check (a handful of checks per run).
+    next_check, first_drop, next_check_work = None, None, 0.0
+
+    def work():  # stepping done so far, in explicit sub-steps (counts: the same on any machine)
+        return ((0 if explicit is None else explicit.steps)
+                + opts.handover_iteration_cost * integ.stats.iterations)
     static_stress = ringing_stress = float("nan")  # of the separated stop, if any
     stop_reason = "max_strain"
     while True:
@@ -436,8 +450,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             break
         if opts.stop_separated and below and peak_damaged:
             first_drop = steps if first_drop is None else first_drop
-            if next_check is None or steps >= next_check:
+            if next_check is None or (steps >= next_check and work() >= next_check_work):
                 next_check = steps + max(8, steps - first_drop)
+                next_check_work = work() + _SEPARATION_CHECK_WORK
                 separated, static_stress, ringing_stress = _separated(
                     integ, state, hi_dofs, D, area, strain_rate, peak_sigma, peak_strain,
                     w_sigma, opts)
