@@ -154,13 +154,19 @@ def test_ringing_bound_is_cauchy_schwarz_on_the_fabric_stress(specimen):
         assert abs(sigma) <= bound * (1 + 1e-12)
 
 
-def test_separated_stop_keeps_the_strength():
-    # A long bar with a weaker plane at mid-length: at 1/s it snaps through soon after the peak,
-    # long before ε_a reaches 1.2·ε(max).
+def _weak_plane_bar():
+    """A 300 × 20 × 10 µm bar whose facets across the mid-plane x1 = 150 µm have 0.7 of the
+    strength: at 1/s it snaps through soon after the peak, long before ε_a reaches 1.2·ε(max).
+    Returns (meso, law, plane), ``plane`` the mask of those facets."""
     meso = generate((300e-6, 20e-6, 10e-6), 6e-6, np.random.default_rng(3))
     x = meso.nuclei[:, 0][meso.facet_bodies]
     plane = (x.min(axis=1) < 150e-6) & (x.max(axis=1) >= 150e-6)
     law = FacetLaw.build(default_material(), meso.facet_length, np.where(plane, 0.7, 1.0))
+    return meso, law, plane
+
+
+def test_separated_stop_keeps_the_strength():
+    meso, law, plane = _weak_plane_bar()
     short = simulate(meso, law, 1.0, SolverOptions())
     full = simulate(meso, law, 1.0, SolverOptions(stop_separated=False))
     assert short.summary()["stop_reason"] == "separated"
@@ -216,10 +222,7 @@ def test_separation_checks_are_spaced_by_work(monkeypatch):
 
     monkeypatch.setattr(explicit_module.CentralDifference, "step", counted_step)
     monkeypatch.setattr(simulate_module, "_separated", recorded)
-    meso = generate((300e-6, 20e-6, 10e-6), 6e-6, np.random.default_rng(3))
-    x = meso.nuclei[:, 0][meso.facet_bodies]
-    plane = (x.min(axis=1) < 150e-6) & (x.max(axis=1) >= 150e-6)
-    law = FacetLaw.build(default_material(), meso.facet_length, np.where(plane, 0.7, 1.0))
+    meso, law, _ = _weak_plane_bar()
     # With the checks from 0.7·σ_N on, the first one comes while the bar still carries load
     # (with the default 0.5 the first check already stops it).
     result = simulate(meso, law, 1.0, SolverOptions(stop_drop=0.7))
