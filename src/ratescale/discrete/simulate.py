@@ -352,12 +352,13 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     # then after as many steps again as have passed since, and at least
     # _SEPARATION_CHECK_WORK of stepping after the last check (a handful of checks per run).
     next_check, first_drop, next_check_work = None, None, 0.0
+    static_stress = ringing_stress = float("nan")  # of the separated stop, if any
+    stop_reason = "max_strain"
 
     def work():  # stepping done so far, in explicit sub-steps (counts: the same on any machine)
         return ((0 if explicit is None else explicit.steps)
                 + opts.handover_iteration_cost * integ.stats.iterations)
-    static_stress = ringing_stress = float("nan")  # of the separated stop, if any
-    stop_reason = "max_strain"
+
     while True:
         dt = dt0 / 2.0**level
         if switching and sub_left == 0:
