@@ -144,6 +144,29 @@ _EXPLICIT_ENERGY_LIMIT = 0.1
 _SEPARATION_CHECK_WORK = 256.0
 
 
+class _SeparationChecks:
+    """When the separation stop checks (one factorisation each), once σ_a is below the drop
+    level: at the first such step, then once both as many steps again as have passed since that
+    one (at least 8) and ``_SEPARATION_CHECK_WORK`` of stepping since the last check are done."""
+
+    def __init__(self):
+        self._first_drop = None
+        self._next_step = None
+        self._next_work = 0.0
+
+    def due(self, steps: int, work: float) -> bool:
+        """Whether to check now, at accepted step ``steps`` with ``work`` done so far (explicit
+        sub-steps plus ``handover_iteration_cost`` per implicit iteration); if so, the next
+        check is scheduled."""
+        if self._first_drop is None:
+            self._first_drop = steps
+        elif steps < self._next_step or work < self._next_work:
+            return False
+        self._next_step = steps + max(8, steps - self._first_drop)
+        self._next_work = work + _SEPARATION_CHECK_WORK
+        return True
+
+
 def _choose_scheme(integ: Integrator, dt0: float, options: SolverOptions):
     """The explicit scheme or None, Δt_crit [s] (NaN if not needed), and whether the whole run
     is explicit.
@@ -348,17 +371,9 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
     peak_sigma, peak_strain = sigma, strain
     damage_at_peak = np.array(state.law_state.omega, copy=True)
     peak_damaged = False
-    # Separation checks (one factorisation each) after the drop: at the first dropped step,
-    # then after as many steps again as have passed since, and at least
-    # _SEPARATION_CHECK_WORK of stepping after the last check (a handful of checks per run).
-    next_check, first_drop, next_check_work = None, None, 0.0
+    checks = _SeparationChecks()  # a handful of factorisations per run, after the drop
     static_stress = ringing_stress = float("nan")  # of the separated stop, if any
     stop_reason = "max_strain"
-
-    def work():  # stepping done so far, in explicit sub-steps (counts: the same on any machine)
-        return ((0 if explicit is None else explicit.steps)
-                + opts.handover_iteration_cost * integ.stats.iterations)
-
     while True:
         dt = dt0 / 2.0**level
         if switching and sub_left == 0:
@@ -450,10 +465,11 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
             stop_reason = "softened"
             break
         if opts.stop_separated and below and peak_damaged:
-            first_drop = steps if first_drop is None else first_drop
-            if next_check is None or (steps >= next_check and work() >= next_check_work):
-                next_check = steps + max(8, steps - first_drop)
-                next_check_work = work() + _SEPARATION_CHECK_WORK
+            # Work in counts (explicit sub-steps, an iteration as handover_iteration_cost of
+            # them), so that a run stops at the same step on every machine.
+            work = ((0 if explicit is None else explicit.steps)
+                    + opts.handover_iteration_cost * integ.stats.iterations)
+            if checks.due(steps, work):
                 separated, static_stress, ringing_stress = _separated(
                     integ, state, hi_dofs, D, area, strain_rate, peak_sigma, peak_strain,
                     w_sigma, opts)
