@@ -1,8 +1,8 @@
 """Rerun tasks of the shipped paper grid with the current code and compare their cost.
 
-Each task is rebuilt from the store's spec and its record's seed (``make_tasks``,
-``simulate_task``: geometry, field and simulation, one thread) and run in this process, one
-after the other. Printed and saved per task: process CPU seconds now and in the record, their
+Each task is rebuilt from the store's spec and its record's seed (``make_tasks``) and run in
+this process, one after the other, by the campaign's own ``execute_task`` (geometry, field and
+simulation, one thread), whose ``cpu_s`` is what the records hold as ``task_cpu_s``. Printed and saved per task: process CPU seconds now and in the record, their
 ratio, σ_N, steps, iterations and factorisations now and then, and the stop reasons; then the
 sums and the ratio of the sums. Run two of these side by side to reproduce the grid's two
 workers (the records were computed that way). Writes ``benchmarks/results/NAME.json``.
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import time
 
 from _common import save
 
@@ -24,7 +23,7 @@ COUNTERS = ("steps", "iterations", "factorizations")
 
 def main() -> None:
     from ratescale.campaign.store import open_store
-    from ratescale.campaign.tasks import make_tasks, simulate_task, simulation_parameters
+    from ratescale.campaign.tasks import execute_task, make_tasks, simulation_parameters
 
     ap = argparse.ArgumentParser()
     ap.add_argument("task_ids", nargs="+", help="e.g. d04-r00-n00002 (size, rate, realization)")
@@ -34,17 +33,18 @@ def main() -> None:
     store = open_store(pathlib.Path(args.store))
     tasks = {t.task_id: t for t in make_tasks(store.spec)}
     table = store.table()
-    ids = [str(x) for x in table["task_id"]]
-    unknown = [t for t in args.task_ids if t not in tasks or t not in ids]
+    row_of = {str(x): k for k, x in enumerate(table["task_id"])}
+    unknown = [t for t in args.task_ids if t not in tasks or t not in row_of]
     if unknown:
         raise SystemExit(f"no record for {', '.join(unknown)} in {args.store}")
     params = simulation_parameters(store.spec)
     rows = []
     for tid in args.task_ids:
-        k = ids.index(tid)
-        start = time.process_time()
-        now = simulate_task(tasks[tid], params).summary()
-        cpu = time.process_time() - start
+        k = row_of[tid]
+        outcome = execute_task(tasks[tid], params)
+        if not outcome.ok:
+            raise SystemExit(f"{tid} failed: {outcome.error}")
+        now, cpu = outcome.summary, outcome.cpu_s
         then = {name: table[name][k] for name in
                 ("task_cpu_s", "nominal_strength_pa", "stop_reason") + COUNTERS}
         row = {"task_id": tid, "cpu_s": cpu, "record_cpu_s": float(then["task_cpu_s"]),
