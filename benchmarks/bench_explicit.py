@@ -22,9 +22,9 @@ def main() -> None:
     import numba
 
     from ratescale.discrete.explicit import CentralDifference
-    from ratescale.discrete.newmark import Integrator
+    from ratescale.discrete.loading import loading
+    from ratescale.discrete.network import Network
     from ratescale.discrete.realization import build_realization
-    from ratescale.discrete.simulate import loading
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="100,200,400,800", help="D in µm, comma-separated")
@@ -40,14 +40,14 @@ def main() -> None:
     for size in (float(x) for x in args.sizes.split(",")):
         meso, law, _ = build_realization(size=size * 1e-6, seed=1)
         dofs, vel = loading(meso, 1e4)
-        integ = Integrator(meso, law, dofs, vel)
-        scheme = CentralDifference(integ)
+        network = Network(meso, law, dofs, vel)
+        scheme = CentralDifference(network)
         start = time.perf_counter()
         dt_crit = scheme.critical_time_step()
         lanczos_s = time.perf_counter() - start
-        v0 = np.zeros(integ.n_dof)
+        v0 = np.zeros(network.n_dof)
         v0[0::6] = 1e4 * meso.nuclei[:, 0]
-        state = integ.initial_state(v0)
+        state = network.initial_state(v0)
         dt = 0.9 * dt_crit
         for _ in range(20):  # into the elastic rise, off the trivial zero state
             state = scheme.step(state, dt).state

@@ -8,7 +8,7 @@ localisation events and the snap after the peak are where steps are cut), one th
 
 * explicit: the median of ``--repeat`` :meth:`CentralDifference.step` calls (a facet pass on
   the damaging network and a 6×6 product per body);
-* implicit: the median over ``--repeat`` :meth:`Integrator.step` calls of the step's wall time
+* implicit: the median over ``--repeat`` :meth:`Newmark.step` calls of the step's wall time
   per nonlinear iteration (force pass, solve with the stored factor, Anderson update), at each
   of ``--dts``, after one untimed call at that Δt (which builds the factor for it; the
   factorisations a run needs are in the second number, amortised over the run's iterations).
@@ -33,7 +33,8 @@ class _Captured(Exception):
 
 
 def _state_near_peak(size: float, at: float):
-    """(integrator, state, run summary): the first state at ≥ at × t_peak of an implicit run."""
+    """(implicit scheme, state, run summary): the first state at ≥ at × t_peak of an implicit
+    run."""
     from ratescale.discrete import newmark
     from ratescale.discrete.options import SolverOptions
     from ratescale.discrete.realization import build_realization
@@ -44,7 +45,7 @@ def _state_near_peak(size: float, at: float):
     summary = simulate(meso, law, 1.0, opts).summary()
     t_cut = at * summary["time_at_peak_s"]
     captured = {}
-    step = newmark.Integrator.step
+    step = newmark.Newmark.step
 
     def capture(self, state, dt):
         if state.t >= t_cut:
@@ -52,13 +53,13 @@ def _state_near_peak(size: float, at: float):
             raise _Captured
         return step(self, state, dt)
 
-    newmark.Integrator.step = capture
+    newmark.Newmark.step = capture
     try:
         simulate(meso, law, 1.0, opts)
     except _Captured:
         pass
     finally:
-        newmark.Integrator.step = step
+        newmark.Newmark.step = step
     return captured["integ"], captured["state"], summary
 
 
@@ -80,7 +81,7 @@ def main() -> None:
     rows = []
     for size in (float(x) for x in args.sizes.split(",")):
         integ, state, summary = _state_near_peak(size, args.at)
-        scheme = CentralDifference(integ)
+        scheme = CentralDifference(integ.network)
         dt_explicit = integ.options.explicit_safety * scheme.critical_time_step()
         scheme.step(state, dt_explicit)  # compile, warm caches
         explicit = []
@@ -102,8 +103,8 @@ def main() -> None:
             implicit.append(dict(dt_s=dt, per_iteration_s=statistics.median(per_iteration),
                                  ratio=statistics.median(per_iteration) / explicit_s))
         factor_per_iteration = summary["factor_s"] / max(summary["iterations"], 1)
-        row = dict(size_um=size, bodies=int(integ.meso.n_bodies),
-                   facets=int(integ.meso.n_facets), state_time_s=state.t,
+        row = dict(size_um=size, bodies=int(integ.network.meso.n_bodies),
+                   facets=int(integ.network.meso.n_facets), state_time_s=state.t,
                    damaged_fraction=float(np.mean(state.law_state.omega > 0)),
                    explicit_step_s=explicit_s, implicit=implicit,
                    run_factor_s_per_iteration=factor_per_iteration,

@@ -169,8 +169,8 @@ def test_interrupt_stops_the_workers_and_keeps_records(spec_factory):
 
 
 def test_an_unstable_explicit_task_is_recorded_as_that_tasks_failure(tmp_path):
-    # Real tasks, run explicitly at a fixed Δt five times the stability limit: each fails with
-    # the scheme's error, recorded as that task's failure (that other tasks go on is what
+    # Real tasks, asked to run explicitly at a fixed Δt five times the stability limit: each is
+    # refused by the stability check before it steps, recorded as that task's failure (that other tasks go on is what
     # test_failures_are_recorded_and_retried shows with the fake task).
     from ratescale.campaign.spec import load_spec
 
@@ -197,4 +197,4 @@ def test_an_unstable_explicit_task_is_recorded_as_that_tasks_failure(tmp_path):
     table = open_store(spec.store).table()
     assert list(table["status"]) == ["failed", "failed"]
     errors = [f.read_text() for f in (pathlib.Path(spec.store) / "failures").glob("*.json")]
-    assert len(errors) == 2 and all("unstable" in e and "dt_crit" in e for e in errors)
+    assert len(errors) == 2 and all("exceeds the explicit stability limit" in e for e in errors)

@@ -60,3 +60,21 @@ def test_load_result_rejects_other_files(tmp_path):
     np.savez(bad, a=np.zeros(2))
     with pytest.raises(ModelFileError, match="not a ratescale result"):
         load_result(bad)
+
+
+def test_simulate_text_check_dt(capsys):
+    # The Δt-halving check and the stop line come from the solver's own functions
+    # (stepping.halved_time_step / time_step_change, stopping.describe).
+    from ratescale.discrete.options import SolverOptions
+    from ratescale.discrete.realization import simulate_realization
+    from ratescale.discrete.stepping import time_step_change
+
+    rc = main(["simulate", "--size", "40um", "--rate", "1e4", "--seed", "3", "--check-dt"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "stopped                softened: σ_a < 0.5 max and ε_a > 1.2 ε(max)" in out
+    first = simulate_realization(size=40e-6, strain_rate=1e4, seed=3)
+    half = simulate_realization(size=40e-6, strain_rate=1e4, seed=3,
+                                options=SolverOptions(dt_scale=0.5))
+    assert (f"σ_N with Δt/2          {half.nominal_strength / 1e6:.2f} MPa (change "
+            f"{100 * time_step_change(first, half):.2f} %)") in out

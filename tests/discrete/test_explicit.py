@@ -9,9 +9,11 @@ import scipy.sparse.linalg as spla
 from ratescale.discrete.explicit import CentralDifference
 from ratescale.discrete.law import FacetLaw
 from ratescale.discrete.material import default_material
-from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.loading import loading
+from ratescale.discrete.network import Network
+from ratescale.discrete.newmark import Newmark
 from ratescale.discrete.options import SolverOptions
-from ratescale.discrete.simulate import loading, simulate
+from ratescale.discrete.simulate import simulate
 from ratescale.errors import ConvergenceError, InputError
 from ratescale.meso.geometry import generate
 from ratescale.meso.lattice import cubic_lattice
@@ -26,19 +28,19 @@ def test_modified_energy_is_kept_and_bounds_the_energy():
     # 0 ≤ E − H = (Δt²/8) aᵀMa ≤ (Δt ω_max)²/4 · ½uᵀKu, since aᵀMa = uᵀK M⁻¹K u ≤ ω_max² uᵀKu.
     # So the true energy E stays in [H, H / (1 − (Δt ω_max)²/4)] for ever: bounded, no drift.
     meso = cubic_lattice((6, 5, 3), 5e-6)
-    probe = CentralDifference(Integrator(meso, ElasticLaw(meso.n_facets),
-                                         np.array([], dtype=np.int64), np.array([])))
+    probe = CentralDifference(Network(meso, ElasticLaw(meso.n_facets),
+                                      np.array([], dtype=np.int64), np.array([])))
     omega_max = probe.highest_frequency()
     dt = 0.9 * 2.0 / omega_max
     period = 2 * 25e-6 / np.sqrt(E0 / RHO)
-    integ, states = free_vibration(meso, dt, 20 * period, scheme="explicit")
-    kinetic = np.array([integ.kinetic_energy(s) for s in states])
+    network, states = free_vibration(meso, dt, 20 * period, scheme="explicit")
+    kinetic = np.array([network.kinetic_energy(s) for s in states])
     elastic = np.array([0.5 * float(s.u @ s.f_int) for s in states])
-    correction = np.array([dt * dt / 8 * float(s.a @ (integ.M @ s.a)) for s in states])
+    correction = np.array([dt * dt / 8 * float(s.a @ (network.M @ s.a)) for s in states])
     energy = kinetic + elastic
     modified = energy - correction
     # Rounding: each sum over the n DOFs is exact to n·ε of the energy, once per step.
-    rounding = len(states) * integ.n_dof * np.finfo(float).eps
+    rounding = len(states) * network.n_dof * np.finfo(float).eps
     assert np.ptp(modified) <= rounding * modified[0]
     # The Lanczos ω_max is within 1e-4 of the true one (from below), hence the 1e-3 margin.
     ratio = (dt * omega_max) ** 2 / 4 * (1 + 1e-3)
@@ -51,14 +53,14 @@ def test_highest_frequency_matches_the_dense_eigenproblem():
     meso = generate((30e-6, 30e-6, 10e-6), 6e-6, np.random.default_rng(4))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, 1e4)
-    integ = Integrator(meso, law, dofs, vel)
-    f = integ.free
-    K = (integ.BT @ (integ._weights(None)[:, None] * integ.B.toarray()))[np.ix_(f, f)]
-    M = integ.M.toarray()[np.ix_(f, f)]
+    network = Network(meso, law, dofs, vel)
+    f = network.free
+    K = (network.BT @ (network.stiffness_weights(None)[:, None] * network.B.toarray()))[np.ix_(f, f)]
+    M = network.M.toarray()[np.ix_(f, f)]
     import scipy.linalg
 
     exact = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True)[-1])
-    assert CentralDifference(integ).highest_frequency() == pytest.approx(exact, rel=1e-4)
+    assert CentralDifference(network).highest_frequency() == pytest.approx(exact, rel=1e-4)
 
 
 def test_gripped_body_accelerations_solve_the_constrained_equations():
@@ -68,11 +70,11 @@ def test_gripped_body_accelerations_solve_the_constrained_equations():
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(2))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, 1e4, "clamped")
-    integ = Integrator(meso, law, dofs, vel)
-    f_int = np.random.default_rng(0).standard_normal(integ.n_dof)
-    a = CentralDifference(integ).acceleration(f_int)
-    free = integ.free
-    exact = spla.spsolve(integ.M[free][:, free].tocsc(), -f_int[free])
+    network = Network(meso, law, dofs, vel)
+    f_int = np.random.default_rng(0).standard_normal(network.n_dof)
+    a = CentralDifference(network).acceleration(f_int)
+    free = network.free
+    exact = spla.spsolve(network.M[free][:, free].tocsc(), -f_int[free])
     np.testing.assert_allclose(a[free], exact, rtol=1e-10, atol=1e-10 * np.abs(exact).max())
     assert np.all(a[dofs] == 0.0)
 
@@ -82,15 +84,24 @@ def _specimen(seed=8, size=40e-6):
     return meso, FacetLaw.build(default_material(), meso.facet_length)
 
 
-def test_a_step_above_the_limit_is_reported_not_silently_wrong():
+def test_a_step_above_the_limit_is_refused_or_reported_not_silently_wrong(monkeypatch):
     meso, law = _specimen()
     dofs, vel = loading(meso, 1e4)
-    dt_crit = CentralDifference(Integrator(meso, law, dofs, vel)).critical_time_step()
-    with pytest.raises(ConvergenceError, match=r"unstable.*dt_crit"):
+    dt_crit = CentralDifference(Network(meso, law, dofs, vel)).critical_time_step()
+    # A fixed step beyond the limit is the options' doing: refused before the run, and so is
+    # a dt_scale that puts the automatic explicit step beyond it.
+    with pytest.raises(InputError, match=r"exceeds the explicit stability limit"):
         simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt=1.5 * dt_crit))
+    with pytest.raises(InputError, match=r"dt_scale 1.5 .* dt_scale ≤ 1.11"):
+        simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt_scale=1.5))
     # ... while 0.95 of it runs to the end.
     r = simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt=0.95 * dt_crit))
     assert r.summary()["stop_reason"] == "softened"
+    # A limit that was wrong (here: twice the true one) lets the run start; the energy balance
+    # then reports the instability instead of a wrong answer.
+    monkeypatch.setattr(CentralDifference, "critical_time_step", lambda self: 2 * dt_crit)
+    with pytest.raises(ConvergenceError, match=r"unstable.*energy balance.*dt_crit"):
+        simulate(meso, law, 1e4, SolverOptions(integrator="explicit", dt=1.5 * dt_crit))
 
 
 @pytest.mark.parametrize("rate", [1e3, 1e4, 1e5])
@@ -143,7 +154,7 @@ def test_an_implicit_step_after_explicit_sub_steps_starts_from_the_macro_step(mo
     # sub-steps resolve into the first guess.
     meso, law = _specimen()
     calls = []
-    implicit_step, explicit_step = Integrator.step, CentralDifference.step
+    implicit_step, explicit_step = Newmark.step, CentralDifference.step
 
     def spy_implicit(self, state, dt):
         calls.append(("implicit", state.dt))
@@ -153,7 +164,7 @@ def test_an_implicit_step_after_explicit_sub_steps_starts_from_the_macro_step(mo
         calls.append(("explicit", dt))
         return explicit_step(self, state, dt)
 
-    monkeypatch.setattr(Integrator, "step", spy_implicit)
+    monkeypatch.setattr(Newmark, "step", spy_implicit)
     monkeypatch.setattr(CentralDifference, "step", spy_explicit)
     opts = SolverOptions()
     s = simulate(meso, law, 1.0, opts).summary()

@@ -9,8 +9,9 @@ import scipy.sparse as sp
 from _discrete_elastic import ElasticLaw
 from ratescale.discrete import assemble, kinematics
 from ratescale.discrete.linsolve import factorize
+from ratescale.discrete.loading import gripped_bodies, loading
 from ratescale.discrete.options import SolverOptions
-from ratescale.discrete.simulate import gripped_bodies, loading, simulate
+from ratescale.discrete.simulate import simulate
 from ratescale.errors import InputError
 from ratescale.meso.geometry import generate, tessellate
 from ratescale.meso.lattice import cubic_lattice

@@ -7,9 +7,14 @@ import pytest
 from ratescale.discrete import assemble
 from ratescale.discrete.law import FacetLaw
 from ratescale.discrete.material import default_material
-from ratescale.discrete.newmark import BETA, Integrator, _Anderson
+from ratescale.discrete.anderson import Anderson
+from ratescale.discrete.bounds import SeparationBound
+from ratescale.discrete.kinematics import nominal_stress_weights
+from ratescale.discrete.loading import loading
+from ratescale.discrete.network import Network
+from ratescale.discrete.newmark import BETA, Newmark
 from ratescale.discrete.options import SolverOptions
-from ratescale.discrete.simulate import loading, simulate
+from ratescale.discrete.simulate import simulate
 from ratescale.meso.geometry import generate
 
 from _tolerances import iteration_scatter
@@ -34,7 +39,7 @@ def test_anderson_solves_a_linear_system_in_n_plus_one_steps(depth):
     P = np.diag(np.diag(A))
     b = rng.standard_normal(n)
     exact = np.linalg.solve(A, b)
-    acc = _Anderson(depth)
+    acc = Anderson(depth)
     x = np.zeros(n)
     for _ in range(n + 3):
         x = acc.update(x, np.linalg.solve(P, b - A @ x))
@@ -52,7 +57,7 @@ def test_anderson_restarted_memory_still_beats_plain_iteration():
     scale = 1.0 / np.max(np.linalg.eigvalsh(A))
 
     def error_after(depth, iterations=100):
-        acc, x = _Anderson(depth), np.zeros(n)
+        acc, x = Anderson(depth), np.zeros(n)
         for _ in range(iterations):
             x = acc.update(x, scale * (b - A @ x))
         return np.linalg.norm(x - exact) / np.linalg.norm(exact)
@@ -61,23 +66,25 @@ def test_anderson_restarted_memory_still_beats_plain_iteration():
     assert error_after(3) < 1e-4 * error_after(0)
 
 
-def _integrator(rate=1e4, seed=2):
+def _network(rate=1e4, seed=2):
     meso = generate((40e-6, 40e-6, 10e-6), 6e-6, np.random.default_rng(seed))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, rate)
-    return meso, law, Integrator(meso, law, dofs, vel, SolverOptions())
+    return meso, law, Network(meso, law, dofs, vel)
 
 
 def test_mass_over_stiffness_is_the_median_of_the_bodies_closed_form():
     # The scale of the static ground springs: per body, the trace of its translational mass
     # over the trace of its translational diagonal block of K = Bᵀ W B (intact weights).
-    meso, law, integ = _integrator()
+    meso, law, network = _network()
+    bound = SeparationBound(network, network.prescribed[:1], nominal_stress_weights(meso), 1e4,
+                            SolverOptions())
     w = assemble.stiffness_weights(meso, law.stiffness)
-    B = integ.B.toarray()
+    B = network.B.toarray()
     diag_k = np.einsum("ij,i,ij->j", B, w, B)  # diagonal of Bᵀ W B
     k_t = diag_k.reshape(-1, 6)[:, :3].sum(axis=1)
     m_t = np.trace(meso.mass[:, :3, :3], axis1=1, axis2=2)
-    assert integ._mass_over_k == pytest.approx(float(np.median(m_t / k_t)), rel=1e-12)
+    assert bound._mass_over_k == pytest.approx(float(np.median(m_t / k_t)), rel=1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -173,13 +180,13 @@ def test_stall_rule_stops_flat_residuals_and_keeps_converging_ones():
     assert not any(_stalled(flat[:k], 0, 0.5) for k in range(1, len(flat) + 1))
 
 
-def _quasi_static_integrator(seed=4):
+def _quasi_static_factor(seed=4):
     meso = generate((50e-6, 50e-6, 10e-6), 6e-6, np.random.default_rng(seed))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, 1.0)
-    integ = Integrator(meso, law, dofs, vel, SolverOptions())
-    integ.refactor(2e-6, np.zeros(meso.n_facets))
-    return meso, integ
+    implicit = Newmark(Network(meso, law, dofs, vel), SolverOptions())
+    implicit.refactor(2e-6, np.zeros(meso.n_facets))
+    return meso, implicit.factor
 
 
 def test_lowest_mode_estimate_matches_the_dense_eigenproblem():
@@ -187,34 +194,34 @@ def test_lowest_mode_estimate_matches_the_dense_eigenproblem():
     # K x = ω² M x on the free DOFs; the two rigid translations x2, x3 (ω = 0) are excluded.
     import scipy.linalg
 
-    meso, integ = _quasi_static_integrator()
-    f = integ.free
-    K = integ._effective(1.0, np.zeros(meso.n_facets)).toarray()  # c = 4: negligible
-    K -= 4.0 * integ._free_mass.toarray()
-    omega_sq = scipy.linalg.eigh(K, integ._free_mass.toarray(), eigvals_only=True)
+    meso, factor = _quasi_static_factor()
+    f = factor.network.free
+    K = factor.effective(1.0, np.zeros(meso.n_facets)).toarray()  # c = 4: negligible
+    K -= 4.0 * factor.free_mass.toarray()
+    omega_sq = scipy.linalg.eigh(K, factor.free_mass.toarray(), eigvals_only=True)
     assert np.sum(omega_sq < 1e-6 * omega_sq[2]) == 2  # the rigid translations
-    assert integ._omega1_sq == pytest.approx(omega_sq[2], rel=1e-3)
+    assert factor.omega1_sq == pytest.approx(omega_sq[2], rel=1e-3)
     assert f.size == K.shape[0]
 
 
 def test_factor_reuse_rule_bounds_the_spread_of_the_preconditioned_spectrum():
     # K̂⁻¹ K_eff(Δt) with K̂ = K_eff(Δt_f) has, over the elastic modes, the extreme eigenvalue
-    # (c + ω₁²)/(c_f + ω₁²): the quantity _factor_fits keeps within refactor_dt_ratio².
+    # (c + ω₁²)/(c_f + ω₁²): the quantity StoredFactor.fits keeps within refactor_dt_ratio².
     import scipy.linalg
 
-    meso, integ = _quasi_static_integrator()
+    meso, factor = _quasi_static_factor()
     omega = np.zeros(meso.n_facets)
-    dt_f = integ._factor_dt
-    T, _ = integ._rigid_translations
+    dt_f = factor.dt
+    T, _ = factor.rigid_translations
     # Project out the rigid translations: an orthonormal basis of their M-orthogonal complement.
-    M = integ._free_mass.toarray()
+    M = factor.free_mass.toarray()
     Q = scipy.linalg.null_space((M @ T).T)
     for dt in (dt_f / 64, dt_f / 512):
-        A = Q.T @ integ._effective(dt, omega).toarray() @ Q
-        A_f = Q.T @ integ._effective(dt_f, omega).toarray() @ Q
+        A = Q.T @ factor.effective(dt, omega).toarray() @ Q
+        A_f = Q.T @ factor.effective(dt_f, omega).toarray() @ Q
         spread = scipy.linalg.eigh(A, A_f, eigvals_only=True).max()
         c, c_f = 1 / (BETA * dt**2), 1 / (BETA * dt_f**2)
-        w1 = integ._omega1_sq
+        w1 = factor.omega1_sq
         assert spread == pytest.approx((c + w1) / (c_f + w1), rel=2e-3)
-        fits = spread <= integ.options.refactor_dt_ratio ** 2
-        assert integ._factor_fits(dt) == fits
+        fits = spread <= factor.options.refactor_dt_ratio ** 2
+        assert factor.fits(dt) == fits

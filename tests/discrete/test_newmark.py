@@ -1,10 +1,12 @@
-"""Elastic dynamics of the Newmark integrator: energy, wave speed, order of accuracy."""
+"""Elastic dynamics of the two schemes (implicit Newmark, explicit central differences): energy,
+wave speed, order of accuracy."""
 
 import numpy as np
 import pytest
 
 from ratescale.discrete.explicit import CentralDifference
-from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.network import Network
+from ratescale.discrete.newmark import Newmark
 from ratescale.discrete.options import SolverOptions
 from ratescale.discrete.simulate import simulate
 from ratescale.meso.lattice import cubic_lattice
@@ -17,10 +19,10 @@ pytestmark = pytest.mark.usefixtures("sparse_backend")
 E0, RHO = 530e9, 3260.0
 
 
-def _energy(integ, st):
-    m = integ.meso
+def _energy(network, st):
+    m = network.meso
     elastic = 0.5 * np.sum(m.facet_area * m.facet_length * np.sum(st.traction * st.strain, axis=1))
-    return integ.kinetic_energy(st) + elastic
+    return network.kinetic_energy(st) + elastic
 
 
 @pytest.mark.parametrize("iteration", ["modified_newton", "pcg"])
@@ -28,8 +30,9 @@ def test_elastic_energy_conserved_over_long_run(iteration):
     meso = cubic_lattice((6, 5, 3), 5e-6)
     period = 2 * 25e-6 / np.sqrt(E0 / RHO)  # two transits of the longest dimension
     dt = period / 40
-    integ, states = _free_vibration(meso, dt, 20 * period, SolverOptions(iteration=iteration))
-    energies = np.array([_energy(integ, s) for s in states])
+    options = SolverOptions(iteration=iteration)
+    network, states = _free_vibration(meso, dt, 20 * period, options)
+    energies = np.array([_energy(network, s) for s in states])
     drift = np.abs(energies - energies[0]) / energies[0]
     # Average acceleration conserves the energy of a linear system exactly when each step's
     # equations are solved exactly. What a step leaves is the residual r = M a + K u (no
@@ -40,19 +43,19 @@ def test_elastic_energy_conserved_over_long_run(iteration):
     # factor, to the iteration tolerance with a single-precision factor (PARDISO's default) or
     # with PCG's inexact solves. So the test checks the identity, which holds for every
     # back-end, precision and iteration, and the issue's 0.1 % bound.
-    residuals = [integ.M @ s.a + s.f_int for s in states]
+    residuals = [network.M @ s.a + s.f_int for s in states]
     residual_work = np.concatenate([[0.0], np.cumsum(
         [0.5 * (b.u - a.u) @ (ra + rb)
          for a, b, ra, rb in zip(states, states[1:], residuals, residuals[1:])])])
     # Rounding of the energies and of the residual work: each is a sum over the n DOFs or
     # facets, accurate to n·ε of the energy (the dot-product bound γ_n), once per step.
-    n_steps, n = len(states) - 1, integ.n_dof
+    n_steps, n = len(states) - 1, network.n_dof
     rounding = n_steps * n * np.finfo(float).eps
     assert np.max(np.abs(energies - energies[0] - residual_work)) <= rounding * energies[0]
     # Each accepted step met ‖r‖ ≤ tol·F_ref, F_ref = max(‖f_int‖, ‖M a‖).
     for s, r in zip(states[1:], residuals[1:]):
-        f_ref = max(np.linalg.norm(s.f_int), np.linalg.norm(integ.M @ s.a))
-        assert np.linalg.norm(r) <= integ.options.tolerance * f_ref
+        f_ref = max(np.linalg.norm(s.f_int), np.linalg.norm(network.M @ s.a))
+        assert np.linalg.norm(r) <= options.tolerance * f_ref
     assert drift.max() <= 1e-3
 
 
@@ -86,16 +89,16 @@ def test_wave_arrival_matches_elastic_wave_speed(scheme):
     others = np.setdiff1d(np.arange(6 * n), 6 * np.arange(n))
     prescribed = np.concatenate([6 * lo, 6 * hi, others])
     vel = np.concatenate([np.zeros(lo.size), np.full(hi.size, v0), np.zeros(others.size)])
-    integ = Integrator(meso, ElasticLaw(meso.n_facets), prescribed, vel)
-    stepper = integ if scheme == "implicit" else CentralDifference(integ)
-    state = integ.initial_state()
+    network = Network(meso, ElasticLaw(meso.n_facets), prescribed, vel)
+    stepper = Newmark(network) if scheme == "implicit" else CentralDifference(network)
+    state = network.initial_state()
     dt = 0.05 * a / c
     times, reaction = [0.0], [0.0]
     area = meso.size[1] * meso.size[2]
     while state.t < 1.6 * D / c:
         state = stepper.step(state, dt).state
         times.append(state.t)
-        reaction.append(-np.sum(integ.reaction(state)[: lo.size]) / area)
+        reaction.append(-np.sum(network.reaction(state)[: lo.size]) / area)
     times, reaction = np.array(times), np.array(reaction)
     sigma = RHO * c * v0
     # The step velocity launches σ = ρ c v0; the fixed end doubles it, so the front reaches

@@ -1,6 +1,6 @@
 """The separation stop: the static stiffness bound of a damaged network, and the stop it allows.
 
-The bound (``Integrator.static_stiffness_bound``) must equal the exact static stiffness of the
+The bound (``bounds.SeparationBound.static_stiffness_bound``) must equal the exact static stiffness of the
 intact network (up to its ground springs), must never increase with damage (Loewner order of
 the secant stiffness), and must vanish across a fully damaged cut. The stop it drives must end
 a run that breaks through early, with the same nominal strength as the spec's stop rule.
@@ -14,9 +14,13 @@ from ratescale.discrete import assemble
 from ratescale.discrete.kinematics import strain_operator
 from ratescale.discrete.law import FacetLaw
 from ratescale.discrete.material import default_material
-from ratescale.discrete.newmark import Integrator
+from ratescale.discrete.bounds import SeparationBound
+from ratescale.discrete.kinematics import nominal_stress_weights
+from ratescale.discrete.loading import loading
+from ratescale.discrete.network import Network, State
+from ratescale.discrete.newmark import Newmark
 from ratescale.discrete.options import SolverOptions
-from ratescale.discrete.simulate import loading, simulate
+from ratescale.discrete.simulate import simulate
 from ratescale.meso.geometry import generate
 
 # Once per available sparse back-end (conftest.py).
@@ -28,9 +32,11 @@ def specimen(sparse_backend):
     meso = generate((50e-6, 50e-6, 10e-6), 6e-6, np.random.default_rng(5))
     law = FacetLaw.build(default_material(), meso.facet_length)
     dofs, vel = loading(meso, 1.0)
-    integ = Integrator(meso, law, dofs, vel, SolverOptions())
+    network = Network(meso, law, dofs, vel)
     n_lo, n_hi = len(meso.on_face["x1_min"]), len(meso.on_face["x1_max"])
-    return meso, law, integ, dofs, dofs[n_lo:n_lo + n_hi]
+    pulled = dofs[n_lo:n_lo + n_hi]
+    bound = SeparationBound(network, pulled, nominal_stress_weights(meso), 1.0, SolverOptions())
+    return meso, law, bound, dofs, pulled
 
 
 def _exact_static_stiffness(meso, law, dofs, pulled, omega):
@@ -52,10 +58,10 @@ def _exact_static_stiffness(meso, law, dofs, pulled, omega):
 
 
 def test_intact_bound_is_the_static_stiffness(specimen):
-    meso, law, integ, dofs, pulled = specimen
+    meso, law, static, dofs, pulled = specimen
     omega = np.zeros(meso.n_facets)
     exact = _exact_static_stiffness(meso, law, dofs, pulled, omega)
-    bound = integ.static_stiffness_bound(omega, pulled)
+    bound = static.static_stiffness_bound(omega, pulled)
     # Ground springs of 1e-8 of the median body's k/m add ~1e-8 (D/l)² ≈ 1e-6 of the axial
     # stiffness, and only ever add.
     assert bound >= exact
@@ -66,14 +72,14 @@ def test_intact_bound_is_the_static_stiffness(specimen):
 
 
 def test_bound_never_grows_with_damage(specimen):
-    meso, law, integ, dofs, pulled = specimen
+    meso, law, static, dofs, pulled = specimen
     rng = np.random.default_rng(0)
     omega = np.zeros(meso.n_facets)
-    previous = integ.static_stiffness_bound(omega, pulled)
+    previous = static.static_stiffness_bound(omega, pulled)
     for _ in range(4):
         omega = np.minimum(1.0, omega + rng.uniform(0, 0.3, meso.n_facets)
                            * (rng.random(meso.n_facets) < 0.3))
-        bound = integ.static_stiffness_bound(omega, pulled)
+        bound = static.static_stiffness_bound(omega, pulled)
         assert bound <= previous * (1 + 1e-12)
         # ... and it bounds the exact static stiffness at that damage.
         assert bound >= _exact_static_stiffness(meso, law, dofs, pulled, omega) * (1 - 1e-9)
@@ -81,30 +87,32 @@ def test_bound_never_grows_with_damage(specimen):
 
 
 def test_fully_damaged_cut_carries_nothing(specimen):
-    meso, law, integ, dofs, pulled = specimen
+    meso, law, static, dofs, pulled = specimen
     x = meso.nuclei[:, 0][meso.facet_bodies]
     mid = 0.5 * meso.size[0]
     cut = (x.min(axis=1) < mid) & (x.max(axis=1) >= mid)
-    intact = integ.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
-    broken = integ.static_stiffness_bound(np.where(cut, 1.0, 0.0), pulled)
+    intact = static.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
+    broken = static.static_stiffness_bound(np.where(cut, 1.0, 0.0), pulled)
     # What is left: the secant floor MIN_SECANT (1e-6) of the cut facets and the ground springs.
     assert broken < 1e-4 * intact
 
 
 def test_bound_has_its_own_factor(specimen):
-    meso, law, integ, dofs, pulled = specimen
-    state = integ.initial_state()
-    first = integ.step(state, 2e-6)
+    meso, law, static, dofs, pulled = specimen
+    implicit = Newmark(static.network, SolverOptions())  # sharing the network and its pattern
+    state = static.network.initial_state()
+    first = implicit.step(state, 2e-6)
     assert first.state is not None
-    step_factor = integ._factor
-    count = integ.stats.factorizations
-    integ.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
-    assert integ.stats.factorizations == count + 1
-    assert integ._static_factor is not step_factor and integ._static_factor.precision == "double"
+    step_factor = implicit.factor.factor
+    count, own = implicit.stats.factorizations, static.counts.factorizations
+    static.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
+    assert static.counts.factorizations == own + 1
+    assert implicit.stats.factorizations == count
+    assert static._factor is not step_factor and static._factor.precision == "double"
     # The step factor of K_eff is untouched: the next step of the same Δt reuses it and
     # converges as the first one did.
-    again = integ.step(state, 2e-6)
-    assert integ.stats.factorizations == count + 1
+    again = implicit.step(state, 2e-6)
+    assert implicit.stats.factorizations == count
     assert again.state is not None and again.iterations == first.iterations
     np.testing.assert_array_equal(again.state.u, first.state.u)
 
@@ -130,21 +138,18 @@ def test_ringing_bound_is_cauchy_schwarz_on_the_fabric_stress(specimen):
     # |σ_a(u)| ≤ √(2 W_el(u) S(ω)) for any displacement and damage: with ĝ = 0 and v = 0 the
     # energy of ringing_stress is the elastic energy ½ uᵀK(ω)u, and σ_a the fabric stress of
     # the secant tractions t = (1 − ω) D e.
-    from ratescale.discrete.kinematics import nominal_stress_weights
-    from ratescale.discrete.newmark import State
-
-    meso, law, integ, dofs, pulled = specimen
+    meso, law, static, dofs, pulled = specimen
     rng = np.random.default_rng(1)
-    w_sigma = nominal_stress_weights(meso)
+    w_sigma = static.w_sigma
     facet_weight = (meso.facet_area * meso.facet_length)[:, None]
     for _ in range(5):
         omega = rng.uniform(0, 1, meso.n_facets) * (rng.random(meso.n_facets) < 0.5)
         u = rng.standard_normal(6 * meso.n_bodies) * 1e-9
         zero = np.zeros_like(u)
         state = State(0.0, u, zero, zero, None, None, None, zero)
-        bound = integ.ringing_stress(state, zero, 0.0, 0.0, omega, w_sigma)
-        stiffness = integ._weights(omega).reshape(-1, 3)
-        strain = (integ.B @ u).reshape(-1, 3)
+        bound = static.ringing_stress(state, zero, 0.0, 0.0, omega)
+        stiffness = static.network.stiffness_weights(omega).reshape(-1, 3)
+        strain = (static.network.B @ u).reshape(-1, 3)
         energy = 0.5 * float(np.sum(stiffness * strain**2))
         traction = stiffness / facet_weight * strain
         sigma = float(np.sum(w_sigma * traction))
@@ -200,32 +205,38 @@ def test_separated_stop_on_a_random_100um_specimen():
 def test_separation_checks_are_spaced_by_work(monkeypatch):
     # Each check is a double-precision factorisation; in an explicit tail the step-count
     # doubling alone would check after 8, 16, 32 … sub-steps. Between two checks the run must
-    # have done at least _SEPARATION_CHECK_WORK of stepping (explicit sub-steps, an implicit
+    # have done at least SEPARATION_CHECK_WORK of stepping (explicit sub-steps, an implicit
     # iteration counting handover_iteration_cost), and the stop must still come.
-    from ratescale.discrete import explicit as explicit_module
-    from ratescale.discrete import simulate as simulate_module
+    from ratescale.discrete import stopping
+    from ratescale.discrete.explicit import CentralDifference
 
     sub_steps = [0]
-    step = explicit_module.CentralDifference.step
+    implicit = []
+    explicit_step, implicit_step = CentralDifference.step, Newmark.step
 
     def counted_step(self, state, dt):
         sub_steps[0] += 1
-        return step(self, state, dt)
+        return explicit_step(self, state, dt)
+
+    def seen_step(self, state, dt):
+        implicit[:] = [self]
+        return implicit_step(self, state, dt)
 
     checks = []
-    separated = simulate_module._separated
+    stresses = SeparationBound.stresses
 
-    def recorded(integ, *args, **kwargs):
-        checks.append(sub_steps[0] + SolverOptions().handover_iteration_cost
-                      * integ.stats.iterations)
-        return separated(integ, *args, **kwargs)
+    def recorded(self, *args, **kwargs):
+        iterations = implicit[0].stats.iterations if implicit else 0
+        checks.append(sub_steps[0] + SolverOptions().handover_iteration_cost * iterations)
+        return stresses(self, *args, **kwargs)
 
-    monkeypatch.setattr(explicit_module.CentralDifference, "step", counted_step)
-    monkeypatch.setattr(simulate_module, "_separated", recorded)
+    monkeypatch.setattr(CentralDifference, "step", counted_step)
+    monkeypatch.setattr(Newmark, "step", seen_step)
+    monkeypatch.setattr(SeparationBound, "stresses", recorded)
     meso, law, _ = _weak_plane_bar()
     # With the checks from 0.7·σ_N on, the first one comes while the bar still carries load
     # (with the default 0.5 the first check already stops it).
     result = simulate(meso, law, 1.0, SolverOptions(stop_drop=0.7))
     assert result.summary()["stop_reason"] == "separated"
     assert len(checks) >= 2
-    assert np.all(np.diff(checks) >= simulate_module._SEPARATION_CHECK_WORK)
+    assert np.all(np.diff(checks) >= stopping.SEPARATION_CHECK_WORK)

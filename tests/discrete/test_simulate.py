@@ -151,7 +151,7 @@ def _static_moduli(D, seed, bodies="nuclei", with_meso=False):
 
     from ratescale.discrete import assemble, kinematics as kin
     from ratescale.discrete.linsolve import factorize
-    from ratescale.discrete.simulate import gripped_bodies, loading
+    from ratescale.discrete.loading import gripped_bodies, loading
     from ratescale.meso.geometry import generate
 
     meso = generate((D, D, 10e-6), 6e-6, np.random.default_rng(seed))
@@ -205,7 +205,7 @@ def test_voronoi_nominal_and_gauge_modulus_agree():
 
 def _grip_depth(meso, bodies):
     """How far the gripped cells reach into the specimen from x1 = 0 and from x1 = D [m]."""
-    from ratescale.discrete.simulate import gripped_bodies
+    from ratescale.discrete.loading import gripped_bodies
 
     c = meso.cells
     depth = []
@@ -235,7 +235,7 @@ def test_gripped_cells_stiffen_the_nominal_modulus_by_at_most_their_depth():
 def test_clamped_grip_adds_the_rotations_of_the_loaded_nuclei():
     # "free" is the spec's literal reading (only u1 prescribed); "clamped" (default) also holds
     # θ1..θ3 of the same nuclei at zero, after the u1 entries that the reactions are read from.
-    from ratescale.discrete.simulate import loading
+    from ratescale.discrete.loading import loading
     from ratescale.meso.lattice import cubic_lattice
 
     meso = cubic_lattice((4, 3, 2), 5e-6, 3260.0)

@@ -49,11 +49,14 @@ def simulate_cmd(
     from ratescale.discrete.options import SolverOptions
     from ratescale.discrete.realization import build_realization
     from ratescale.discrete.simulate import simulate
-    from ratescale.errors import InputError
+    from ratescale.errors import ConvergenceError, InputError
+    from ratescale.paths import check_output_dir
     from ratescale.units import parse_rate, parse_size
 
     if seed < 0:
         raise InputError(f"--seed {seed} must be a non-negative integer")
+    if out is not None:
+        check_output_dir(out)
     D = parse_size(size)
     strain_rate = parse_rate(rate)
     mat = None
@@ -69,6 +72,14 @@ def simulate_cmd(
                                         uniform_field=uniform_field)
 
     def run(opts, label):
+        try:
+            return _run(opts, label)
+        except ConvergenceError as err:
+            hint = ("" if opts.dt_scale <= 1 else
+                    f"; it was asked with --dt-scale {opts.dt_scale:g}: try 1 or less")
+            raise InputError(f"the simulation did not converge: {err}{hint}") from None
+
+    def _run(opts, label):
         if as_json:
             return simulate(meso, law, strain_rate, opts)
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -84,8 +95,10 @@ def simulate_cmd(
     result.info.update(info)
     summary = result.summary()
     if check_dt:
-        half = run(options.replace(dt_scale=options.dt_scale / 2), "Δt/2")
-        change = abs(half.nominal_strength - result.nominal_strength) / half.nominal_strength
+        from ratescale.discrete.stepping import halved_time_step, time_step_change
+
+        half = run(halved_time_step(options), "Δt/2")
+        change = time_step_change(result, half)
         summary["check_dt_nominal_strength_half_pa"] = half.nominal_strength
         summary["check_dt_relative_change"] = change
     if out is not None:
@@ -111,7 +124,9 @@ def simulate_cmd(
     if as_json:
         typer.echo(json.dumps(summary, default=float))
         return
-    stopped = _STOP_TEXT.get(summary["stop_reason"], summary["stop_reason"])
+    from ratescale.discrete.stopping import describe
+
+    stopped = describe(summary["stop_reason"], options)
     lines = [
         f"nominal strength σ_N   {summary['nominal_strength_pa'] / 1e6:.2f} MPa",
         f"strain at peak         {summary['strain_at_peak']:.4e}",
@@ -135,15 +150,6 @@ def simulate_cmd(
     if out is not None:
         lines.append(f"written to             {summary['out']}")
     typer.echo("\n".join(lines))
-
-
-_STOP_TEXT = {
-    "softened": "softened: σ_a < 0.5 max and ε_a > 1.2 ε(max) (spec §9)",
-    "separated": "separated: the damaged network cannot carry 0.5 max σ_a again before "
-                 "1.2 ε(max) (static stiffness bound)",
-    "max_strain": "at the maximum strain",
-    "max_steps": "at the maximum number of steps",
-}
 
 
 def register(app: typer.Typer) -> None:

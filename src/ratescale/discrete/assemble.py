@@ -70,11 +70,6 @@ def changed_facets(old: np.ndarray | None, new: np.ndarray) -> np.ndarray | None
     return None if 4 * changed.size > new.shape[0] else changed
 
 
-def elastic_energy(meso: Mesostructure, strain: np.ndarray, traction: np.ndarray) -> np.ndarray:
-    """Recoverable energy per facet, ½ A l t·e (m,) [J] (secant unloading to the origin)."""
-    return 0.5 * meso.facet_area * meso.facet_length * np.sum(traction * strain, axis=1)
-
-
 class EffectivePattern:
     """Fixed-pattern assembly of K_eff = c·M + Bᵀ diag(w) B restricted to the free DOFs.
 

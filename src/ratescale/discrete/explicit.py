@@ -20,8 +20,9 @@ order (softening tangents are lower still). For a linear system the scheme keeps
 energy ½vᵀMv + ½uᵀKu − (Δt²/8) aᵀMa exactly, so the true energy stays within (Δt ω_max)²/4 of
 it: bounded, no drift.
 
-The scheme knows nothing of σ_N, stop rules or files: :func:`ratescale.discrete.simulate.simulate`
-owns those and chooses the scheme (``SolverOptions.integrator``).
+The scheme knows nothing of σ_N, stop rules or files, and of the network only the public
+functions of :mod:`ratescale.discrete.network`; :mod:`ratescale.discrete.handover` chooses it
+(``SolverOptions.integrator``) and :func:`ratescale.discrete.simulate.simulate` runs it.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ratescale.discrete.newmark import Integrator, State, StepOutcome
+from ratescale.discrete.network import Network, State, StepOutcome
 from ratescale.discrete.sums import body_products
 
 
@@ -63,20 +64,20 @@ def _inverse_cholesky(blocks: np.ndarray) -> np.ndarray:
 
 
 class CentralDifference:
-    """Explicit steps over the network, forces and loading of an :class:`Integrator`.
+    """Explicit steps of a :class:`Network` (``step(state, dt) -> StepOutcome``).
 
-    The implicit integrator owns the mesostructure's operators, the fused facet kernel, the
-    prescribed DOFs and the observables (reactions, kinetic energy, static bound); this scheme
-    only adds its step, so both share one :class:`State` and can alternate within a run.
+    The network owns the operators, the fused facet kernel, the prescribed DOFs and the
+    observables; this scheme only adds its step, so it shares one :class:`State` with the
+    implicit scheme and the two can alternate within a run.
     """
 
-    def __init__(self, integ: Integrator):
-        self.integ = integ
-        n = integ.meso.n_bodies
-        is_free = np.zeros(6 * n, bool)
-        is_free[integ.free] = True
+    def __init__(self, network: Network):
+        self.network = network
+        n = network.meso.n_bodies
+        is_free = np.zeros(network.n_dof, bool)
+        is_free[network.free] = True
         self._components = is_free.reshape(n, 6)
-        self._inverse_mass = free_mass_blocks(integ._mass_blocks, self._components,
+        self._inverse_mass = free_mass_blocks(network.mass_blocks, self._components,
                                               np.linalg.inv)
         self._omega_max = None
         self.steps = 0
@@ -87,16 +88,15 @@ class CentralDifference:
 
     def step(self, state: State, dt: float) -> StepOutcome:
         """One central-difference step of ``dt`` from ``state`` (never modifies it)."""
-        integ = self.integ
-        p = integ.prescribed
+        net = self.network
         u = state.u + dt * state.v + 0.5 * dt * dt * state.a
-        u[p] = state.u[p] + dt * integ.prescribed_velocity
-        strain, traction, trial, f_int = integ._forces(u, state.law_state)
+        net.impose(u, state, dt)
+        strain, traction, trial, f_int = net.forces(u, state.law_state)
         if not np.all(np.isfinite(f_int)):
             return StepOutcome(None, 0, np.inf, "diverged")
         a = self.acceleration(f_int)
         v = state.v + 0.5 * dt * (state.a + a)
-        v[p] = integ.prescribed_velocity
+        v[net.prescribed] = net.prescribed_velocity
         self.steps += 1
         new = State(state.t + dt, u, v, a, trial, strain, traction, f_int, u - state.u, dt)
         return StepOutcome(new, 0, 0.0)
@@ -107,18 +107,19 @@ class CentralDifference:
         The Ritz value approaches λ_max = ω_max² from below; with ``tolerance`` 1e-3 it is
         within ~1e-3 of it (ω_max within 5e-4), far inside the margin of the explicit step's
         safety factor (0.9). Each Lanczos product is one elastic force pass
-        (:meth:`Integrator.stiffness_product`).
+        (:meth:`Network.stiffness_product`).
         """
         if self._omega_max is None:
-            integ = self.integ
-            free = integ.free
+            net = self.network
+            free = net.free
             # Symmetric form L⁻¹ K L⁻ᵀ with M_ff = L Lᵀ body by body: λ(M⁻¹K) = λ(L⁻¹KL⁻ᵀ).
-            inv_l = free_mass_blocks(integ._mass_blocks, self._components, _inverse_cholesky)
+            inv_l = free_mass_blocks(net.mass_blocks, self._components, _inverse_cholesky)
             inv_lt = np.ascontiguousarray(inv_l.transpose(0, 2, 1))
+
             def matvec(x):
-                y = np.zeros(integ.n_dof)
+                y = np.zeros(net.n_dof)
                 y[free] = x
-                Ky = integ.stiffness_product(body_products(inv_lt, y))  # K L⁻ᵀ x
+                Ky = net.stiffness_product(body_products(inv_lt, y))  # K L⁻ᵀ x
                 return body_products(inv_l, Ky)[free]
 
             op = spla.LinearOperator((free.size, free.size), matvec=matvec, dtype=float)

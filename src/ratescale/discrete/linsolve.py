@@ -18,6 +18,10 @@ Back-ends
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
+from typing import Callable
+
 import numba
 import numpy as np
 import scipy.sparse as sp
@@ -182,3 +186,28 @@ def factorize(A: sp.spmatrix, backend: str = "auto", precision: str = "double") 
     if precision == "single" and backend != "pardiso":
         raise InputError(f"precision 'single' needs the pardiso backend, not {backend!r}")
     return Factor(A, backend, precision)
+
+
+@dataclass
+class FactorCounts:
+    """How many factorisations and solves a component did, and the factorisations' wall time
+    (assembly of the matrix included) [s]."""
+
+    factorizations: int = 0
+    solves: int = 0
+    factor_seconds: float = 0.0
+
+
+def counted_factorize(factor: Factor | None, assemble_matrix: Callable[[], sp.spmatrix],
+                      backend: str, precision: str, counts: FactorCounts) -> Factor:
+    """Factorise ``assemble_matrix()`` into ``factor`` (reusing its symbolic analysis), or into
+    a new factor when it is None; counted and timed in ``counts``."""
+    start = time.perf_counter()
+    A = assemble_matrix()
+    if factor is None:
+        factor = factorize(A, backend, precision)
+    else:
+        factor.refactor(A)
+    counts.factorizations += 1
+    counts.factor_seconds += time.perf_counter() - start
+    return factor

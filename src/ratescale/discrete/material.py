@@ -195,6 +195,8 @@ def load_material(path: str | os.PathLike) -> Material:
         raise ModelFileError(f"{where}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ModelFileError(f"{where} is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays recursively
+        raise ModelFileError(f"{where} nests its values too deeply to be read") from None
     if set(data) == {"material"} and isinstance(data["material"], Mapping):
         data = data["material"]
     try:

@@ -114,11 +114,11 @@ class SolverOptions:
     stop_separated : bool
         Also stop (reason ``"separated"``) once σ_a < ``stop_drop`` · max σ_a and the damaged
         network provably cannot carry that stress again before the stop strain: the static
-        stiffness bound of :meth:`Integrator.static_stiffness_bound` times the grip
-        displacement at ``stop_strain_factor`` · ε(max) stays below ``stop_drop`` · max σ_a ·
-        L·b, and the ringing of the broken specimen about its static response cannot lift σ_a
-        back to σ_N (energy bound; ``docs/solver.md``, "Separation stop"). σ_N is then the one
-        the spec's rule would report; without this a broken quasi-static specimen rings for
+        stiffness bound (:mod:`ratescale.discrete.bounds`) times the grip displacement at
+        ``stop_strain_factor`` · ε(max) stays below ``stop_drop`` · max σ_a · L·b, and the
+        ringing of the broken specimen about its static response cannot lift σ_a back to σ_N
+        (energy bound; ``docs/solver.md``, "Separation stop"). σ_N is then the one the spec's
+        rule would report; without this a broken quasi-static specimen rings for
         tens of µs at nanosecond steps (``docs/decisions/solver.md``, "Separation stop").
     backend : str
         Sparse factorisation: ``"auto"`` (MKL PARDISO when ``libmkl_rt`` loads, else CHOLMOD
@@ -226,8 +226,9 @@ class SolverOptions:
                 "explicit_step_ratio", "handover_iteration_cost")
         for name in positive:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise InputError(f"solver option {name}={value!r} must be a positive number")
+            if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
+                raise InputError(f"solver option {name}={value!r} must be a positive finite "
+                                 "number")
         if not (isinstance(self.stall_window, int) and self.stall_window >= 0):
             raise InputError(
                 f"solver option stall_window={self.stall_window!r} must be an integer >= 0")

@@ -55,7 +55,7 @@ class Result:
 
         Least squares with an intercept, on the points before the peak; at high rates the
         first points carry the inertial start-up, which the lower cut-off skips. NaN when fewer
-        than three points qualify.
+        than three points qualify or they share one strain.
         """
         s, e = self.curve_data["stress_pa"], self.curve_data["strain"]
         k = self.peak_index
@@ -63,7 +63,7 @@ class Result:
         sel = np.flatnonzero((s[: k + 1] >= 0.1 * sn) & (s[: k + 1] <= 0.4 * sn))
         if sel.size < 3:
             sel = np.flatnonzero(s[: k + 1] <= 0.4 * sn)
-        if sel.size < 3:
+        if sel.size < 3 or np.ptp(e[sel]) == 0.0:  # a run stopped before it strained
             return float("nan")
         slope, _ = np.polyfit(e[sel], s[sel], 1)
         return float(slope)

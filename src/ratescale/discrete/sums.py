@@ -1,5 +1,5 @@
 """Per-step sums over facets and bodies in one pass each (numba): the observables and energy
-bookkeeping of :func:`ratescale.discrete.simulate.simulate` and the body-wise products of the
+bookkeeping of :mod:`ratescale.discrete.observe` and the body-wise products of the
 explicit scheme. numpy would build several (m, 3) temporaries per step for each of these, which
 at 800 µm costs as much as the explicit step itself."""
 

@@ -1,0 +1,145 @@
+"""Bounds on what a damaged network can still carry: the static stiffness bound and the ringing
+bound behind the separation stop (docs/solver.md, "Separation stop").
+
+Both rest on the facet law being secant, t = (1 − ω) D e in every state (loading, unloading,
+compression), with ω never decreasing: every later stiffness K(ω') is below K(ω) in the
+Loewner order.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ratescale.discrete import assemble
+from ratescale.discrete.linsolve import FactorCounts, counted_factorize
+from ratescale.discrete.network import Network, State
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.sums import body_quadratic
+
+#: Ground springs s·M added to the static matrix of :meth:`SeparationBound.static_response`, s
+#: relative to the median body's k/m: they remove the rigid modes of free fragments and, being
+#: extra stiffness, keep the bound an upper bound; they add ~1e-8·(D/l)² of the intact
+#: specimen's axial stiffness.
+_STATIC_SHIFT = 1e-8
+
+
+class SeparationBound:
+    """The static and ringing bounds on the fabric stress σ_a of a network under its grips.
+
+    The static matrix K(ω) + s·M has its own factor, always in double precision (the bound must
+    be exact, and the ground springs are 1e-8 of the stiffness, below single precision's
+    rounding), beside the factor of the implicit scheme, which stays valid; its
+    factorisations and solves are counted in ``counts``.
+
+    Parameters
+    ----------
+    network : Network
+    pulled : (k,) int
+        The prescribed DOFs the load pulls (u1 of the x1 = D grip, ``Grips.pulled``); every
+        other prescribed DOF is held.
+    w_sigma : (m, 3) float
+        Weights of the fabric stress, σ_a = Σ_f w_f·t_f (Eq. 24).
+    strain_rate : float
+        ε̇ [1/s]: the grip velocity is ε̇·D.
+    options : SolverOptions
+    """
+
+    def __init__(self, network: Network, pulled: np.ndarray, w_sigma: np.ndarray,
+                 strain_rate: float, options: SolverOptions):
+        self.network = network
+        self.pulled = pulled
+        self.w_sigma = w_sigma
+        self.options = options
+        D, L, b = (float(x) for x in network.meso.size)
+        self._D, self._area, self._grip_velocity = D, L * b, strain_rate * D
+        self.counts = FactorCounts()
+        self._factor = None
+
+    @functools.cached_property
+    def _mass_over_k(self) -> float:
+        """Median over the bodies of m/k [s²]: translational mass over the translational
+        stiffness of the intact facets around the body (the scale of the ground springs)."""
+        net = self.network
+        meso = net.meso
+        blocks = net.strain_blocks[0]
+        weights = net.stiffness_weights(None).reshape(-1, 3)
+        k_t = np.zeros(meso.n_bodies)
+        for side, cols in ((0, slice(0, 3)), (1, slice(6, 9))):
+            own = assemble.block_products(np.ascontiguousarray(blocks[:, :, cols]), weights)
+            k_t += np.bincount(meso.facet_bodies[:, side], np.trace(own, axis1=1, axis2=2),
+                               minlength=meso.n_bodies)
+        m_t = np.trace(np.asarray(meso.mass, float)[:, :3, :3], axis1=1, axis2=2)
+        return float(np.median(m_t / np.maximum(k_t, 1e-300)))
+
+    def stresses(self, state: State, peak_strain: float) -> tuple[float, float]:
+        """The two parts of the bound on σ_a after ``state`` with its damage [Pa]:
+        σ_static = K_bound·δ_stop/area, the largest static stress up to the spec's stop strain
+        (δ_stop = stop_strain_factor·ε(max)·D), and σ_ring, the largest fabric stress the motion
+        about static equilibrium can add (:meth:`ringing_stress`)."""
+        omega = state.law_state.omega
+        bound, unit_response = self.static_response(omega, self.pulled)
+        delta_stop = self.options.stop_strain_factor * peak_strain * self._D
+        static_stress = bound * delta_stop / self._area
+        grip = float(np.mean(state.u[self.pulled]))
+        ringing_stress = self.ringing_stress(state, unit_response, grip, self._grip_velocity,
+                                             omega)
+        return static_stress, ringing_stress
+
+    def static_stiffness_bound(self, omega: np.ndarray, pulled: np.ndarray) -> float:
+        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later
+        (:meth:`static_response` without the response)."""
+        return self.static_response(omega, pulled)[0]
+
+    def static_response(self, omega: np.ndarray,
+                        pulled: np.ndarray) -> tuple[float, np.ndarray]:
+        """Upper bound on the static stiffness F/δ [N/m] of the network, now and later, and
+        ĝ (6n,), the static response to a unit displacement of ``pulled``.
+
+        F is the force on the prescribed DOFs ``pulled`` when they move by δ, every other
+        prescribed DOF is held and the free DOFs are in static equilibrium: F/δ = gᵀ S g with
+        the Schur complement S = K_pp − K_pf K_ff⁻¹ K_fp and g the indicator of ``pulled``.
+        Every later K(ω') is below K(ω), and so is every later S: with any later damage the
+        network passes at most δ·gᵀS(ω)g at a displacement δ. Ground springs s·M on the free
+        DOFs (``_STATIC_SHIFT``) make K_ff definite when fragments float free; they only
+        stiffen it, so the value stays an upper bound. The secant floor
+        ``assemble.MIN_SECANT`` does the same.
+        """
+        net = self.network
+        w = net.stiffness_weights(omega)
+        self._factor = counted_factorize(
+            self._factor, lambda: net.matrix(w, _STATIC_SHIFT / self._mass_over_k),
+            self.options.backend, "double", self.counts)
+        g = np.zeros(net.n_dof)
+        g[pulled] = 1.0
+
+        def stiffness(x):  # K(ω)·x
+            return net.BT @ (w * (net.B @ x))
+
+        u = g.copy()
+        u[net.free] = -self._factor.solve(stiffness(g)[net.free])
+        self.counts.solves += 1
+        return float(np.sum(stiffness(u)[pulled])), u
+
+    def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,
+                       grip_velocity: float, omega: np.ndarray) -> float:
+        """The largest fabric stress σ_a = Σ_f w_f·t_f [Pa] (Eq. 24) that the motion about
+        static equilibrium can produce while the damage stays ``omega``.
+
+        With u_s = δ·ĝ (``unit_response`` ĝ, the static response to a unit grip displacement,
+        at ``omega``), u_d = u − u_s and v_d = v − δ̇·ĝ, the energy
+        E_d = ½ v_dᵀ M v_d + ½ u_dᵀ K(ω) u_d is kept: u_s moves at constant velocity with zero
+        acceleration and u_d is a free vibration. The tractions are secant,
+        t = (1 − ω) D e, so by Cauchy–Schwarz |σ_a| ≤ √(2 W_el S) ≤ √(2 E_d S) with
+        S = Σ_f Σ_a w_fa² (1 − ω_f) D_a / (A_f l_f). Further damage only removes stiffness.
+        """
+        net = self.network
+        u_d = state.u - grip_displacement * unit_response
+        v_d = state.v - grip_velocity * unit_response
+        e_d = net.B @ u_d
+        w = net.stiffness_weights(omega)  # A l (1 − ω) D per facet and direction
+        energy = body_quadratic(net.mass_blocks, v_d) + 0.5 * float(e_d @ (w * e_d))
+        s_omega = float(np.sum(self.w_sigma**2 * w.reshape(-1, 3)
+                               / net.facet_weight[:, None]**2))
+        return float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
