@@ -16,13 +16,17 @@ LMIN = 6 * UM
 
 
 @pytest.fixture(scope="module",
-                params=[(50, 50, 10, 1, ()), (60, 40, 12, 7, ()),
-                        (50, 40, 10, 3, ("x1_min", "x1_max"))],
-                ids=["50x50x10", "60x40x12", "50x40x10-bare-x1"])
+                params=[(50, 50, 10, 1, (), "voro++"), (60, 40, 12, 7, (), "voro++"),
+                        (50, 40, 10, 3, ("x1_min", "x1_max"), "voro++"),
+                        (50, 50, 10, 1, (), "qhull"),
+                        (50, 40, 10, 3, ("x1_min", "x1_max"), "qhull")],
+                ids=["50x50x10", "60x40x12", "50x40x10-bare-x1", "50x50x10-qhull",
+                     "50x40x10-bare-x1-qhull"])
 def meso(request):
-    # the last one has no nuclei on the loaded faces: its cells there are cut by the face
-    D, L, b, seed, bare = request.param
-    return generate((D * UM, L * UM, b * UM), LMIN, np.random.default_rng(seed), bare_faces=bare)
+    # the bare ones have no nuclei on the loaded faces: their cells there are cut by the face
+    D, L, b, seed, bare, backend = request.param
+    return generate((D * UM, L * UM, b * UM), LMIN, np.random.default_rng(seed), bare_faces=bare,
+                    tessellation=backend)
 
 
 def polygon_area_vectors(meso):
@@ -230,11 +234,12 @@ def box_mass(lo, hi, x, rho):
     return M
 
 
-def test_mass_exact_for_cubes_about_their_centres():
+@pytest.mark.parametrize("backend", geometry.TESSELLATIONS)
+def test_mass_exact_for_cubes_about_their_centres(backend):
     a = 4 * UM
     g = np.stack(np.meshgrid(*[np.arange(k) + 0.5 for k in (3, 2, 2)], indexing="ij"), -1)
     nuclei = g.reshape(-1, 3) * a
-    meso = tessellate(nuclei, (3 * a, 2 * a, 2 * a), density=1000.0)
+    meso = tessellate(nuclei, (3 * a, 2 * a, 2 * a), density=1000.0, tessellation=backend)
     assert meso.n_facets == 3 * 2 * 2 * 3 - (2 * 2 + 3 * 2 + 3 * 2)  # lattice neighbours
     for k, x in enumerate(meso.nuclei):
         expected = box_mass(x - a / 2, x + a / 2, x, 1000.0)
@@ -244,10 +249,11 @@ def test_mass_exact_for_cubes_about_their_centres():
     assert meso.mass[0, 3, 3] == pytest.approx(1000.0 * a**5 / 6, rel=1e-12)
 
 
-def test_mass_exact_for_corner_cells_with_coupling():
+@pytest.mark.parametrize("backend", geometry.TESSELLATIONS)
+def test_mass_exact_for_corner_cells_with_coupling(backend):
     size = np.array([8.0, 6.0, 4.0]) * UM
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float) * size
-    meso = tessellate(corners, size)
+    meso = tessellate(corners, size, tessellation=backend)
     assert meso.volume.sum() == pytest.approx(np.prod(size), rel=1e-12)
     for k, x in enumerate(meso.nuclei):
         lo = np.where(x == 0, 0, size / 2)
@@ -261,8 +267,8 @@ def test_mass_exact_for_corner_cells_with_coupling():
 
 def test_same_seed_same_specimen_and_tiles_do_not_matter(monkeypatch):
     size = (100 * UM, 70 * UM, 10 * UM)
-    a = generate(size, LMIN, np.random.default_rng(11))
-    b = generate(size, LMIN, np.random.default_rng(11))
+    a = generate(size, LMIN, np.random.default_rng(11), tessellation="qhull")
+    b = generate(size, LMIN, np.random.default_rng(11), tessellation="qhull")
     np.testing.assert_array_equal(a.nuclei, b.nuclei)
     np.testing.assert_array_equal(a.facet_bodies, b.facet_bodies)
     np.testing.assert_array_equal(a.mass, b.mass)
@@ -278,7 +284,7 @@ def test_same_seed_same_specimen_and_tiles_do_not_matter(monkeypatch):
         return result
 
     monkeypatch.setattr(geometry, "_window_polygons", counting)
-    c = generate(size, LMIN, np.random.default_rng(11))
+    c = generate(size, LMIN, np.random.default_rng(11), tessellation="qhull")
     assert any(calls) and not all(calls)
     np.testing.assert_array_equal(a.facet_bodies, c.facet_bodies)
     np.testing.assert_allclose(c.facet_area, a.facet_area, rtol=1e-10)
@@ -312,14 +318,15 @@ def test_rng_is_required():
         generate((50 * UM, 50 * UM, 10 * UM), LMIN, 1)
 
 
-def test_lattice_with_nuclei_on_faces_edges_and_corners():
+@pytest.mark.parametrize("backend", geometry.TESSELLATIONS)
+def test_lattice_with_nuclei_on_faces_edges_and_corners(backend):
     # every nucleus of a 4 x 3 x 2 lattice spanning the box lies on 0-3 faces: cells are
     # boxes of side 1 cut in half on each face they touch (a maximally degenerate Voronoi)
     a = 2 * UM
     g = np.stack(np.meshgrid(np.arange(4), np.arange(3), np.arange(2), indexing="ij"), -1)
     nuclei = g.reshape(-1, 3) * a
     size = np.array([3, 2, 1]) * a
-    meso = tessellate(nuclei, size)
+    meso = tessellate(nuclei, size, tessellation=backend)
     assert meso.n_facets == 3 * 3 * 2 + 4 * 2 * 2 + 4 * 3 * 1
     for k, x in enumerate(meso.nuclei):
         lo = np.maximum(x - a / 2, 0)
@@ -328,3 +335,74 @@ def test_lattice_with_nuclei_on_faces_edges_and_corners():
         np.testing.assert_allclose(meso.mass[k], expected, rtol=1e-12,
                                    atol=1e-12 * np.abs(expected).max())
     assert meso.on_face["x3_min"].size == 12 and meso.on_face["x1_max"].size == 6
+
+
+@pytest.mark.parametrize("size,seed,bare", [
+    ((100, 70, 10), 11, ()), ((60, 40, 12), 7, ()), ((50, 40, 10), 3, ("x1_min", "x1_max")),
+    ((33.4, 20.1, 6.7), 2, ()),
+])
+def test_both_tessellations_give_the_same_specimen(size, seed, bare):
+    """voro++ and Qhull: the same bodies, facets, polygons and order; values to rounding."""
+    size = tuple(d * UM for d in size)
+    q = generate(size, LMIN, np.random.default_rng(seed), bare_faces=bare, tessellation="qhull")
+    v = generate(size, LMIN, np.random.default_rng(seed), bare_faces=bare, tessellation="voro++")
+    assert (q.generation["tessellation"], v.generation["tessellation"]) == ("qhull", "voro++")
+    np.testing.assert_array_equal(v.nuclei, q.nuclei)
+    np.testing.assert_array_equal(v.facet_bodies, q.facet_bodies)
+    np.testing.assert_array_equal(v.facet_vertex_offsets, q.facet_vertex_offsets)
+    for key in ("face_offsets", "face_cells", "face_boundary", "cell_offsets", "cell_faces",
+                "cell_face_sign"):
+        np.testing.assert_array_equal(v.cells[key], q.cells[key], err_msg=key)
+    for name in FACE_NAMES:
+        np.testing.assert_array_equal(v.boundaries[name], q.boundaries[name])
+        np.testing.assert_array_equal(v.on_face[name], q.on_face[name])
+    np.testing.assert_array_equal(v.facet_frame, q.facet_frame)
+    np.testing.assert_array_equal(v.facet_length, q.facet_length)
+    np.testing.assert_allclose(v.volume, q.volume, rtol=1e-12)
+    area = np.median(q.facet_area)
+    np.testing.assert_allclose(v.facet_area, q.facet_area, rtol=1e-12, atol=1e-12 * area)
+    np.testing.assert_allclose(v.facet_centroid, q.facet_centroid, rtol=0, atol=1e-12 * LMIN)
+    scale = np.abs(q.mass).max(axis=(1, 2))[:, None, None]
+    assert np.all(np.abs(v.mass - q.mass) <= 1e-12 * scale)
+    # voro++'s copies of a vertex are merged: no two vertices of ``cells`` coincide
+    assert not cKDTree(v.cells["vertices"]).query_pairs(1e-9 * LMIN)
+    # the same polygons, possibly from another first vertex where a box face cut them
+    off = q.facet_vertex_offsets
+    for k in range(q.n_facets):
+        a, b = v.facet_vertices[off[k]:off[k + 1]], q.facet_vertices[off[k]:off[k + 1]]
+        shift = [np.abs(np.roll(a, r, axis=0) - b).max() for r in range(len(a))]
+        assert min(shift) <= 1e-12 * LMIN, k
+
+
+def test_voro_container_files_nuclei_on_the_upper_faces_into_a_block():
+    # voro++ computes no cell for a point outside its blocks; the container's upper corner
+    # must put x = box into the last block for every box, whatever the rounding
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        box = rng.uniform(1.01, 300.0, 3) * np.array([1.0, 1.0, rng.uniform(0.01, 1.0)])
+        n = int(rng.integers(8, 200_000))
+        blocks, upper = geometry._voro_container(box, n)
+        nx = blocks.astype(float)
+        assert np.all(upper > box) and np.all(upper - box <= 1e-12 * box)
+        assert np.all(box * (nx / upper) < nx) and np.all(box * (1.0 / (upper / nx)) < nx)
+
+
+def test_tessellation_choice_environment_and_fallback(monkeypatch):
+    size = (40 * UM, 30 * UM, 10 * UM)
+    assert generate(size, LMIN, np.random.default_rng(1)).generation["tessellation"] == \
+        geometry.DEFAULT_TESSELLATION
+    monkeypatch.setenv("RATESCALE_TESSELLATION", "qhull")
+    assert generate(size, LMIN, np.random.default_rng(1)).generation["tessellation"] == "qhull"
+    monkeypatch.setenv("RATESCALE_TESSELLATION", "delaunay")
+    with pytest.raises(InputError, match="tessellation 'delaunay'"):
+        generate(size, LMIN, np.random.default_rng(1))
+    monkeypatch.delenv("RATESCALE_TESSELLATION")
+    with pytest.raises(InputError, match="allowed"):
+        tessellate(np.array([[0, 0, 0], [1.0, 1, 1]]) * UM, (2 * UM,) * 3, tessellation="x")
+    # without multivoro the default falls back to Qhull; asking for voro++ is an error
+    import sys
+
+    monkeypatch.setitem(sys.modules, "multivoro", None)
+    assert generate(size, LMIN, np.random.default_rng(1)).generation["tessellation"] == "qhull"
+    with pytest.raises(InputError, match="multivoro"):
+        generate(size, LMIN, np.random.default_rng(1), tessellation="voro++")

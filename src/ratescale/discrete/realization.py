@@ -47,7 +47,8 @@ def build_realization(*, size, seed, thickness: float = 10e-6, l_min: float = 6e
     dims = _size(size, thickness)
     rng = np.random.default_rng(seed)
     meso = generate(dims, l_min, rng, bare_faces=bare_faces)
-    info: dict = {"l_min_m": float(l_min)}
+    # The backend is provenance: the two give the same cells to rounding, not bit for bit.
+    info: dict = {"l_min_m": float(l_min), "tessellation": meso.generation["tessellation"]}
     if bare_faces:
         info["bare_faces"] = ",".join(meso.generation["bare_faces"])
     if uniform_field:

@@ -2,24 +2,41 @@
 
 ``generate(size, l_min, rng)`` places nuclei by random sequential addition (corners, edges,
 faces, interior; :mod:`ratescale.meso._nuclei`) and calls ``tessellate``, which works for any
-nuclei in the box:
+nuclei in the box. Two backends (``tessellation=``) compute the same cells:
+
+**voro++** (default; ``multivoro``, BSD-licensed bindings of voro++) computes each cell on its
+own: the box, cut by the bisector planes of nearby nuclei until no farther nucleus can cut
+it. A nucleus on a face sits on the container wall and its cell is cut there, so the wall
+faces are the boundary faces. The copies of a vertex in the cells around it are merged
+(``_polyhedra.cell_polygons``), each facet is taken once (from its lower cell) and its
+vertices are put in the order of step 3 below.
+
+**qhull** (``scipy.spatial.Voronoi``; the code of the shipped records, bit for bit):
 
 1. Mirror the nuclei across the six faces. A nucleus that lies on a face is its own mirror
    across it and is not duplicated. For a nucleus off a face, its cell in the Voronoi diagram
    of the augmented set is exactly its cell in the box (a mirror image is never closer to a
    point of the box than its original), and the Voronoi ridge between it and its own mirror is
    its boundary face on that plane.
-2. ``scipy.spatial.Voronoi`` (Qhull) of the augmented set. Ridges between two originals are the
-   internal facets; ridges between an original and its own mirror are boundary faces; ridges
-   between an original and another nucleus's mirror have zero area inside the box and are
-   dropped.
-3. A nucleus on a face has a cell that straddles the face: every polygon is clipped by the six
-   planes (a no-op for the others) and the cut section becomes a boundary face ("cap").
-4. Areas, area centroids, frames, and the 6x6 mass matrices from a tetrahedral decomposition of
-   every cell over all its faces (spec §5).
+2. ``scipy.spatial.Voronoi`` (Qhull) of the augmented set, in tiles of ~3 000 points with a
+   checked security margin. Ridges between two originals are the internal facets; ridges
+   between an original and its own mirror are boundary faces; ridges between an original and
+   another nucleus's mirror have zero area inside the box and are dropped. Qhull is most of
+   the cost here: ~0.15 s per tile, 2/3 of the set-up at 800 um.
+3. Each polygon's vertices are sorted counter-clockwise about its normal; a nucleus on a face
+   has a cell that straddles the face: every polygon is clipped by the six planes (a no-op
+   for the others) and the cut section becomes a boundary face ("cap").
 
-All geometry is computed in units of l_min (well-scaled for Qhull) and converted to SI at the
-end.
+Then, for both:
+
+4. Areas, area centroids, frames, and the 6x6 mass matrices from a tetrahedral decomposition of
+   every cell over all its faces (spec §5); polygons of zero area are dropped, facets are
+   ordered by body pair and boundary faces by (body, face).
+
+The two give the same bodies, facets, polygons (vertex counts) and order; the values differ by
+rounding (relative 1e-13 on volumes, masses and areas at 800 um, docs/geometry.md "Cost"), and
+a polygon cut by a box face may start at another vertex. All geometry is computed in units of
+l_min and converted to SI at the end.
 
 Layout of ``Mesostructure.cells``
 ---------------------------------
@@ -71,6 +88,34 @@ _TILE_MARGIN = 3.0
 # above the import baseline on the 800 um specimen (benchmarks/bench_geometry.py, 31.5k
 # bodies, 426 MB), times 1.5 as a margin.
 _BYTES_PER_BODY = 20_000
+
+#: Tessellation backends: "voro++" (``multivoro``, cell by cell; the default) and "qhull"
+#: (``scipy.spatial.Voronoi`` of the nuclei and their mirror images, in tiles: what made the
+#: shipped records, bit for bit). The environment variable
+#: ``RATESCALE_TESSELLATION`` overrides the default, e.g. to rerun an old record exactly.
+TESSELLATIONS = ("voro++", "qhull")
+DEFAULT_TESSELLATION = "voro++"
+
+
+def _tessellation(name) -> str:
+    """The backend to use: ``name``, else $RATESCALE_TESSELLATION, else the default."""
+    import os
+
+    explicit = name is not None
+    if name is None:
+        name = os.environ.get("RATESCALE_TESSELLATION", "").strip() or DEFAULT_TESSELLATION
+    if name not in TESSELLATIONS:
+        raise InputError(f"tessellation {name!r}: allowed {', '.join(TESSELLATIONS)}")
+    if name == "voro++":
+        try:
+            import multivoro  # noqa: F401
+        except ImportError:
+            if explicit:
+                raise InputError("tessellation 'voro++' needs the multivoro package "
+                                 "(pip install multivoro)") from None
+            log.warning("multivoro is not installed: tessellating with Qhull instead")
+            return "qhull"
+    return name
 
 
 def _check_inputs(size, l_min, density, max_rejections) -> np.ndarray:
@@ -129,7 +174,8 @@ def _check_memory(size, l_min) -> None:
 
 def generate(size=(100e-6, 100e-6, 10e-6), l_min: float = 6e-6,
              rng: np.random.Generator | None = None, density: float = DEFAULT_DENSITY,
-             max_rejections: int = 10_000, bare_faces=()) -> Mesostructure:
+             max_rejections: int = 10_000, bare_faces=(),
+             tessellation: str | None = None) -> Mesostructure:
     """Random Voronoi specimen D x L x b with RSA nuclei at minimum distance ``l_min``.
 
     Parameters
@@ -148,11 +194,16 @@ def generate(size=(100e-6, 100e-6, 10e-6), l_min: float = 6e-6,
         Names from ``FACE_NAMES`` of faces that get no nuclei (nor do the corners and edges in
         them): the cells next to such a face belong to nuclei inside the box and are cut by it,
         as grains are by a machined surface. Default none (spec §9 resolution 1).
+    tessellation : {"voro++", "qhull"}, optional
+        Backend of the Voronoi cells (``TESSELLATIONS``); default $RATESCALE_TESSELLATION or
+        ``DEFAULT_TESSELLATION``. Both give the same cells, facets and order; the values
+        differ by rounding (docs/geometry.md, "Cost").
 
     Returns
     -------
     Mesostructure
-        With ``generation`` holding the achieved counts and nucleus density.
+        With ``generation`` holding the achieved counts, the nucleus density and the
+        backend.
 
     Raises
     ------
@@ -168,10 +219,11 @@ def generate(size=(100e-6, 100e-6, 10e-6), l_min: float = 6e-6,
     if unknown:
         raise InputError(f"bare_faces {unknown!r}: allowed {', '.join(FACE_NAMES)}")
     _check_memory(size, l_min)
+    backend = _tessellation(tessellation)
     scaled, placement = _nuclei.place_nuclei(size / l_min, rng, int(max_rejections),
                                              [FACE_NAMES.index(f) for f in bare])
     nuclei = scaled * l_min
-    meso = _tessellate_scaled(scaled, size / l_min, l_min, density)
+    meso = _tessellate_scaled(scaled, size / l_min, l_min, density, backend)
     n = nuclei.shape[0]
     generation = {
         "l_min": float(l_min),
@@ -181,6 +233,7 @@ def generate(size=(100e-6, 100e-6, 10e-6), l_min: float = 6e-6,
         "stage_candidates": dict(placement.stage_candidates),
         "n_bodies": n,
         "nucleus_density": n / float(np.prod(size)),  # 1/m^3
+        "tessellation": backend,
     }
     log.info("generated %d bodies, %d facets, nucleus density %.4g um^-3 (%s)",
              n, meso.n_facets, generation["nucleus_density"] * 1e-18,
@@ -194,7 +247,8 @@ def _replace(meso: Mesostructure, **changes) -> Mesostructure:
     return dataclasses.replace(meso, **changes)
 
 
-def tessellate(nuclei: np.ndarray, size, density: float = DEFAULT_DENSITY) -> Mesostructure:
+def tessellate(nuclei: np.ndarray, size, density: float = DEFAULT_DENSITY,
+               tessellation: str | None = None) -> Mesostructure:
     """Voronoi mesostructure of given nuclei in the box [0, size], cells cut at its faces.
 
     Parameters
@@ -207,6 +261,8 @@ def tessellate(nuclei: np.ndarray, size, density: float = DEFAULT_DENSITY) -> Me
         Box dimensions [m].
     density : float
         Mass density [kg/m^3].
+    tessellation : {"voro++", "qhull"}, optional
+        As for :func:`generate`.
     """
     size = np.asarray(size, dtype=float)
     nuclei = np.asarray(nuclei, dtype=float)
@@ -220,10 +276,11 @@ def tessellate(nuclei: np.ndarray, size, density: float = DEFAULT_DENSITY) -> Me
     scale = float(dist[:, 1].min())
     if scale <= 0:
         raise InputError("nuclei must be distinct")
-    return _tessellate_scaled(nuclei / scale, size / scale, scale, density)
+    return _tessellate_scaled(nuclei / scale, size / scale, scale, density,
+                              _tessellation(tessellation))
 
 
-def _tessellate_scaled(x, box, scale, density) -> Mesostructure:
+def _tessellate_scaled(x, box, scale, density, tessellation) -> Mesostructure:
     """Tessellation in units of ``scale`` (x, box dimensionless); returns SI arrays."""
     x = x.copy()
     n = x.shape[0]
@@ -236,37 +293,10 @@ def _tessellate_scaled(x, box, scale, density) -> Mesostructure:
         on[:, 2 * a] = x[:, a] == 0.0
         on[:, 2 * a + 1] = x[:, a] == box[a]
 
-    # 1. mirrors across the six faces (not of the nuclei on that face)
-    parts, parent, face_of = [x], [np.arange(n)], [np.full(n, -1)]
-    for f in range(6):
-        a, side = divmod(f, 2)
-        idx = np.flatnonzero(~on[:, f])
-        y = x[idx].copy()
-        y[:, a] = 2.0 * (box[a] if side else 0.0) - y[:, a]
-        parts.append(y)
-        parent.append(idx)
-        face_of.append(np.full(idx.size, f))
-    aug = np.vstack(parts)
-    parent = np.concatenate(parent)
-    face_of = np.concatenate(face_of)
-
-    # 2.-3. Voronoi ridges, clipping and caps, tile by tile (Qhull's cost grows faster than
-    # linearly on these flat specimens; tiles of ~10^4 points keep it linear)
-    pieces = []
-    nv = 0
-    extent = (aug[:, :2].min(axis=0), aug[:, :2].max(axis=0))  # of every point, all tiles
-    for core, window in _tiles(x, aug, box):
-        piece = _tile_polygons(x, aug, parent, face_of, on, box, core, window, extent)
-        piece[1] += nv  # vertex ids into the concatenated vertex array
-        nv += piece[2].shape[0]
-        pieces.append(piece)
-    offsets = np.zeros(1 + sum(pc[0].size - 1 for pc in pieces), dtype=np.int64)
-    np.cumsum(np.concatenate([np.diff(pc[0]) for pc in pieces]), out=offsets[1:])
-    vids = np.concatenate([pc[1] for pc in pieces])
-    V = np.vstack([pc[2] for pc in pieces])
-    owner = np.vstack([pc[3] for pc in pieces])
-    bface = np.concatenate([pc[4] for pc in pieces])
-    normals = np.vstack([pc[5] for pc in pieces])
+    if tessellation == "qhull":
+        offsets, vids, V, owner, bface, normals = _qhull_polygons(x, box, on)
+    else:
+        offsets, vids, V, owner, bface, normals = _voro_polygons(x, box)
 
     # 4. drop polygons clipped away or of zero area; order facets by body pair
     area, centroid = _polyhedra.polygon_properties(offsets, vids, V, normals)
@@ -288,9 +318,13 @@ def _tessellate_scaled(x, box, scale, density) -> Mesostructure:
     area, centroid = area[order], centroid[order]
     m = int(np.count_nonzero(bface == -1))
 
-    # compact the vertex array to the vertices in use
-    used, vids = np.unique(vids, return_inverse=True)
-    V = V[used]
+    # compact the vertex array to the vertices in use (what np.unique(vids, return_inverse=True)
+    # gives, without its sort)
+    mark = np.zeros(V.shape[0], dtype=bool)
+    mark[vids] = True
+    rank = np.cumsum(mark) - 1
+    vids = rank[vids]
+    V = V[mark]
 
     # 5. mass: tetrahedra over all faces of each cell (both owners of an internal facet)
     cell_of, poly_of = [owner[:, 0]], [np.arange(owner.shape[0])]
@@ -353,6 +387,116 @@ def _tessellate_scaled(x, box, scale, density) -> Mesostructure:
         on_face=on_face,
         cells=cells,
     )
+
+
+def _voro_polygons(x, box):
+    """Steps 1-3 with voro++ (``multivoro``): polygons of all cells, sorted counter-clockwise.
+
+    voro++ computes each cell on its own: the box, cut by the bisector planes of the nearby
+    nuclei in order of distance until no farther nucleus can cut it. A nucleus on a face lies
+    on the container wall, and its cell is cut there exactly as the face cuts it. The copies of
+    a vertex in the cells around it are merged (``_polyhedra.cell_polygons``); the vertices
+    within ``_PLANE_TOL`` of a box plane are put on it.
+
+    Returns [offsets, vids, V, owner, bface, normals] like ``_qhull_polygons``.
+    """
+    import multivoro
+
+    n = x.shape[0]
+    blocks, upper = _voro_container(box, n)
+    result = multivoro.compute_voronoi(np.ascontiguousarray(x), limits=np.stack([np.zeros(3),
+                                                                                 upper]),
+                                       radii=np.zeros(n), blocks=blocks)
+    verts = [c.get_vertices() for c in result]
+    faces = [c.get_face_vertices() for c in result]
+    neigh = [c.get_neighbors() for c in result]
+
+    def bases(parts):
+        out = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.fromiter(map(len, parts), dtype=np.int64, count=n), out=out[1:])
+        return out
+
+    vbase, fbase, nbase = bases(verts), bases(faces), bases(neigh)
+    if np.any(np.diff(vbase) < 4):
+        raise RuntimeError("voro++ returned an empty cell (internal error)")
+    V = np.concatenate(verts)
+    fv = np.concatenate(faces)
+    nb = np.concatenate(neigh)
+    del result, verts, faces, neigh  # (the copies above are all that is used)
+    offsets, vids, owner, bface = _polyhedra.cell_polygons(V, vbase, fv, fbase, nb, nbase,
+                                                           _PLANE_TOL)
+    tol = _PLANE_TOL
+    for a in range(3):
+        V[np.abs(V[:, a]) <= tol, a] = 0.0
+        V[np.abs(V[:, a] - box[a]) <= tol, a] = box[a]
+    normals = np.empty((owner.shape[0], 3))
+    internal = bface == -1
+    d = x[owner[internal, 1]] - x[owner[internal, 0]]
+    normals[internal] = d / np.linalg.norm(d, axis=1)[:, None]
+    normals[~internal] = _AXIS_NORMAL[bface[~internal]]
+    vids = _polyhedra.sort_by_angle(offsets, vids, normals, V)
+    return offsets, vids, V, owner, bface, normals
+
+
+def _voro_container(box, n):
+    """Blocks (about one nucleus each) and upper corner of the voro++ container.
+
+    voro++ files a point into block ``int(x * nx / u)`` and leaves one that falls outside the
+    blocks without a cell: a nucleus on an upper face (x = box) would get none in a container
+    that ends at the box. The container ends the fewest ulps above the box that put such a
+    nucleus into the last block (by either rounding of the block width); the wall vertices,
+    that far off the face, are put back on it with the others within ``_PLANE_TOL``.
+    """
+    per = (n / float(np.prod(box))) ** (1.0 / 3.0)
+    blocks = np.maximum(1, np.round(per * box)).astype(np.uint32)
+    upper = np.array(box, dtype=float)
+    for a in range(3):
+        nx = float(blocks[a])
+        while True:
+            upper[a] = np.nextafter(upper[a], np.inf)
+            if box[a] * (nx / upper[a]) < nx and box[a] * (1.0 / (upper[a] / nx)) < nx:
+                break
+    return blocks, upper
+
+
+def _qhull_polygons(x, box, on):
+    """Steps 1-3 with Qhull: polygons of all cells, counter-clockwise, clipped, with caps.
+
+    Returns [offsets, vids, V, owner, bface, normals] (ghost ridges included, bface _GHOST).
+    """
+    n = x.shape[0]
+    # 1. mirrors across the six faces (not of the nuclei on that face)
+    parts, parent, face_of = [x], [np.arange(n)], [np.full(n, -1)]
+    for f in range(6):
+        a, side = divmod(f, 2)
+        idx = np.flatnonzero(~on[:, f])
+        y = x[idx].copy()
+        y[:, a] = 2.0 * (box[a] if side else 0.0) - y[:, a]
+        parts.append(y)
+        parent.append(idx)
+        face_of.append(np.full(idx.size, f))
+    aug = np.vstack(parts)
+    parent = np.concatenate(parent)
+    face_of = np.concatenate(face_of)
+
+    # 2.-3. Voronoi ridges, clipping and caps, tile by tile (Qhull's cost grows faster than
+    # linearly on these flat specimens; tiles of ~10^4 points keep it linear)
+    pieces = []
+    nv = 0
+    extent = (aug[:, :2].min(axis=0), aug[:, :2].max(axis=0))  # of every point, all tiles
+    for core, window in _tiles(x, aug, box):
+        piece = _tile_polygons(x, aug, parent, face_of, on, box, core, window, extent)
+        piece[1] += nv  # vertex ids into the concatenated vertex array
+        nv += piece[2].shape[0]
+        pieces.append(piece)
+    offsets = np.zeros(1 + sum(pc[0].size - 1 for pc in pieces), dtype=np.int64)
+    np.cumsum(np.concatenate([np.diff(pc[0]) for pc in pieces]), out=offsets[1:])
+    vids = np.concatenate([pc[1] for pc in pieces])
+    V = np.vstack([pc[2] for pc in pieces])
+    owner = np.vstack([pc[3] for pc in pieces])
+    bface = np.concatenate([pc[4] for pc in pieces])
+    normals = np.vstack([pc[5] for pc in pieces])
+    return offsets, vids, V, owner, bface, normals
 
 
 def _tiles(x, aug, box):
