@@ -3,6 +3,9 @@
 Sizes accept SI floats (metres) or a unit suffix: ``100um``, ``0.1mm``, ``1e-4m``, ``100µm``.
 Rates are floats in 1/s, optionally with a trailing ``/s``. Tables name the unit of a column
 once, in its header; :func:`unit_power` and :func:`scale_decimal` turn such values into SI.
+
+Every parser returns a value or raises :class:`InputError` naming the text: never another
+exception. The list parsers return at most :data:`MAX_LIST_VALUES` values, each once.
 """
 
 from __future__ import annotations
@@ -12,6 +15,10 @@ import re
 from decimal import Decimal, InvalidOperation
 
 from ratescale.errors import InputError
+
+#: Most values a size or rate list (or a START:STOP:COUNT range) may hold: a grid beyond it
+#: would take minutes and gigabytes, and no figure or table needs it.
+MAX_LIST_VALUES = 10_000
 
 # Power of ten of each unit: the value is scaled in decimal so that "100um" is exactly 1e-4.
 _LENGTH_UNITS = {"m": 0, "mm": -3, "um": -6, "µm": -6, "μm": -6, "nm": -9, "cm": -2}
@@ -45,14 +52,22 @@ def scale_decimal(text: str, power: int) -> float:
     """``float(text) * 10**power`` computed in decimal, so ``("100", -6)`` is exactly 1e-4."""
     try:
         return float(Decimal(text.strip()).scaleb(power))
-    except (InvalidOperation, ValueError):
+    except (InvalidOperation, ValueError, ArithmeticError):  # ArithmeticError: decimal.Overflow
+        if re.fullmatch(_NUMBER, text.strip()):
+            raise InputError(f"{text!r}: its exponent is beyond the range of a double") \
+                from None
         raise InputError(f"{text!r} is not a number") from None
 
 
 def parse_size(text: str | float) -> float:
     """Return a positive length in metres from ``"100um"``, ``"2mm"``, ``"1e-4"`` or a float."""
+    if isinstance(text, bool):
+        raise InputError(f"size {text!r} is not a number with an optional unit (m, mm, um)")
     if isinstance(text, (int, float)):
-        value = float(text)
+        try:
+            value = float(text)
+        except OverflowError:  # an int beyond the double range
+            value = math.inf
     else:
         match = re.fullmatch(rf"\s*({_NUMBER})\s*([a-zA-Zµμ]*)\s*", str(text))
         if not match:
@@ -60,7 +75,10 @@ def parse_size(text: str | float) -> float:
         unit = match.group(2) or "m"
         if unit not in _LENGTH_UNITS:
             raise InputError(f"size {text!r}: unknown unit {unit!r}; allowed: m, mm, um, nm, cm")
-        value = scale_decimal(match.group(1), _LENGTH_UNITS[unit])
+        try:
+            value = scale_decimal(match.group(1), _LENGTH_UNITS[unit])
+        except InputError as err:
+            raise InputError(f"size {text!r}: {err}") from None
     if not math.isfinite(value) or value <= 0:
         raise InputError(f"size {text!r} must be a positive finite length")
     return value
@@ -68,8 +86,13 @@ def parse_size(text: str | float) -> float:
 
 def parse_rate(text: str | float) -> float:
     """Return a positive strain rate in 1/s from ``"1e4"``, ``"1e4/s"`` or a float."""
+    if isinstance(text, bool):
+        raise InputError(f"strain rate {text!r} is not a number (1/s)")
     if isinstance(text, (int, float)):
-        value = float(text)
+        try:
+            value = float(text)
+        except OverflowError:  # an int beyond the double range
+            value = math.inf
     else:
         s = str(text).strip()
         if s.endswith("/s"):
@@ -79,12 +102,35 @@ def parse_rate(text: str | float) -> float:
         except ValueError:
             raise InputError(f"strain rate {text!r} is not a number (1/s)") from None
     if not math.isfinite(value) or value <= 0:
-        raise InputError(f"strain rate {text!r} must be positive (1/s)")
+        raise InputError(f"strain rate {text!r} must be positive and finite (1/s)")
     return value
 
 
-def parse_size_list(text: str, points: int = 30) -> list[float]:
-    """Sizes from ``"50um,100um"`` or a log-spaced range ``"50um:10mm"`` (``points`` values)."""
+def _distinct(values: list[float], items: list[str], what: str, unit: str) -> list[float]:
+    """``values`` unchanged where each is given once; else InputError naming the repeat."""
+    seen: dict[float, str] = {}
+    for value, item in zip(values, items):
+        if value in seen:
+            same = (f"{item!r} repeats {seen[value]!r}" if item != seen[value]
+                    else f"{item!r} is given twice")
+            raise InputError(f"{what} list: {same} (both {value:g} {unit}); give each "
+                             f"{what} once")
+        seen[value] = item
+    return values
+
+
+def _items(text: str, what: str, max_count: int) -> list[str]:
+    items = [p.strip() for p in str(text).split(",") if p.strip()]
+    if len(items) > max_count:
+        raise InputError(f"{what} list has {len(items)} values; at most {max_count} allowed")
+    return items
+
+
+def parse_size_list(text: str, points: int = 30, max_count: int = MAX_LIST_VALUES) -> list[float]:
+    """Sizes from ``"50um,100um"`` or a log-spaced range ``"50um:10mm"`` (``points`` values) or
+    ``"50um:10mm:COUNT"``; at most ``max_count`` sizes, each once (a repeated size, or a range
+    too narrow for COUNT distinct doubles, is an InputError). An empty list gives ``[]``."""
+    text = str(text)
     if ":" in text:
         parts = text.split(":")
         if len(parts) not in (2, 3):
@@ -97,11 +143,28 @@ def parse_size_list(text: str, points: int = 30) -> list[float]:
                 raise InputError(f"size range {text!r}: COUNT must be an integer") from None
         if hi <= lo or points < 2:
             raise InputError(f"size range {text!r} must have START < STOP and COUNT >= 2")
-        ratio = (hi / lo) ** (1.0 / (points - 1))
-        return [lo * ratio**i for i in range(points)]
-    return [parse_size(p) for p in text.split(",") if p.strip()]
+        if points > max_count:
+            raise InputError(f"size range {text!r}: COUNT={points} exceeds the limit of "
+                             f"{max_count} sizes")
+        try:
+            ratio = (hi / lo) ** (1.0 / (points - 1))
+            values = [lo * ratio**i for i in range(points)]
+        except OverflowError:
+            values = []
+        if not all(map(math.isfinite, values)):
+            # hi/lo beyond the double range (1e-300:1e300): in logarithms
+            a, b = math.log(lo), math.log(hi)
+            values = [lo] + [math.exp(a + (b - a) * i / (points - 1))
+                             for i in range(1, points - 1)] + [hi]
+        if len(set(values)) < len(values):
+            raise InputError(f"size range {text!r}: {points} log-spaced sizes between "
+                             f"{lo!r} and {hi!r} m are not distinct doubles; give fewer")
+        return values
+    items = _items(text, "size", max_count)
+    return _distinct([parse_size(p) for p in items], items, "size", "m")
 
 
-def parse_rate_list(text: str) -> list[float]:
-    """Rates from ``"1,1e4,1e5"``."""
-    return [parse_rate(p) for p in text.split(",") if p.strip()]
+def parse_rate_list(text: str, max_count: int = MAX_LIST_VALUES) -> list[float]:
+    """Rates from ``"1,1e4,1e5"``; at most ``max_count``, each once. Empty gives ``[]``."""
+    items = _items(text, "strain rate", max_count)
+    return _distinct([parse_rate(p) for p in items], items, "strain rate", "/s")

@@ -101,7 +101,9 @@ def test_predict_curves_with_bands(fitted, capsys):
     assert main(["predict", "--model", str(model), "--sizes", "50um,1mm", "--rates",
                  "1,1e4"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == 2 + 4 and "[low, high]" in lines[0]     # one line per (rate, size)
+    # One line per (rate, size), then the note: 1 mm lies beyond the fitted sizes.
+    assert len(lines) == 2 + 4 + 1 and "[low, high]" in lines[0]
+    assert lines[-1].startswith("note: 1 of 2 sizes lies outside the calibrated sizes")
 
 
 def test_a_model_without_uncertainty_says_so(capsys):

@@ -49,36 +49,49 @@ def read_data(data_path: str):
 
 def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = True,
             bootstrap: int = 20, skip_incomplete: bool = False, min_realizations: int = 5,
-            seed: int = 0, parameters: str = "auto", widen: bool = True):
+            seed: int = 0, parameters: str = "auto", widen: bool = True, progress=None,
+            warn=None):
     """Fit the model on a store or a strength table, write the model file and the fit report.
 
     Files: ``out`` (``ratescale-model/1`` with a ``fit`` record and, with the ML fit, an
     ``uncertainty`` record), ``<stem>_fit_report.md`` and ``<stem>_fit_report.json`` beside
     it. ``parameters``: "mean" (the paper's mean-curve fit), "ml" (maximum likelihood) or
     "auto" (ml where specimens are censored, mean otherwise) for the model's parameters; the
-    report holds both. Returns (result, model path, report paths).
+    report holds both. ``progress(stage, done, total)``: see
+    :func:`ratescale.stats.calibrate.fit_table`; ``warn(text)`` gets each rate or cell at
+    which no specimen broke. More than ``ml_fit.MAX_ML_ROWS`` specimens with the ML fit:
+    :class:`InputError` saying what to do. Returns (result, model path, report paths).
     """
     import numpy as np
 
     from ratescale.errors import InputError
-    from ratescale.stats.calibrate import FitOptions, fit_table
+    from ratescale.paths import check_output_file, write_text_atomic
+    from ratescale.stats.calibrate import FitOptions, censoring_warnings, fit_table
+    from ratescale.stats.ml_fit import MAX_ML_ROWS
 
     if parameters not in ("auto", "mean", "ml"):
         raise InputError(f"--parameters {parameters!r}: allowed auto, mean, ml")
+    out_path = check_output_file(out, "--out")  # before the fit, which can take minutes
+    md, js = _report_paths(out_path)
+    for report in (md, js):
+        check_output_file(report, "the fit report")
     table, kind = read_data(data_path)
+    if maximum_likelihood and len(table) > MAX_ML_ROWS:
+        raise InputError(
+            f"{len(table)} specimens: the maximum-likelihood fit takes at most {MAX_ML_ROWS} "
+            "(about a minute per million on one core); thin the data to fewer specimens per "
+            "(size, rate) cell, or fit the mean curves only with --no-ml")
     opts = FitOptions(min_realizations=min_realizations, skip_incomplete=skip_incomplete,
                       maximum_likelihood=maximum_likelihood, bootstrap=bootstrap, widen=widen)
-    result = fit_table(table, opts, rng=np.random.default_rng(seed))
-    out_path = pathlib.Path(out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
+    result = fit_table(table, opts, rng=np.random.default_rng(seed), progress=progress)
+    if warn is not None:
+        for text in censoring_warnings(table, result.rate_fits):
+            warn(text)
     doc = result.model_dict(parameters)
     doc["fit"][kind] = str(pathlib.Path(data_path).resolve())
-    tmp = out_path.with_name(out_path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(out_path)
-    md, js = _report_paths(out_path)
-    md.write_text(result.report_markdown(), encoding="utf-8")
-    js.write_text(json.dumps(doc["fit"], indent=2) + "\n", encoding="utf-8")
+    write_text_atomic(out_path, json.dumps(doc, indent=2) + "\n")
+    write_text_atomic(md, result.report_markdown())
+    write_text_atomic(js, json.dumps(doc["fit"], indent=2) + "\n")
     return result, out_path, md, js
 
 
@@ -113,9 +126,53 @@ def register(app: typer.Typer) -> None:
             help="Hold the parameters the data do not determine at their fixed values in the "
                  "uncertainty draws (narrower intervals that ignore what the data cannot say)."),
     ) -> None:
-        """Calibrate the rate-dependent weakest-link model on simulated or measured strengths."""
-        result, out_path, md, js = run_fit(data, out, not no_ml, bootstrap, skip_incomplete,
-                                           min_realizations, seed, parameters, not no_widen)
+        """Calibrate the rate-dependent weakest-link model on simulated or measured strengths.
+
+        Time on one core with the ML fit and the default 20 bootstrap resamples: about 13 s
+        for 3500 specimens in 5 sizes x 10 rates, 10 s per 10^5 specimens and a minute per
+        10^6 in 4 x 4 cells (progress on stderr past 2 s). Tables above 2 000 000 specimens
+        are refused with the ML fit: thin them per (size, rate) cell, or use --no-ml. A table
+        in which no specimen broke is refused.
+        """
+        import sys
+        import time
+
+        start = time.perf_counter()
+        shown = {"bar": None, "tasks": {}, "line": 0.0}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            # Nothing for the first 2 s; then a transient bar on a terminal, else a line at
+            # most every 10 s (a log file).
+            now = time.perf_counter() - start
+            if now < 2.0:
+                return
+            if not sys.stderr.isatty():
+                if now - shown["line"] >= 10.0 or done == total:
+                    shown["line"] = now
+                    typer.echo(f"[{now:5.1f} s] {stage} {done}/{total}", err=True)
+                return
+            if shown["bar"] is None:
+                from rich.console import Console
+                from rich.progress import (BarColumn, MofNCompleteColumn, Progress,
+                                           TextColumn, TimeElapsedColumn)
+
+                shown["bar"] = Progress(TextColumn("{task.description}"), BarColumn(),
+                                        MofNCompleteColumn(), TimeElapsedColumn(),
+                                        console=Console(stderr=True), transient=True)
+                shown["bar"].start()
+            bar = shown["bar"]
+            if stage not in shown["tasks"]:
+                shown["tasks"][stage] = bar.add_task(stage, total=total)
+            bar.update(shown["tasks"][stage], completed=done, total=total)
+
+        try:
+            result, out_path, md, js = run_fit(
+                data, out, not no_ml, bootstrap, skip_incomplete, min_realizations, seed,
+                parameters, not no_widen, progress=progress,
+                warn=lambda text: typer.echo(f"warning: {text}", err=True))
+        finally:
+            if shown["bar"] is not None:
+                shown["bar"].stop()
         typer.echo(result.report_markdown())
         typer.echo(f"model: {out_path}\nfit report: {md} and {js}")
 
@@ -128,8 +185,10 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Figures of the paper (Figures 5-10 analogues, rate effect, localisation) + index.html."""
         from ratescale.campaign.store import open_store
+        from ratescale.paths import check_output_dir
         from ratescale.report.html import write_report
 
+        check_output_dir(out)
         doc = None
         if model is not None:
             from ratescale.stats.model_file import load_document
@@ -160,8 +219,13 @@ def register(app: typer.Typer) -> None:
         """
         import time
 
+        from ratescale.paths import check_output_dir, check_output_file
         from ratescale.report.validation import write_validation
 
+        check_output_file(document, "--document")
+        check_output_dir(figures, "--figures")
+        if data is not None:
+            check_output_dir(data, "--data")
         start = time.perf_counter()
         out = write_validation(
             store, document, figures, data,
@@ -183,26 +247,39 @@ def register(app: typer.Typer) -> None:
         element_size: str = typer.Option(..., "--element-size",
                                          help="Element size, e.g. 1mm (area = size^2)."),
         rates: str = typer.Option(..., "--rates", help="Strain rates, e.g. 1,1e4,1e5 (1/s)."),
-        out: str = typer.Option(..., "--out", "-o", help="CSV file to write."),
-        points: int = typer.Option(121, "--points", min=3, help="Stress points per rate."),
+        out: str = typer.Option(..., "--out", "-o",
+                                help="CSV file to write (a missing directory is created); an "
+                                     "existing file is refused unless --force."),
+        points: int = typer.Option(121, "--points", min=3,
+                                   help="Stress points per rate, at most 10000 (and at most "
+                                        "1000000 rows in all)."),
+        force: bool = typer.Option(False, "--force", help="Overwrite an existing --out file."),
     ) -> None:
-        """Element strength cdf per strain rate for a stochastic FE model, as CSV."""
+        """Element strength cdf per strain rate for a stochastic FE model, as CSV.
+
+        An element size or rate outside the sizes and rates the model was calibrated on, or an
+        element below the static RVE size, gets a 'note:' line (and one in the CSV header)."""
         from ratescale.errors import InputError
+        from ratescale.paths import check_output_file, write_text_atomic
         from ratescale.stats.fe_export import fe_table
         from ratescale.stats.model_file import load_document, model_from_dict
         from ratescale.units import parse_rate_list, parse_size
 
-        doc = load_document(model)
+        size = parse_size(element_size)
         rate_list = parse_rate_list(rates)
         if not rate_list:
             raise InputError(f"--rates {rates!r} names no rate; give e.g. 1,1e4,1e5")
-        table = fe_table(model_from_dict(doc, source=model), parse_size(element_size),
-                         rate_list, points=points, model_doc=doc, source=model)
-        path = pathlib.Path(out)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(table.to_csv(), encoding="utf-8")
+        path = check_output_file(out, "--out", force=force)  # before the work
+        new_dir = not path.parent.exists()
+        doc = load_document(model)
+        table = fe_table(model_from_dict(doc, source=model), size, rate_list, points=points,
+                         model_doc=doc, source=model)
+        write_text_atomic(path, table.to_csv())
         for row in table.per_rate:
             typer.echo(f"rate {row['rate_per_s']:g}/s: mean {row['mean_pa'] / 1e6:.4g} MPa, "
                        f"std {row['std_pa'] / 1e6:.3g} MPa, n {row['n']:.4g}, "
                        f"n_b {row['n_b']:.4g}")
-        typer.echo(f"table: {path}")
+        for note in table.notes:
+            typer.echo(f"note: {note}")
+        typer.echo(f"table: {path}" + (f" (created the directory {str(path.parent)!r})"
+                                       if new_dir else ""))

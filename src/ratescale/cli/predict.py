@@ -12,24 +12,51 @@ Without ``--model`` the bundled, illustrative AlN example model is used (and sai
 stderr). A model written by ``ratescale fit`` with its maximum-likelihood fit carries the
 uncertainty of the fit; then the mean, std and design quantiles come with their confidence
 intervals (:mod:`ratescale.stats.uncertainty`) in the table, the JSON and the figure.
-Parsing only; the numbers come from :mod:`ratescale.stats`.
+A prediction outside the sizes or rates the model was calibrated on (recorded by ``ratescale
+fit`` in the model file) says so and by how much: a ``note:`` line, ``extrapolation`` in the
+JSON (:func:`ratescale.stats.model_file.extrapolation`). A number the model cannot give in
+double precision is a one-line error, never a NaN. Parsing only; the numbers come from
+:mod:`ratescale.stats`.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from typing import Optional
 
 import typer
 
 DEFAULT_PF = (1e-6, 1e-3)
+#: Most (size, rate) points of one grid of curves (each list holds at most
+#: ratescale.units.MAX_LIST_VALUES = 10 000): about 1 GB and a few seconds of work.
+MAX_GRID_POINTS = 20_000
+#: Smallest --pf: the smallest normal double. Below it the probability itself has lost digits
+#: (1e-320 reads back as 9.99989e-321).
+PF_MIN = sys.float_info.min
+# Notes and warnings for stderr, held until the command has succeeded: a run that fails prints
+# its one error line only.
+_PENDING: list[str] = []
+
+
+def _stderr(line: str) -> None:
+    _PENDING.append(line)
+
+
+def _flush_stderr() -> None:
+    for line in _PENDING:
+        typer.echo(line, err=True)
+    _PENDING.clear()
 
 
 def _probability_list(values: list[str] | None) -> list[float]:
+    """The --pf values, each once; the default where the option is not given. An option that
+    names no probability (``--pf ""``, ``--pf ,``) is an error, not the default."""
     from ratescale.errors import InputError
 
-    out = []
+    out, seen = [], {}
     for text in values or []:
+        found = False
         for part in str(text).split(","):
             if not part.strip():
                 continue
@@ -39,7 +66,21 @@ def _probability_list(values: list[str] | None) -> list[float]:
                 raise InputError(f"--pf {part!r} is not a number; allowed: 0 < pf < 1") from None
             if not (0.0 < p < 1.0):
                 raise InputError(f"--pf {part!r} is outside the allowed range 0 < pf < 1")
+            if p < PF_MIN:
+                raise InputError(f"--pf {part!r} is below the smallest normal double "
+                                 f"({PF_MIN:.4g}), where it has lost its digits; allowed: "
+                                 f"{PF_MIN:.4g} <= pf < 1")
+            key = _pf_key(p)
+            if key in seen:
+                same = (f"{part.strip()!r} is given twice" if seen[key] == part.strip()
+                        else f"{part.strip()!r} repeats {seen[key]!r}")
+                raise InputError(f"--pf {same} (both {key}); "
+                                 "give each probability once")
+            seen[key] = part.strip()
             out.append(p)
+            found = True
+        if not found:
+            raise InputError(f"--pf {text!r} names no probability; give e.g. --pf 1e-6")
     return out or list(DEFAULT_PF)
 
 
@@ -48,18 +89,57 @@ def _pf_key(p: float) -> str:
 
 
 def _load(model_path: str | None):
-    """(model, its name, its parameter draws or None)."""
+    """(model, its name, its parameter draws or None, its calibrated range or None)."""
+    from ratescale.errors import ModelFileError, RatescaleError
     from ratescale.stats import example_model
-    from ratescale.stats.model_file import load_document, model_from_dict
+    from ratescale.stats.model_file import calibrated_range, load_document, model_from_dict
     from ratescale.stats.uncertainty import draws_of
 
     if model_path is None:
-        typer.echo("ratescale: note: no --model given; using the bundled ILLUSTRATIVE AlN "
-                   "example model", err=True)
-        return example_model(), "example:aln_example_model.json", None
+        _stderr("ratescale: note: no --model given; using the bundled ILLUSTRATIVE AlN "
+                "example model")
+        return example_model(), "example:aln_example_model.json", None, None
     doc = load_document(model_path)
     source = f"model file {model_path!r}"
-    return model_from_dict(doc, source=source), model_path, draws_of(doc, source)
+    try:
+        draws = draws_of(doc, source)
+    except RatescaleError:
+        raise
+    except (TypeError, ValueError, KeyError, AttributeError, OverflowError) as err:
+        # A hand-edited record the reader does not catch itself (a count that is text).
+        raise ModelFileError(f"{source}: the uncertainty record is malformed "
+                             f"({type(err).__name__}: {err})") from None
+    return (model_from_dict(doc, source=source), model_path, draws,
+            calibrated_range(doc, source))
+
+
+def _check_finite(model, sizes, rates, values: dict) -> None:
+    """InputError at the first (size, rate) where a prediction is not a finite number, or
+    where the mean strength underflows to 0: the model cannot give that number in double
+    precision. One line naming the point and the RVE there, instead of a NaN printed."""
+    import warnings
+
+    import numpy as np
+
+    from ratescale.errors import InputError
+
+    d, r = np.broadcast_arrays(np.asarray(sizes, float), np.asarray(rates, float))
+    for name, value in values.items():
+        a = np.broadcast_to(np.asarray(value, float), d.shape).ravel()
+        bad = ~np.isfinite(a) | ((a <= 0) if name == "mean" else (a < 0))
+        if not bad.any():
+            continue
+        k = int(np.flatnonzero(bad)[0])
+        size, rate = float(d.ravel()[k]), float(r.ravel()[k])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            par = model.rve_parameters(size, rate)
+        why = "underflows to 0" if np.isfinite(a[k]) else "is not a finite number"
+        raise InputError(
+            f"no finite prediction at D = {size:g} m, {rate:g}/s: the {name} {why}; the model "
+            f"cannot represent this size at this rate in double precision (RVE there: n = "
+            f"{float(par.n):.4g}, m = {float(par.m):.4g}, ln P_gr = {float(par.log_p_gr):.4g}, "
+            f"mu_G = {float(par.mu):.4g} Pa, delta_G = {float(par.delta):.4g} Pa)")
 
 
 def _intervals(model, draws, sizes, rates, pfs):
@@ -70,7 +150,7 @@ def _intervals(model, draws, sizes, rates, pfs):
 
     iv = prediction_intervals(model, draws, sizes, rates, pfs)
     if iv.reason:
-        typer.echo(f"ratescale: warning: {iv.reason}", err=True)
+        _stderr(f"ratescale: warning: {iv.reason}")
     return iv
 
 
@@ -93,7 +173,7 @@ def _interval_record(iv, index=()) -> dict | None:
 
 
 def _with_warnings(fn):
-    """Run fn, echoing each warning (e.g. rates beyond the table) as one stderr line."""
+    """Run fn, keeping each warning (e.g. rates beyond the table) as one stderr line."""
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:
@@ -104,15 +184,26 @@ def _with_warnings(fn):
         text = str(w.message)
         if text not in seen:
             seen.add(text)
-            typer.echo(f"ratescale: warning: {text}", err=True)
+            _stderr(f"ratescale: warning: {text}")
     return result
 
 
-def point_report(model, size: float, rate: float, pfs: list[float], draws=None) -> dict:
+def point_report(model, size: float, rate: float, pfs: list[float], draws=None,
+                 calibrated=None) -> dict:
     """The JSON-ready summary of one (D, ε̇): moments, quantiles, their confidence intervals
-    (where ``draws`` are given) and RVE parameters."""
+    (where ``draws`` are given), RVE parameters, and where the point lies outside the
+    ``calibrated`` range (:class:`ratescale.stats.model_file.CalibratedRange`) by how much."""
+    import math
+
+    from ratescale.errors import InputError
+    from ratescale.stats.model_file import extrapolation, range_ratio
+
     s = model.strength(size=size, rate=rate)
     mean, std = s.mean(), s.std()
+    quantiles = {_pf_key(p): float(s.ppf(p)) for p in pfs}
+    _check_finite(model, size, rate, {"mean": mean, "std": std,
+                                      **{f"quantile at P_f = {k}": v
+                                         for k, v in quantiles.items()}})
     iv = _intervals(model, draws, size, rate, pfs)
     if draws is None:
         note = "the model file has no uncertainty record (not written by ratescale fit with " \
@@ -120,18 +211,22 @@ def point_report(model, size: float, rate: float, pfs: list[float], draws=None) 
     else:
         note = iv.reason
         lo, hi = draws.data_sizes
-        if not lo * (1 - 1e-9) <= size <= hi * (1 + 1e-9):
+        if range_ratio(size, lo, hi) != 1.0:
             note = ((note + "; ") if note else "") + (
                 f"D = {size * 1e6:.6g} um lies outside the tested sizes "
                 f"({lo * 1e6:.4g}-{hi * 1e6:.4g} um): the prediction extrapolates the model, "
                 "and the interval includes the parameters the data do not determine")
-    return {
+    outside = extrapolation(calibrated, [size], [rate])
+    if outside is not None:
+        outside = {"size_ratio": outside["size_ratio"][0],
+                   "rate_ratio": outside["rate_ratio"][0], "note": outside["note"]}
+    rep = {
         "size_m": size,
         "rate_per_s": rate,
         "mean_pa": mean,
         "std_pa": std,
         "cov": std / mean,
-        "quantiles": {_pf_key(p): float(s.ppf(p)) for p in pfs},
+        "quantiles": quantiles,
         "n": s.n,
         "n_b": s.n_b,
         "n_f": s.n_f,
@@ -145,7 +240,14 @@ def point_report(model, size: float, rate: float, pfs: list[float], draws=None) 
         "tail": model.tail,
         "intervals": _interval_record(iv),
         "intervals_note": note,
+        "calibrated_range": None if calibrated is None else calibrated.to_dict(),
+        "extrapolation": outside,
     }
+    for key, value in rep.items():  # the last guard: nothing printed is a NaN or an infinity
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InputError(f"no finite prediction at D = {size:g} m, {rate:g}/s: {key} is "
+                             "not a finite number")
+    return rep
 
 
 def _with_interval(text: str, band) -> str:
@@ -174,6 +276,8 @@ def _print_point(rep: dict, source: str) -> None:
                      f"from {iv['draws']} {iv['method']} draws of the fit")
     if rep.get("intervals_note"):
         lines.append(f"note             {rep['intervals_note']}")
+    if rep.get("extrapolation"):
+        lines.append(f"note: {rep['extrapolation']['note']}")
     p_gr = (f"{rep['p_gr']:.4g}" if rep["p_gr"] > 0
             else f"exp({rep['log_p_gr']:.6g}) (below the smallest double)")
     lines += [
@@ -226,23 +330,32 @@ def predict(
                                        "1e-4 (m)."),
     rate: Optional[str] = typer.Option(None, "--rate", help="Strain rate, 1/s (e.g. 1e4)."),
     sizes: Optional[str] = typer.Option(None, "--sizes", help="Sizes for curves: 50um:10mm "
-                                        "(30 log-spaced), 50um:10mm:100, or 50um,100um."),
-    rates: Optional[str] = typer.Option(None, "--rates", help="Rates for curves: 1,1e4,1e5."),
+                                        "(30 log-spaced), 50um:10mm:100, or 50um,100um; at "
+                                        "most 10000 sizes, each once, and at most 20000 "
+                                        "(size, rate) points in all."),
+    rates: Optional[str] = typer.Option(None, "--rates", help="Rates for curves: 1,1e4,1e5; "
+                                        "each once."),
     pf: Optional[list[str]] = typer.Option(None, "--pf", help="Failure probability of a design "
-                                           "quantile; repeat or comma-separate. Default "
-                                           "1e-6 and 1e-3."),
+                                           "quantile, 2.2e-308 <= pf < 1; repeat or "
+                                           "comma-separate, each once. Default 1e-6 and "
+                                           "1e-3."),
     plot: Optional[str] = typer.Option(None, "--plot", help="Write the size-effect figure "
                                        "(PNG/PDF/SVG) of the curves: mean, std and the first "
                                        "--pf quantile, with confidence bands."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead."),
 ) -> None:
     """Predict strength statistics: mean, std, CoV, design quantiles (with their confidence
-    intervals where the model file carries the uncertainty of its fit) and RVE parameters."""
+    intervals where the model file carries the uncertainty of its fit) and RVE parameters.
+
+    A prediction outside the sizes or rates the model was calibrated on gets a 'note:' line
+    saying by how much ('extrapolation' in the JSON)."""
     import numpy as np
 
     from ratescale.errors import InputError
+    from ratescale.stats.model_file import extrapolation
     from ratescale.units import parse_rate, parse_rate_list, parse_size, parse_size_list
 
+    _PENDING.clear()
     if size is not None and sizes is not None:
         raise InputError("give either --size (one point) or --sizes (curves), not both")
     if size is None and sizes is None:
@@ -259,8 +372,9 @@ def predict(
         if plot is not None:
             raise InputError("--plot draws curves: use it with --sizes")
         d, r = parse_size(size), parse_rate(rate)
-        m, source, draws = _load(model)
-        rep = _with_warnings(lambda: point_report(m, d, r, pfs, draws))
+        m, source, draws, calibrated = _load(model)
+        rep = _with_warnings(lambda: point_report(m, d, r, pfs, draws, calibrated))
+        _flush_stderr()
         if as_json:
             typer.echo(json.dumps({"model": source, **rep}, allow_nan=False))
         else:
@@ -271,6 +385,10 @@ def predict(
     rate_list = [parse_rate(rate)] if rate is not None else parse_rate_list(rates)
     if not size_list or not rate_list:
         raise InputError("--sizes and --rates need at least one value each")
+    if len(size_list) * len(rate_list) > MAX_GRID_POINTS:
+        raise InputError(f"{len(size_list)} sizes x {len(rate_list)} rates = "
+                         f"{len(size_list) * len(rate_list)} points; at most "
+                         f"{MAX_GRID_POINTS} (size, rate) points in one run")
     d = np.array(size_list)
     r = np.array(rate_list)
     if plot is not None:
@@ -278,7 +396,7 @@ def predict(
         from ratescale.report.figures_model import check_figure_path
 
         check_figure_path(plot)
-    m, source, draws = _load(model)
+    m, source, draws, calibrated = _load(model)
     # The quantiles only for what shows them (the plot, JSON, the table with intervals), under
     # the same warning handler as the moments (rates beyond the table warn once, as one line).
     need_quantiles = plot is not None or as_json or draws is not None
@@ -287,17 +405,23 @@ def predict(
         means, stds = m.mean_std(d[:, None], r[None, :])
         quant = ({p: m.quantile(d[:, None], r[None, :], p) for p in pfs} if need_quantiles
                  else {})
+        _check_finite(m, d[:, None], r[None, :],
+                      {"mean": means, "std": stds,
+                       **{f"quantile at P_f = {_pf_key(p)}": q for p, q in quant.items()}})
         return means, stds, quant
 
     means, stds, quant = _with_warnings(predictions)
     iv = _intervals(m, draws, d[:, None], r[None, :], pfs)
+    outside = extrapolation(calibrated, d, r)
     if plot is not None:
         from ratescale.report.figures_model import plot_size_effect
 
+        tested = (draws.data_sizes if draws is not None
+                  else None if calibrated is None else calibrated.sizes)
         out = plot_size_effect(d, r, means, stds, plot, title=source,
-                               quantile=(pfs[0], quant[pfs[0]]), intervals=iv,
-                               tested=None if draws is None else draws.data_sizes)
-        typer.echo(f"ratescale: wrote {out}", err=True)
+                               quantile=(pfs[0], quant[pfs[0]]), intervals=iv, tested=tested)
+        _stderr(f"ratescale: wrote {out}")
+    _flush_stderr()
     if as_json:
         curves = []
         for j in range(r.size):
@@ -316,11 +440,16 @@ def predict(
         if iv is not None:
             doc["intervals"] = {"confidence": iv.confidence, "method": iv.method,
                                 "draws": iv.count, "note": iv.reason}
+        doc["calibrated_range"] = None if calibrated is None else calibrated.to_dict()
+        doc["extrapolation"] = outside
         typer.echo(json.dumps(doc, allow_nan=False))
-    elif iv is not None:
+        return
+    if iv is not None:
         _print_curves_with_intervals(d, r, means, stds, (pfs[0], quant[pfs[0]]), iv, source)
     else:
         _print_curves(d, r, means, stds, source)
+    if outside is not None:
+        typer.echo(f"note: {outside['note']}")
 
 
 def register(app: typer.Typer) -> None:

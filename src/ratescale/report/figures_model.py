@@ -79,10 +79,12 @@ def size_effect_figure(sizes_m, rates_per_s, mean_pa, std_pa, title: str | None 
 
 
 def check_figure_path(path) -> pathlib.Path:
-    """Validate a figure path (suffix .png/.pdf/.svg, existing folder) before any work."""
+    """Validate a figure path (a file we may write, suffix .png/.pdf/.svg, existing folder)
+    before any work."""
     from ratescale.errors import InputError
+    from ratescale.paths import check_output_file
 
-    path = pathlib.Path(path)
+    path = check_output_file(path, "--plot")
     if path.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError(f"--plot {str(path)!r}: the figure format must be .png, .pdf or .svg")
     if not path.parent.is_dir():

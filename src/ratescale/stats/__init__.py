@@ -1,5 +1,5 @@
 """Statistics of strength: the grafted Gauss–Weibull RVE distribution and the rate-dependent
-finite weakest-link model (spec ``equations.md`` §1 and §8.A)."""
+finite weakest-link model (``docs/equations.md`` §1 and §8.A)."""
 
 from ratescale.stats import asymptotes
 from ratescale.stats.grafted import GraftedGaussWeibull, scipy_class

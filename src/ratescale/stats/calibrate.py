@@ -801,7 +801,7 @@ def _select_cells(summary: CellSummary, opts: FitOptions) -> tuple[list, list[st
 
 
 def fit_table(table: StrengthTable, options: FitOptions | None = None,
-              rng: np.random.Generator | None = None) -> FitResult:
+              rng: np.random.Generator | None = None, progress=None) -> FitResult:
     """Calibrate the model on a table of specimens (see the module docstring).
 
     Parameters
@@ -812,6 +812,10 @@ def fit_table(table: StrengthTable, options: FitOptions | None = None,
     options : FitOptions, optional
     rng : numpy.random.Generator, optional
         Drives the bootstrap only; default ``numpy.random.default_rng(0)`` for reproducibility.
+    progress : callable, optional
+        ``progress(stage, done, total)``, called as the fit advances: stage
+        ``"mean-curve fit"`` (rates), then those of
+        :func:`ratescale.stats.ml_fit.fit_maximum_likelihood`. None (default): silent.
 
     Returns
     -------
@@ -827,6 +831,10 @@ def fit_table(table: StrengthTable, options: FitOptions | None = None,
     if len(table) == 0:
         raise InputError("no realizations to fit: the table/store is empty; run the campaign "
                          "first (ratescale campaign run)")
+    if table.censored.all():
+        raise InputError(f"all {len(table)} specimens are censored (did not break): the data "
+                         "do not identify the strength distribution, no specimen broke, they "
+                         "only bound the strength from below; add specimens that broke")
     cells, notes = _select_cells(summarise(table), opts)
     notes = list(table.notes) + notes
     n_cens = int(table.censored.sum())
@@ -839,6 +847,8 @@ def fit_table(table: StrengthTable, options: FitOptions | None = None,
     fits: list[RateFit] = []
     prev = None
     base = None
+    if progress is not None:
+        progress("mean-curve fit", 0, len(cells))
     for rate, sizes, mean, se, std, count in cells:
         static = prev is None
         starts = _static_starts(sizes, mean, std) if static else _rate_starts(prev, sizes, mean)
@@ -851,6 +861,8 @@ def fit_table(table: StrengthTable, options: FitOptions | None = None,
                        rf.params.delta])
         if static:
             base = rf.params
+        if progress is not None:
+            progress("mean-curve fit", len(fits), len(cells))
     result = FitResult(rate_fits=tuple(fits), options=opts, ml=None, notes=tuple(notes),
                        data=_data_summary(table))
     if opts.maximum_likelihood:
@@ -861,7 +873,8 @@ def fit_table(table: StrengthTable, options: FitOptions | None = None,
         keep = np.isin(table.rate_per_s, used)
         for rate, sizes, *_ in cells:
             keep &= ~((table.rate_per_s == rate) & ~np.isin(table.size_m, sizes))
-        result = replace(result, ml=fit_maximum_likelihood(table.subset(keep), result, rng))
+        result = replace(result, ml=fit_maximum_likelihood(table.subset(keep), result, rng,
+                                                           progress))
     return replace(result, identifiability=tuple(_identifiability(table, result)))
 
 
@@ -878,10 +891,38 @@ def _data_summary(table: StrengthTable) -> dict:
     return out
 
 
+def censoring_warnings(table: StrengthTable, rate_fits=None) -> list[str]:
+    """One statement per strain rate, or else per (size, rate) cell, at which no specimen
+    broke (every row censored): the data only bound the strength from below there.
+
+    ``rate_fits``: only the cells the fit used (default: every cell of the table).
+    """
+    if rate_fits is not None:
+        cells = [(rf.rate, rf.sizes) for rf in rate_fits]
+    else:
+        cells = [(r, np.unique(table.size_m[table.rate_per_s == r]))
+                 for r in np.unique(table.rate_per_s)]
+    out = []
+    for rate, sizes in cells:
+        at = (table.rate_per_s == rate) & np.isin(table.size_m, sizes)
+        if at.any() and table.censored[at].all():
+            out.append(f"no specimen broke at {rate:g}/s (all {int(at.sum())} censored): the "
+                       "data only bound the strength from below there, so they do not "
+                       "determine the parameters at this rate")
+            continue
+        for d in sizes:
+            cell = at & (table.size_m == d)
+            if cell.any() and table.censored[cell].all():
+                out.append(f"no specimen broke at {rate:g}/s, D = {d * 1e6:.4g} um (all "
+                           f"{int(cell.sum())} censored): that cell only bounds the strength "
+                           "from below")
+    return out
+
+
 def _identifiability(table: StrengthTable, result: FitResult) -> list[str]:
     """Plain statements of what the data do not determine, and what that does to the fit."""
     opts = result.options
-    out = []
+    out = censoring_warnings(table, result.rate_fits)
     if len(result.rate_fits) == 1:
         out.append(f"one strain rate only ({result.rates[0]:g}/s): the rate functions (l0, f, "
                    "g, p, q) are not identifiable; the model is rate-independent and its "

@@ -1,6 +1,6 @@
 """Grafted Gauss–Weibull distribution of the strength of one RVE (spec §1, Eqs. 2a, 2b).
 
-Symbols (``equations.md`` §1): ``m`` Weibull modulus of the tail, ``p_gr`` grafting
+Symbols (``docs/equations.md`` §1): ``m`` Weibull modulus of the tail, ``p_gr`` grafting
 probability P_gr, ``mu``/``delta`` mean and std of the Gaussian core (μ_G, δ_G),
 ``sigma_gr`` graft point, ``s0`` scale of the tail, ``r_f`` normalisation of the core.
 
@@ -135,16 +135,24 @@ def _solve_graft(m: float, log_p: float, mu: float, delta: float, tail: str):
     def h(u: float) -> float:
         return log_c - u - _log_mills((math.exp(u) - mu) / delta)
 
-    u_hi = math.log(mu)
-    k = 1.0
-    while h(u_hi) > 0.0:  # root above μ: only for large m·P_gr·δ/μ
-        u_hi = math.log(mu + k * delta)
-        k *= 2.0
-    # For z ≤ 0, λ(z) ≤ λ(0) < 1, so h(u) > 0 for every u < log c: a safe lower bracket.
-    u_lo = min(log_c, u_hi) - 1.0
-    while h(u_lo) <= 0.0:
-        u_lo -= 10.0
-    u = optimize.brentq(h, u_lo, u_hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    try:
+        u_hi = math.log(mu)
+        k = 1.0
+        while h(u_hi) > 0.0:  # root above μ: only for large m·P_gr·δ/μ
+            u_hi = math.log(mu + k * delta)
+            k *= 2.0
+        # For z ≤ 0, λ(z) ≤ λ(0) < 1, so h(u) > 0 for every u < log c: a safe lower bracket.
+        u_lo = min(log_c, u_hi) - 1.0
+        while h(u_lo) <= 0.0:
+            u_lo -= 10.0
+        u = optimize.brentq(h, u_lo, u_hi, xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                            maxiter=200)
+    except (ArithmeticError, ValueError, RuntimeError) as err:
+        # Parameters beyond the double range of the equation (e.g. μ ≈ 1e308): no bracket,
+        # a NaN, an overflow or no convergence. One line naming the parameters.
+        raise InputError(f"no graft point for m={m:.6g}, ln P_gr={log_p:.6g}, mu={mu:.6g}, "
+                         f"delta={delta:.6g}: the graft equation cannot be solved in double "
+                         f"precision ({type(err).__name__}: {err})") from None
     sigma_gr = math.exp(u)
     z_gr = (sigma_gr - mu) / delta
     if tail == "power":

@@ -4,7 +4,7 @@ This is the numerical kernel of the calibration (:mod:`ratescale.stats.calibrate
 evaluates the mean size-effect curve (Eq. 9) a few thousand times and the log-likelihood of
 every realization many thousand times, so everything here works on whole arrays of specimen
 sizes at once, without per-size root finding or adaptive quadrature. It implements the
-equations of ``spec/equations.md`` §1 / §8.A exactly (power-law tail, ``ceil`` bundle count by
+equations of ``docs/equations.md`` §1 / §8.A exactly (power-law tail, ``ceil`` bundle count by
 default); :mod:`ratescale.stats.weakest_link` is the reference implementation for users, and a
 test checks that both agree.
 
@@ -23,6 +23,7 @@ it, so that probabilities far in either tail stay accurate.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,6 +115,11 @@ def graft_point(m, log_p_gr, mu, delta) -> tuple[np.ndarray, np.ndarray, np.ndar
     """
     m, log_p_gr, mu, delta = np.broadcast_arrays(*(np.asarray(x, dtype=float)
                                                    for x in (m, log_p_gr, mu, delta)))
+    if m.size <= _SCALAR_GRAFT:
+        try:
+            return _graft_point_floats(m, log_p_gr, mu, delta)
+        except (ValueError, OverflowError):     # a domain error of math: numpy's answer
+            pass
     p_gr = np.exp(log_p_gr)
     a = mu / delta
     log_c = np.log(m) + log_p_gr - np.log1p(-p_gr)
@@ -133,7 +139,10 @@ def graft_point(m, log_p_gr, mu, delta) -> tuple[np.ndarray, np.ndarray, np.ndar
         lo = np.where(up, lo, u)
         step = g / (np.exp(u) * (np.exp(log_lam) - z) + 1.0)
         u_new = u - step
-        u_new = np.where((u_new > lo) & (u_new < hi), u_new, 0.5 * (lo + hi))
+        # A Newton step below the tolerance is taken even where it leaves the open bracket:
+        # at the root to rounding, u itself is a bracket end, and bisecting would move away.
+        tiny = np.abs(step) < 1e-12 * np.maximum(1.0, np.abs(u))
+        u_new = np.where(tiny | ((u_new > lo) & (u_new < hi)), u_new, 0.5 * (lo + hi))
         done = skip | (np.abs(u_new - u) < 1e-12 * np.maximum(1.0, np.abs(u)))
         u = u_new
         if done.all():
@@ -143,6 +152,68 @@ def graft_point(m, log_p_gr, mu, delta) -> tuple[np.ndarray, np.ndarray, np.ndar
     sigma_gr = np.where(gaussian, np.nan, delta * np.exp(u))
     log_rf = np.where(gaussian, 0.0, np.log1p(-p_gr) - special.log_ndtr(-z_gr))
     return sigma_gr, log_rf, gaussian
+
+
+#: Up to this many parameter sets, :func:`graft_point` iterates on Python floats: for the few
+#: sizes of a fit the per-call overhead of the array operations is most of the time.
+_SCALAR_GRAFT = 16
+_LOG_P_GR_GAUSSIAN = float(np.log(P_GR_GAUSSIAN))
+
+
+def _graft_point_floats(m, log_p_gr, mu, delta):
+    """:func:`graft_point` element by element in Python floats: the same safeguarded Newton
+    iteration and stopping rule, each distinct parameter set solved once, about 4x faster
+    for the four or five sizes of a fit. Each element stops at its own convergence (in the
+    vectorised loop a converged element iterates on, by steps at rounding level, until the
+    last one converges), so the two agree to rounding, not bit for bit; ``math`` raises where
+    numpy would return inf or NaN (then the vectorised loop)."""
+    shape = m.shape
+    solved: dict = {}
+    out_sg, out_rf, out_g = [], [], []
+    for key in zip(m.ravel().tolist(), log_p_gr.ravel().tolist(), mu.ravel().tolist(),
+                   delta.ravel().tolist()):
+        if key not in solved:
+            solved[key] = _graft_one(*key)
+        sg, rf, gauss = solved[key]
+        out_sg.append(sg)
+        out_rf.append(rf)
+        out_g.append(gauss)
+    return (np.array(out_sg).reshape(shape), np.array(out_rf).reshape(shape),
+            np.array(out_g, dtype=bool).reshape(shape))
+
+
+def _graft_one(m: float, log_p_gr: float, mu: float, delta: float):
+    p_gr = math.exp(log_p_gr)
+    a = mu / delta
+    log_c = math.log(m) + log_p_gr - math.log1p(-p_gr)
+    lo = math.log(a) - 60.0
+    hi = math.log(a + 40.0)
+    u = math.log(max(a - 1.0, 1e-3 * a))
+    skip = log_p_gr < _LOG_P_GR_GAUSSIAN
+    for _ in range(0 if skip else 60):
+        e = math.exp(u)
+        z = e - a
+        log_lam = -0.5 * z * z - _LOG_SQRT_2PI - float(special.log_ndtr(-z))
+        g = log_lam + u - log_c
+        if g > 0:
+            hi = u
+        else:
+            lo = u
+        step = g / (e * (math.exp(log_lam) - z) + 1.0)
+        if abs(step) < 1e-12 * max(1.0, abs(u)):    # converged (see graft_point)
+            u -= step
+            break
+        u_new = u - step
+        if not lo < u_new < hi:
+            u_new = 0.5 * (lo + hi)
+        done = abs(u_new - u) < 1e-12 * max(1.0, abs(u))
+        u = u_new
+        if done:
+            break
+    z_gr = math.exp(u) - a
+    if skip or z_gr < Z_GR_GAUSSIAN:
+        return math.nan, 0.0, True
+    return delta * math.exp(u), math.log1p(-p_gr) - float(special.log_ndtr(-z_gr)), False
 
 
 def specimen_parameters(sizes, rp: RateParameters, l0s: float,
@@ -206,6 +277,77 @@ def log_pdf(stress, sp: SpecimenParameters) -> np.ndarray:
     links = sp.links
     out = np.log(links) + (links - 1.0) * log_sf_rve(s, sp) + log_p1
     return np.where(s > 0, out, -np.inf)
+
+
+def summed_log_likelihood(sp: SpecimenParameters, broken, censored) -> float:
+    """Sum over specimens of ``log_pdf`` (broken) and ``log_sf`` (censored), size by size.
+
+    The same closed forms as :func:`log_pdf` and :func:`log_sf`, evaluated on whole cells:
+    ``broken[j]`` and ``censored[j]`` are the strengths (Pa, positive, **sorted ascending**)
+    of the specimens of size j (parameters ``sp[j]``) that broke and that did not. Sorted,
+    the tail branch (s <= sigma_gr) is a prefix found by bisection, so each specimen is taken
+    through its own branch only (no masks, no gathers of the per-size parameters), and
+    the per-size constants are summed once per cell instead of once per specimen. Equal to
+    the per-specimen sum to rounding; non-finite (like that sum) where a specimen has
+    probability 0.
+    """
+    total = 0.0
+    log_links = np.log(sp.links)
+    for j in range(len(broken)):
+        b, c = broken[j], censored[j]
+        if not (b.size or c.size):
+            continue
+        links = float(sp.links[j])
+        m, lpg, mu, d = float(sp.m[j]), float(sp.log_p_gr[j]), float(sp.mu[j]), float(sp.delta[j])
+        log_rf = float(sp.log_rf[j])
+        gaussian = bool(sp.gaussian[j])
+        sg = float(sp.sigma_gr[j])
+        kb = 0 if gaussian else int(np.searchsorted(b, sg, side="right"))
+        kc = 0 if gaussian else int(np.searchsorted(c, sg, side="right"))
+        if b.size:
+            n = b.size
+            # sum of log(1 - P_1) (the chain's survival exponent) and of log p_1
+            ls = lp1 = 0.0
+            if kb:
+                bt = b[:kb]
+                ls += float(np.log1p(-np.exp(lpg + m * np.log(bt / sg))).sum())
+                lp1 += kb * (np.log(m) + lpg - m * np.log(sg)) + (m - 1.0) * float(
+                    np.log(bt).sum())
+            if kb < n:
+                log_phi, w2 = _core_sums(b[kb:], mu, d)
+                ls += (n - kb) * log_rf + log_phi
+                lp1 += (n - kb) * (log_rf - _LOG_SQRT_2PI - np.log(d)) - 0.5 * w2
+            total += n * float(log_links[j]) + (links - 1.0) * ls + lp1
+        if c.size:
+            ls = 0.0
+            if kc:
+                ls += float(np.log1p(-np.exp(lpg + m * np.log(c[:kc] / sg))).sum())
+            if kc < c.size:
+                ls += (c.size - kc) * log_rf + _core_sums(c[kc:], mu, d, False)[0]
+            total += links * ls
+    return total
+
+
+#: Where w = (mu - s)/delta >= -5 (nearly every specimen), log Phi(w) is summed as
+#: log(ndtr(w)), half the cost of log_ndtr; the rest through log_ndtr, which stays accurate
+#: where ndtr(w) underflows (w < -38).
+_W_SPLIT = -5.0
+
+
+def _core_sums(s, mu: float, d: float, squares: bool = True) -> tuple[float, float]:
+    """(sum of log Phi(w), sum of w**2) with w = (mu - s)/d = -z over ascending strengths s.
+
+    For w >= -5 ``log(ndtr(w))`` is as accurate as ``log_ndtr(w)`` in absolute terms
+    (error <= 6e-17 per specimen against 40-digit values; its relative error is large only
+    where log Phi(w) itself is below 1e-16, for w > 8, so it is rounding in any sum); the few
+    specimens above mu + 5 delta (w < -5, a descending suffix) go through ``log_ndtr``.
+    """
+    w = (mu - s) / d
+    k = int(np.searchsorted(s, mu - _W_SPLIT * d, side="right"))
+    log_phi = float(np.log(special.ndtr(w[:k])).sum())
+    if k < w.size:
+        log_phi += float(special.log_ndtr(w[k:]).sum())
+    return log_phi, (float(np.dot(w, w)) if squares else 0.0)
 
 
 def ppf_from_log_sf(log_survival, sp: SpecimenParameters) -> np.ndarray:

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import optimize, stats
@@ -56,6 +57,11 @@ _LOG_L_INF = math.log(L_INF)
 DRAW_TRIES = 4
 #: Relative stopping tolerance of the replicates' and draws' refits (the point fit: 1e-10).
 _REPLICATE_FTOL = 1e-7
+#: Most specimens ``ratescale fit`` takes with the ML fit. Its time grows in proportion to
+#: the specimens: with the defaults (20 bootstrap resamples, widened draws) about 10 s per
+#: 10^5 and a minute per 10^6 on one core (benchmarks/bench_ml_fit.py), so 2-3 min and
+#: 1.3 GB of memory at this cap.
+MAX_ML_ROWS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,24 @@ class _Rows:
     def size_per_row(self) -> np.ndarray:
         return self.sizes[self.inverse]
 
+    @cached_property
+    def cells(self):
+        """Per size, the sorted strengths of the specimens that broke and of those that did
+        not (for :func:`ratescale.stats.likelihood.summed_log_likelihood`); None where a
+        strength is not positive and finite (then the per-row path)."""
+        s = np.asarray(self.strength, dtype=float)
+        if not np.all(np.isfinite(s) & (s > 0)):
+            return None
+        order = np.argsort(self.inverse, kind="stable")
+        ends = np.searchsorted(self.inverse[order], np.arange(self.sizes.size + 1))
+        cens = np.asarray(self.censored, bool)
+        broken, censored = [], []
+        for a, b in zip(ends[:-1], ends[1:]):
+            rows = order[a:b]
+            broken.append(np.sort(s[rows[~cens[rows]]]))
+            censored.append(np.sort(s[rows[cens[rows]]]))
+        return broken, censored
+
 
 def log_likelihood(x, rows: _Rows, static: bool, l0s, bundle) -> np.ndarray:
     """Per-specimen log-likelihood at log parameters ``x``: log pdf, or log survival where
@@ -91,10 +115,18 @@ def log_likelihood(x, rows: _Rows, static: bool, l0s, bundle) -> np.ndarray:
 
 
 def _nll(x, rows: _Rows, static, l0s, bundle) -> float:
-    ll = log_likelihood(x, rows, static, l0s, bundle)
-    if not np.all(np.isfinite(ll)):
-        return 1e300
-    return float(-ll.sum())
+    """Negative log-likelihood (1e300 where a specimen has probability 0): the sum of
+    :func:`log_likelihood`, evaluated cell by cell on the sorted strengths."""
+    cells = rows.cells
+    if cells is None:
+        ll = log_likelihood(x, rows, static, l0s, bundle)
+        if not np.all(np.isfinite(ll)):
+            return 1e300
+        return float(-ll.sum())
+    p = _params(x)
+    sp = lk.specimen_parameters(rows.sizes, p, p.l0 if static else l0s, bundle)
+    total = lk.summed_log_likelihood(sp, *cells)
+    return float(-total) if np.isfinite(total) else 1e300
 
 
 def _ml_rate(x0, free, rows: _Rows, static, l0s, bundle, lo, hi,
@@ -172,7 +204,7 @@ class _Chain:
 
 
 def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
-            propose=None, ftol: float = 1e-10) -> _Chain:
+            propose=None, ftol: float = 1e-10, progress=None) -> _Chain:
     """ML rate by rate (static set first).
 
     With ``identify``, non-identifiable slots (observed-information standard error above the
@@ -180,9 +212,12 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
     updated in place. ``propose(i, x0, free)`` may replace the start (and so the fixed values)
     of rate ``i``: the widened bootstrap draws the fixed parameters there. ``ftol``: see
     :func:`_ml_rate` (the replicates stop at 1e-7: 1e-4 in a log-likelihood of ~1e3, a
-    hundredth of a standard error in the parameters).
+    hundredth of a standard error in the parameters). ``progress(done, total)``, if given, is
+    called before the first rate and after each.
     """
     xs, lls, fixed_all, ses = [], [], [], []
+    if progress is not None:
+        progress(0, len(rates))
     l0s = None
     base = None
     for i, rate in enumerate(rates):
@@ -230,6 +265,8 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
         if static:
             l0s = math.exp(x[0])
             base = _params(x)
+        if progress is not None:
+            progress(i + 1, len(rates))
     return _Chain(xs, lls, fixed_all, ses)
 
 
@@ -278,8 +315,9 @@ class _Proposal:
     ``DRAW_TRIES`` times, then the fixed values are kept.
     """
 
-    def __init__(self, table, rates, chain: _Chain, ranges, opts, rng):
-        self.rows = [_Rows.of(table, r) for r in rates]
+    def __init__(self, table, rates, chain: _Chain, ranges, opts, rng, rows=None):
+        # ``rows``: the table's _Rows per rate, shared by the replicates (sorted once)
+        self.rows = rows if rows is not None else [_Rows.of(table, r) for r in rates]
         self.chain, self.ranges, self.opts, self.rng = chain, ranges, opts, rng
         self.l0s = math.exp(chain.xs[0][0])
         self.base = _params(chain.xs[0])
@@ -308,21 +346,30 @@ class _Proposal:
         return x0
 
 
-def _laplace_draws(table, rates, chain: _Chain, frees, ranges, opts, rng) -> np.ndarray:
+def _laplace_draws(table, rates, chain: _Chain, frees, ranges, opts, rng,
+                   progress=None) -> np.ndarray:
     """Observed-information draws (count, R, 5) of the log parameters.
 
     The fixed slots take ``min(count, 20)`` settings drawn as in the bootstrap (plausible
     ranges, likelihood-ratio test, free slots refitted on the data); every draw adds to one
     setting's free slots a Gaussian with the inverse observed information at the estimate
-    (per rate; the rates' free slots independent).
+    (per rate; the rates' free slots independent). ``progress(done, total)`` after each
+    setting.
     """
     count = opts.covariance_draws
     settings = [chain.xs]
     if any(ranges):
-        settings = [_ml_all(table, rates, chain.xs, frees, opts, identify=False,
-                            propose=_Proposal(table, rates, chain, ranges, opts, rng),
-                            ftol=_REPLICATE_FTOL).xs
-                    for _ in range(min(count, 20))]
+        rows = [_Rows.of(table, r) for r in rates]
+        settings = []
+        for k in range(min(count, 20)):
+            if progress is not None:
+                progress(k, min(count, 20))
+            settings.append(_ml_all(table, rates, chain.xs, frees, opts, identify=False,
+                                    propose=_Proposal(table, rates, chain, ranges, opts, rng,
+                                                      rows),
+                                    ftol=_REPLICATE_FTOL).xs)
+        if progress is not None:
+            progress(len(settings), len(settings))
     out = np.array(settings)[np.arange(count) % len(settings)]         # (count, R, 5)
     l0s = math.exp(chain.xs[0][0])
     for i, rate in enumerate(rates):
@@ -342,7 +389,7 @@ def _laplace_draws(table, rates, chain: _Chain, frees, ranges, opts, rng) -> np.
 # The fit
 # --------------------------------------------------------------------------------------------
 def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
-                           rng: np.random.Generator) -> MLFit:
+                           rng: np.random.Generator, progress=None) -> MLFit:
     """Maximum-likelihood fit over every specimen, started from the mean-curve fit.
 
     The free parameters are those of the mean-curve fit plus delta (the spread of the
@@ -351,8 +398,14 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
     (size, rate) cell, each refitted from the point estimate, or observed-information draws
     when that is 0; both widened over the plausible ranges of the fixed parameters (module
     docstring) unless ``options.widen`` is False.
+
+    ``progress(stage, done, total)``, if given, is called as the work advances: stage
+    ``"maximum likelihood"`` (rates), ``"bootstrap"`` (resamples) or
+    ``"observed information"`` (settings of the fixed parameters); never any I/O here.
     """
     opts = mean_fit.options
+    report = (lambda stage: None) if progress is None else \
+        (lambda stage: lambda done, total: progress(stage, done, total))
     rates = mean_fit.rates
     starts, frees = [], []
     for rf in mean_fit.rate_fits:
@@ -364,7 +417,8 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         free[4] = True
         free[0] = not ("l0" in rf.fixed and rf.params.l0 >= L_INF)
         frees.append(free)
-    chain = _ml_all(table, rates, starts, frees, opts, identify=True)
+    chain = _ml_all(table, rates, starts, frees, opts, identify=True,
+                    progress=report("maximum likelihood"))
     xs = chain.xs
     ranges = (plausible_ranges(table, rates, xs, frees, opts) if opts.widen
               else [{} for _ in rates])
@@ -373,14 +427,15 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
     failures = rejected = 0
     if opts.bootstrap > 0:
         method = "bootstrap"
-        groups = {}
-        for i in range(len(table)):
-            groups.setdefault((table.size_m[i], table.rate_per_s[i]), []).append(i)
-        groups = [np.array(v) for v in groups.values()]
+        groups = _cell_rows(table)
         draws = []
-        for _ in range(opts.bootstrap):
+        step = report("bootstrap")
+        rows = [_Rows.of(table, r) for r in rates] if any(ranges) else None
+        for b in range(opts.bootstrap):
+            if step is not None:
+                step(b, opts.bootstrap)
             pick = np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups])
-            propose = (_Proposal(table, rates, chain, ranges, opts, rng)
+            propose = (_Proposal(table, rates, chain, ranges, opts, rng, rows)
                        if any(ranges) else None)
             boot = _ml_all(table.subset(pick), rates, xs, frees, opts, identify=False,
                            propose=propose, ftol=_REPLICATE_FTOL)
@@ -389,6 +444,8 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
                 failures += 1
                 continue
             draws.append(_model_log_values(boot.xs))
+        if step is not None:
+            step(opts.bootstrap, opts.bootstrap)
         d = np.array(draws) if draws else None                    # (B, R, 5)
         if draws:
             a = 0.5 * (1.0 - opts.confidence)
@@ -403,7 +460,8 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
     else:
         method = "observed information"
         d = np.array([_model_log_values(x) for x in
-                      _laplace_draws(table, rates, chain, frees, ranges, opts, rng)])
+                      _laplace_draws(table, rates, chain, frees, ranges, opts, rng,
+                                     report("observed information"))])
     varied = {_key(i, k, rates): [float(v) for v in _range_values(i, k, r, xs)]
               for i, rr in enumerate(ranges) for k, r in rr.items()}
     return MLFit(rates=rates, params=tuple(_params(x) for x in xs),
@@ -413,6 +471,19 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
                  failures=failures, fixed=tuple(chain.fixed), log_se=tuple(chain.log_se),
                  draws=None if d is None else np.exp(d), method=method, varied=varied,
                  rejected=rejected)
+
+
+def _cell_rows(table: StrengthTable) -> list[np.ndarray]:
+    """Row indices of each (size, rate) cell, increasing, the cells in the order of their
+    first row: the bootstrap's resampling groups (the order fixes which random numbers go
+    to which cell, so it is that of the per-row grouping this replaces)."""
+    _, first, inverse = np.unique(np.stack([table.size_m, table.rate_per_s]), axis=1,
+                                  return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    ends = np.cumsum(np.bincount(inverse, minlength=first.size))
+    rows = np.split(order, ends[:-1])
+    return [rows[c] for c in np.argsort(first)]
 
 
 def _key(i: int, k: int, rates) -> str:

@@ -13,7 +13,8 @@ value is SI.
 * ``length``: in-plane length L along the load, A = D L (default L = D); a length unit.
 * ``thickness``: out-of-plane thickness, recorded, not used (the model is two-dimensional).
 * ``censored`` (or ``runout``): 1/true/yes/y/t: the specimen did not break; 0/false/no/n/f or
-  empty: it broke.
+  empty: it broke. A table in which no specimen broke is read, but the fit refuses it (it
+  does not identify the distribution).
 * ``series``: label of a test series (provenance).
 
 Other columns are ignored and named in the table's notes. Lines starting with ``#`` and blank
@@ -50,6 +51,7 @@ COLUMNS = {
 REQUIRED = ("size", "rate", "strength")
 _TRUE = {"1", "true", "yes", "y", "t"}
 _FALSE = {"0", "false", "no", "n", "f", ""}
+_MEMO = 10_000
 _BRACKET = re.compile(r"^(?P<name>.*?)\s*[\[(]\s*(?P<unit>[^\])]*?)\s*[\])]\s*$")
 
 
@@ -132,14 +134,23 @@ def parse_strength_csv(text: str, source: str = "table") -> StrengthTable:
     if len(rows) == 1:
         raise InputError(f"{source}: the header (line {head_no}) is followed by no data rows")
     values: dict[str, list] = {c: [] for c in columns}
+    # Sizes, rates and flags repeat on every row of a cell: each distinct text is converted
+    # once (the first time, with its line in any error), up to _MEMO texts per column.
+    memo: dict[str, dict] = {c: {} for c in columns}
     for (line_no, _), row in zip(lines[1:], rows[1:]):
         if len(row) != len(header):
             raise InputError(f"{source}, line {line_no}: {len(row)} fields, but the header has "
                              f"{len(header)}")
         for column, (j, unit) in columns.items():
             cell = row[j].strip()
-            at = f"{source}, line {line_no}, column {header[j]!r}"
-            values[column].append(_value(column, cell, unit, at))
+            known = memo[column]
+            if cell in known:
+                values[column].append(known[cell])
+                continue
+            value = _value(column, cell, unit, f"{source}, line {line_no}, column {header[j]!r}")
+            if len(known) < _MEMO:
+                known[cell] = value
+            values[column].append(value)
     size = np.array(values["size"])
     notes = []
     if "length" in values:

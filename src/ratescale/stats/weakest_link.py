@@ -1,6 +1,6 @@
 """Rate-dependent finite weakest-link model (spec §1 and §8.A, Eqs. 1, 3–10).
 
-Symbols (``equations.md`` §1): D specimen size, L its length (L = D unless given),
+Symbols (``docs/equations.md`` §1): D specimen size, L its length (L = D unless given),
 A = D·L, ε̇ strain rate, l0(ε̇) RVE size, l0s static RVE size, n = A/l0² number of RVEs,
 n_b equivalent number of static RVEs in one RVE (fibres of the plastic bundle),
 N_f = ⌈n_b⌉, f, g, p, q the rate functions of the Weibull modulus, grafting probability,
@@ -457,6 +457,14 @@ class RateDependentWeakestLink:
         s = self.static_rve
         area = size * length
         n = area / l0**2
+        if not np.all(np.isfinite(n)):
+            # A = D·L or A/l0² beyond the largest double: no chain the model can represent.
+            i = int(np.flatnonzero(~np.isfinite(n))[0])
+            limit = math.sqrt(np.finfo(float).max) * float(l0.flat[i])
+            raise InputError(f"size {float(size.flat[i])!r} m: the number of RVEs A/l0² "
+                             f"(l0 = {float(l0.flat[i]):.4g} m) exceeds the largest double; "
+                             f"the model represents square specimens up to about "
+                             f"{limit:.3g} m at this rate")
         n_b = np.maximum(1.0, np.minimum(l0**2, area) / s.l0**2)
         # Rounding of min(l0², A)/l0s² must not add a fibre (4.000000000001 → 4, not 5).
         n_f = np.ceil(n_b * (1.0 - 4 * np.finfo(float).eps))
