@@ -26,6 +26,7 @@ from ratescale.campaign.store import Store, prepare_store
 from ratescale.campaign.tasks import (WORKER_ENV, Task, TaskOutcome, execute_task, in_rounds,
                                       make_tasks, simulation_parameters)
 from ratescale.errors import InputError
+from ratescale.paths import check_output_dir
 
 TaskFunction = Callable[[Task, Any], Any]
 
@@ -56,6 +57,14 @@ class RunReport:
         of the scheduler that the driver ran for the SLURM jobs).
     superseded : pathlib.Path or None
         Where ``new_store`` moved an old store of another spec.
+    first_error : str or None
+        ``"Type: message"`` of the first task that failed in this call, else of the first
+        failed task not retried; None when no task of the spec is recorded failed.
+    input_errors_only : bool
+        True when tasks failed and every failure is a user error (``InputError`` or
+        ``ModelFileError``: the spec asks for what cannot be simulated, e.g. ``l_min`` larger
+        than the specimen, or more memory than the machine has); False when none failed or
+        any failed otherwise (no convergence, a crash, a killed worker).
     """
 
     store: pathlib.Path
@@ -69,6 +78,21 @@ class RunReport:
     wall_s: float
     backend: str
     superseded: pathlib.Path | None = None
+    first_error: str | None = None
+    input_errors_only: bool = False
+
+    @property
+    def n_failed(self) -> int:
+        """Tasks of the spec recorded as failed after this call (``failed + skipped_failed``)."""
+        return self.failed + self.skipped_failed
+
+
+#: Error types (the first word of a failure's ``"Type: message"``) that a user's spec causes.
+_INPUT_ERROR_TYPES = ("InputError", "ModelFileError", "RatescaleError")
+
+
+def _is_input_error(error: str | None) -> bool:
+    return (error or "").split(":", 1)[0].strip() in _INPUT_ERROR_TYPES
 
 
 @contextlib.contextmanager
@@ -92,11 +116,54 @@ def _failed_outcome(task: Task, error: str, tb: str | None = None) -> TaskOutcom
                        started_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers itself)."""
+#: How often a worker checks that its driver is still alive (the portable fallback), s.
+_PARENT_POLL_S = 1.0
+
+
+def _worker_init(driver_pid: int) -> None:
+    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers itself), and
+    the worker dies with its driver.
+
+    A driver killed without warning (SIGKILL, the OOM killer, a lost SSH session's SIGHUP to the
+    driver alone) cannot stop its workers, which would go on computing tasks whose results no
+    one collects, for as long as those tasks take. On Linux the kernel sends the worker SIGKILL
+    when the driver dies (``PR_SET_PDEATHSIG``; the kernel watches the thread that started the
+    worker, here the one running the campaign, which outlives its pools); everywhere a daemon
+    thread checks once a second that the worker's parent is still ``driver_pid`` and ends the
+    process otherwise. The pool's other helper, the multiprocessing resource tracker (started
+    for the pool's semaphores under 'spawn'; it removes them should their owners die), needs
+    nothing: it exits by itself once the driver and the workers, the holders of its pipe, are
+    gone.
+    """
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(driver_pid)
+
+
+def _die_with_parent(driver_pid: int) -> None:
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            libc.prctl(pr_set_pdeathsig, 9, 0, 0, 0)   # SIGKILL
+        except (OSError, AttributeError):
+            pass   # the polling thread below still ends the worker
+    if os.getppid() != driver_pid:   # the driver died before the worker got here
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(_PARENT_POLL_S)
+            if os.getppid() != driver_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="ratescale-driver-watch", daemon=True).start()
 
 
 def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
@@ -125,7 +192,8 @@ def _run_isolated(tasks, params, task_fn, context) -> Iterator[TaskOutcome]:
     try:
         for task in tasks:
             pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=context,
-                                          initializer=_ignore_sigint)
+                                          initializer=_worker_init,
+                                          initargs=(os.getpid(),))
             pools[pool.submit(execute_task, task, params, task_fn)] = (task, pool)
         for future in cf.as_completed(pools):
             task, pool = pools[future]
@@ -164,7 +232,8 @@ def _run_local(tasks, params, task_fn, workers: int) -> Iterator[TaskOutcome]:
     with _environment(WORKER_ENV):
         while pending:
             pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                                          initializer=_ignore_sigint)
+                                          initializer=_worker_init,
+                                          initargs=(os.getpid(),))
             futures = {pool.submit(execute_task, t, params, task_fn): t for t in pending}
             finished: set[str] = set()
             broken = False
@@ -349,21 +418,27 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
     Raises
     ------
     InputError
-        Bad worker count, a store of another spec (without ``new_store``), a store in use,
-        an unreachable scheduler, no ``sbatch``, a job script SLURM rejects (these three
-        before the store is created or changed).
+        Bad worker count, a store path that cannot be written (a file, under a file, no
+        permission: before any work), a store of another spec (without ``new_store``), a store
+        in use or being created by another run, an unreachable scheduler, no ``sbatch``, a job
+        script SLURM rejects (these three before the store is created or changed). Failing
+        tasks do not raise: they are recorded, counted in ``failed`` and ``first_error``.
     """
     start = time.perf_counter()
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise InputError(f"workers = {workers!r} must be an integer >= 0 (0: in this process)")
     workers = default_workers() if workers is None else workers
+    target = store if store is not None else spec.store
+    if target is not None:      # a store path that cannot be written fails before any work
+        check_output_dir(target, "store")
     with _cluster(spec, scheduler, slurm, connect_timeout_s) as (backend, client):
-        st, superseded = prepare_store(spec, store, new_store=new_store)
-        st.lock()
+        # Locked as it is opened or created: a second run meanwhile is told the store is busy.
+        st, superseded = prepare_store(spec, store, new_store=new_store, lock=True)
         try:
             st.remove_temporaries()
             todo, done, skipped_failed, corrupt = [], 0, 0, 0
+            old_errors: list[str] = []      # of the failed tasks not retried
             for task in make_tasks(spec):
                 state = st.check_record(task, arrays=True)
                 if state == "corrupt":
@@ -374,6 +449,7 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
                     done += 1
                 elif state == "failed" and not retry_failed:
                     skipped_failed += 1
+                    old_errors.append(st.failure_error(task))
                 else:
                     todo.append(task)
             todo = in_rounds(todo)
@@ -388,11 +464,14 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
                 outcomes = _run_local(todo, params, task_fn, min(workers, max(1, len(todo))))
             bar = _Progress(len(todo), progress, f"{spec.name} ({backend})")
             succeeded = failed = 0
+            new_errors: list[str] = []
             try:
                 for outcome in outcomes:
                     st.write_outcome(outcome)
                     succeeded += outcome.ok
                     failed += not outcome.ok
+                    if not outcome.ok:
+                        new_errors.append(outcome.error or "unknown error")
                     bar.advance(outcome.ok)
                     if on_outcome is not None:
                         on_outcome(outcome)
@@ -401,11 +480,15 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
                 if hasattr(outcomes, "close"):
                     outcomes.close()
                 st.write_tables()
+            errors = new_errors + old_errors
             report = RunReport(store=st.path, n_tasks=spec.n_tasks, already_done=done,
                                skipped_failed=skipped_failed, corrupt=corrupt, ran=len(todo),
                                succeeded=succeeded, failed=failed,
                                wall_s=time.perf_counter() - start, backend=backend,
-                               superseded=superseded)
+                               superseded=superseded,
+                               first_error=errors[0] if errors else None,
+                               input_errors_only=bool(errors) and all(map(_is_input_error,
+                                                                          errors)))
             finished = datetime.now(timezone.utc).isoformat(timespec="seconds")
             st.note_run({"finished_utc": finished, "backend": backend, "ran": report.ran,
                          "succeeded": succeeded, "failed": failed, "corrupt_redone": corrupt,

@@ -20,10 +20,14 @@ single-threaded Dask workers and the cluster scales adaptively between ``min_job
     log_directory = "slurm-logs" # job output (default: SLURM's, the submit directory)
 
 The table says *where* tasks run, not what they compute: it is not part of the spec's digest,
-so it can change between runs of one store. Before anything is submitted or the store is
-touched, the job script goes through ``sbatch --test-only``: a missing ``sbatch``, an
-unreachable controller or a rejected script (partition, account, limits) is one
-:class:`~ratescale.errors.InputError` naming the cause.
+so it can change between runs of one store. Its strings go into the batch script (``#SBATCH``
+lines, the worker's command line), so reading the table checks each against what it may be
+(:data:`FIELD_FORMS`) and refuses a control character (a line break would end the header and
+add shell lines) in any of them, prologue lines included: an :class:`~ratescale.errors.
+InputError` naming the key, before the store or a script is written. Before anything is
+submitted or the store is touched, the job script goes through ``sbatch --test-only``: a
+missing ``sbatch``, an unreachable controller or a rejected script (partition, account,
+limits) is one :class:`~ratescale.errors.InputError` naming the cause.
 """
 
 from __future__ import annotations
@@ -34,13 +38,41 @@ import re
 import shutil
 import subprocess
 import tempfile
+import unicodedata
 from dataclasses import dataclass
 from typing import Any, Iterator, Mapping
 
 from ratescale.errors import InputError
 
-_MEMORY = re.compile(r"\s*\d+(\.\d+)?\s*([kmgtp]i?b?|b)?\s*", re.IGNORECASE)
-_WALLTIME = re.compile(r"(\d+-)?\d+(:\d{1,2}){0,2}")
+# ASCII digits and spaces only: ``\d`` and ``\s`` would let other digits and line breaks in.
+_MEMORY = re.compile(r" *[0-9]+(\.[0-9]+)? *([kmgtp]i?b?|b)? *", re.IGNORECASE)
+#: SLURM's time forms: M, M:S, H:M:S, D-H, D-H:M, D-H:M:S.
+_WALLTIME = re.compile(r"[0-9]+(:[0-9]{1,2}){0,2}|[0-9]+-[0-9]+(:[0-9]{1,2}){0,2}")
+_NAME = r"[A-Za-z0-9_.+-]+"
+#: What each string of the table may be, with the words of the error that refuses it. Each is
+#: written into the batch script (``#SBATCH -p QUEUE``, ``-A ACCOUNT``, ``-e/-o LOG_DIR/...``,
+#: ``#SBATCH DIRECTIVE``; ``PYTHON -m distributed.cli.dask_worker ... --interface IF``), so each
+#: is kept to characters that neither sbatch's header parser nor the shell reads as syntax.
+FIELD_FORMS: dict[str, tuple[re.Pattern, str]] = {
+    "queue": (re.compile(rf"{_NAME}(,{_NAME})*"),
+              "a partition name (letters, digits, _ . + -), or several separated by commas"),
+    "account": (re.compile(_NAME), "an account name (letters, digits, _ . + -)"),
+    "walltime": (_WALLTIME, "[D-]HH:MM:SS (SLURM's forms M, M:S, H:M:S, D-H, D-H:M, D-H:M:S)"),
+    "memory": (_MEMORY, "an amount like '16GB'"),
+    "directives": (re.compile(r"--[A-Za-z0-9][A-Za-z0-9_-]*(=[!-~]+)?"),
+                   "one sbatch option token --option or --option=value (no spaces, e.g. "
+                   "'--qos=normal')"),
+    "python": (re.compile(r"[A-Za-z0-9_./+@:,=~-]+( [A-Za-z0-9_./+@:,=~-]+)*"),
+               "a path to Python, or a command of plain words (letters, digits, _ . / + @ "
+               ": , = ~ - separated by single spaces; no shell syntax: set variables in the "
+               "prologue)"),
+    "interface": (re.compile(r"[A-Za-z0-9_.:@-]{1,64}"),
+                  "a network interface name like 'ib0' (letters, digits, _ . : @ -)"),
+    "log_directory": (re.compile(r"[A-Za-z0-9_./+@,:=-]+"),
+                      "a path of letters, digits and _ . / + @ , : = - (no spaces; no %, which "
+                      "sbatch reads as a file-name pattern; no $ or ~, which it does not "
+                      "expand)"),
+}
 #: Seconds ``sbatch --test-only`` may take before the controller counts as unreachable.
 SBATCH_TIMEOUT_S = 60.0
 
@@ -83,6 +115,18 @@ class SlurmSettings:
     interface: str | None = None
     log_directory: str | None = None
 
+    def __post_init__(self):
+        # Whatever builds the settings (the table, a test, a caller), nothing that could end a
+        # line of the batch script reaches dask-jobqueue.
+        for key in ("queue", "account", "walltime", "memory", "python", "interface",
+                    "log_directory"):
+            value = getattr(self, key)
+            if value is not None:
+                _check_string(value, key)
+        for key in ("prologue", "directives"):
+            for k, value in enumerate(getattr(self, key)):
+                _check_string(value, key, k)
+
     @property
     def job_memory(self) -> str:
         """Memory per job as given to dask-jobqueue (the default: 4 GB per core)."""
@@ -98,6 +142,33 @@ class SlurmSettings:
 
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(SlurmSettings))
+
+
+def _control(text: str) -> str | None:
+    """The first control, format or line/paragraph-separator character of ``text``, or
+    None."""
+    for ch in text:
+        if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Zl", "Zp"):
+            return ch
+    return None
+
+
+def _check_string(value: Any, key: str, index: int | None = None) -> None:
+    """Raise :class:`InputError` unless ``value`` (``slurm.KEY``, or its entry ``index``) is a
+    string without control characters in the form :data:`FIELD_FORMS` gives for ``key``.
+    Prologue lines are shell lines by design: for them only line breaks and other control
+    characters (a tab excepted) are refused."""
+    where = f"slurm.{key}" if index is None else f"slurm.{key}[{index}]"
+    if not isinstance(value, str):
+        raise InputError(f"{where} = {value!r} must be a string")
+    bad = _control(value.replace("\t", "") if key == "prologue" else value)
+    if bad is not None:
+        raise InputError(f"{where} = {value!r} holds the control character {bad!r} "
+                         f"(U+{ord(bad):04X}); every [slurm] value is one line of the batch "
+                         "script")
+    form = FIELD_FORMS.get(key)
+    if form is not None and not form[0].fullmatch(value):
+        raise InputError(f"{where} = {value!r} is not {form[1]}")
 
 
 def _text(value: Any, key: str) -> str:
@@ -134,11 +205,7 @@ def slurm_from_mapping(table: Mapping[str, Any]) -> SlurmSettings:
     for key, minimum in (("cores", 1), ("jobs", 1), ("min_jobs", 0)):
         if key in table:
             values[key] = _positive_int(table[key], f"slurm.{key}", minimum)
-    settings = SlurmSettings(**values)
-    if not _WALLTIME.fullmatch(settings.walltime):
-        raise InputError(f"slurm.walltime = {settings.walltime!r} is not [D-]HH:MM:SS")
-    if settings.memory is not None and not _MEMORY.fullmatch(settings.memory):
-        raise InputError(f"slurm.memory = {settings.memory!r} is not an amount like '16GB'")
+    settings = SlurmSettings(**values)     # checks every string (SlurmSettings.__post_init__)
     if settings.min_jobs > settings.jobs:
         raise InputError(f"slurm.min_jobs = {settings.min_jobs} exceeds slurm.jobs = "
                          f"{settings.jobs}")

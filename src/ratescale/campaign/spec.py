@@ -46,7 +46,7 @@ from typing import Any, Mapping
 
 from ratescale import __version__
 from ratescale.campaign.slurm import SlurmSettings, slurm_from_mapping
-from ratescale.errors import InputError, ModelFileError
+from ratescale.errors import InputError, ModelFileError, read_text
 from ratescale.units import parse_rate, parse_size
 
 #: Tables and keys a campaign file may contain.
@@ -356,12 +356,25 @@ def load_spec(path: str | pathlib.Path, *, resolve_sections: bool = True) -> Cam
     A spec without ``store`` gets ``<file stem>.store`` next to the file.
     """
     path = pathlib.Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        if (path / "manifest.json").is_file():
+            raise InputError(f"campaign file {str(path)!r} is a campaign store, not a file; "
+                             "give the campaign TOML file (`ratescale campaign status` and "
+                             "`summary` read a store)")
+        raise InputError(f"campaign file {str(path)!r} is a directory, not a file; give the "
+                         "campaign TOML file")
+    if not path.exists():
         raise InputError(f"campaign file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise InputError(f"campaign file {str(path)!r} is not a regular file; give the "
+                         "campaign TOML file")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(read_text(path, "campaign file"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise InputError(f"campaign file {str(path)!r} is not valid TOML: {err}") from None
+    except RecursionError:  # tomllib parses nested arrays recursively
+        raise InputError(f"campaign file {str(path)!r} nests its values too deeply to be "
+                         "read") from None
     spec = spec_from_mapping(data, path.parent, resolve_sections=resolve_sections)
     if spec.store is None:
         spec = spec.with_store(path.parent / f"{path.stem}.store")

@@ -15,7 +15,9 @@ Layout (format described for readers without this package in ``docs/store-format
 A record exists when its ``.json`` exists and both checksums match; the ``.npz`` is written (and
 made durable) first, the ``.json`` last, each through a temporary file in the same directory,
 ``fsync`` and ``os.replace``, so a kill at any instant leaves either a whole record or none.
-Only the campaign driver writes (workers send their outcome back), under a lock file.
+Only the campaign driver writes (workers send their outcome back), under a lock file
+(``.lock``, an advisory ``flock``), taken before a new store's first file is written, so that a
+second run meanwhile is told that the store is being created, not that it is no store.
 """
 
 from __future__ import annotations
@@ -152,16 +154,14 @@ class Store:
 
     # ---- locking --------------------------------------------------------------------------
     def lock(self) -> None:
-        """Take the store's writer lock (released on :meth:`unlock` or process death)."""
-        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            os.close(fd)
-            if err.errno in (errno.EAGAIN, errno.EACCES):
-                raise InputError(f"store {str(self.path)!r} is being written by another "
-                                 "campaign process; wait for it or use another --store") from None
-            raise
+        """Take the store's writer lock (released on :meth:`unlock` or process death); a no-op
+        when this object holds it already."""
+        if self._lock_fd is not None:
+            return
+        fd = _try_lock(self.path)
+        if fd is None:
+            raise InputError(f"store {str(self.path)!r} is being written by another "
+                             "campaign process; wait for it or use another --store")
         self._lock_fd = fd
         # A store checked out of git has no empty directories (no failures, logs not kept).
         for sub in ("records", "failures", "logs"):
@@ -286,6 +286,11 @@ class Store:
                 return "failed"
             return "corrupt"
         return "absent"
+
+    def failure_error(self, t: Task) -> str:
+        """``"Type: message"`` of the recorded failure of task ``t`` (``""`` if none)."""
+        content = self._read_json(self.path / "failures" / f"{t.task_id}.json")
+        return str((content or {}).get("error") or "")
 
     def quarantine(self, t: Task) -> None:
         """Move a corrupt record's files aside (kept for inspection) so its task re-runs."""
@@ -431,16 +436,24 @@ class Store:
         return [f for f in self._sidecars("failures") if f["task_id"] not in done]
 
     def status(self) -> list[dict[str, Any]]:
-        """Per (size, rate): ``size_m``, ``rate_per_s``, ``done``, ``failed``, ``remaining``."""
-        states = self.states(arrays=False)
+        """Per (size, rate): ``size_m``, ``rate_per_s``, ``done``, ``failed``, ``remaining``
+        and ``damaged``.
+
+        A task is done when its record passes the check the runner makes before it skips a
+        task (:meth:`check_record` with the ``.npz`` hashed): a damaged record (a truncated or
+        altered file) is not done but ``remaining``, since the next run quarantines and redoes
+        it, and is also counted in ``damaged``.
+        """
+        states = self.states(arrays=True)
         spec = self.spec
         rows = []
         for i, size in enumerate(spec.sizes):
             for j, rate in enumerate(spec.rates):
-                counts = {"done": 0, "failed": 0, "remaining": 0}
+                counts = {"done": 0, "failed": 0, "remaining": 0, "damaged": 0}
                 for k in range(spec.realizations):
                     s = states[task_id(i, j, k)]
                     counts[s if s in ("done", "failed") else "remaining"] += 1
+                    counts["damaged"] += s == "corrupt"
                 rows.append({"size_m": size, "rate_per_s": rate, **counts})
         return rows
 
@@ -494,19 +507,98 @@ def _is_store(path: pathlib.Path) -> bool:
     return (path / "manifest.json").is_file()
 
 
+def _try_lock(path: pathlib.Path, create: bool = True) -> int | None:
+    """The descriptor of ``path/.lock`` locked exclusively, or None when another process (or
+    another descriptor of this one) holds the lock; ``create=False``: None also when there is
+    no lock file."""
+    try:
+        fd = os.open(path / ".lock", os.O_RDWR | (os.O_CREAT if create else 0), 0o644)
+    except FileNotFoundError:
+        if create:
+            raise
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as err:
+        os.close(fd)
+        if err.errno in (errno.EAGAIN, errno.EACCES):
+            return None
+        raise
+    return fd
+
+
+def _lock_held(path: pathlib.Path) -> bool:
+    """Whether a campaign process holds the lock of the store directory ``path`` now."""
+    if not os.path.lexists(path / ".lock"):
+        return False
+    fd = _try_lock(path, create=False)
+    if fd is None:
+        return os.path.lexists(path / ".lock")
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+    return False
+
+
+#: What :func:`create_store` makes before the manifest, which it writes last.
+_CREATION_DIRS = ("records", "failures", "logs")
+
+
+def _creation_leftovers_only(path: pathlib.Path) -> bool:
+    """Whether the directory ``path`` holds only what a store's creation makes before its
+    manifest (the lock file, empty sub-directories, a temporary manifest): an unfinished
+    store, or one being created right now."""
+    for entry in path.iterdir():
+        name = entry.name
+        if name in _CREATION_DIRS and entry.is_dir() and not any(entry.iterdir()):
+            continue
+        if name == ".lock" and entry.is_file():
+            continue
+        if name.startswith(".manifest.json.") and name.endswith(".tmp"):
+            continue
+        return False
+    return True
+
+
+def _not_a_store(path: pathlib.Path) -> str:
+    """Why ``path`` (no store) cannot be opened as one: the message of the InputError."""
+    where = repr(str(path))
+    if not os.path.lexists(path):
+        return f"campaign store {where} does not exist"
+    if not path.is_dir():
+        hint = ""
+        if path.suffix.lower() == ".toml":
+            from ratescale.campaign.spec import load_spec
+
+            try:
+                store = load_spec(path, resolve_sections=False).store
+                hint = f" (this campaign file's store is {str(store)!r})"
+            except (InputError, ModelFileError, OSError):
+                hint = (" (a campaign file's store is its `store`, default FILE.store next "
+                        "to it)")
+        return f"{where} is a file, not a campaign store; give the store directory{hint}"
+    if _creation_leftovers_only(path) and any(path.iterdir()):
+        if _lock_held(path):
+            return (f"store {where} is being created by another campaign run (it holds the "
+                    "store's lock); wait for it to start, then try again")
+        return (f"store {where} is unfinished (its creation was interrupted: no "
+                "manifest.json); `ratescale campaign run` with its campaign file creates it")
+    return f"{where} is a directory but not a campaign store (no manifest.json)"
+
+
 def open_store(path: str | pathlib.Path) -> Store:
     """Open an existing store for reading (and for writing by the runner).
 
     Raises
     ------
     InputError
-        ``path`` is not a campaign store.
+        ``path`` is not a campaign store (missing, a file, a directory without a manifest,
+        a store another run is still creating).
     ModelFileError
         Its manifest is unreadable or of another format.
     """
     path = pathlib.Path(path)
     if not _is_store(path):
-        raise InputError(f"{str(path)!r} is not a campaign store (no manifest.json)")
+        raise InputError(_not_a_store(path))
     try:
         manifest = json.loads((path / "manifest.json").read_bytes())
     except (OSError, ValueError) as err:
@@ -520,56 +612,106 @@ def open_store(path: str | pathlib.Path) -> Store:
     return store
 
 
-def create_store(path: str | pathlib.Path, spec: CampaignSpec) -> Store:
-    """Create an empty store for ``spec`` at ``path`` (a missing or empty directory)."""
+class _CreatedMeanwhile(Exception):
+    """Another run created the store between our look at the directory and our lock."""
+
+
+def create_store(path: str | pathlib.Path, spec: CampaignSpec, *, lock: bool = False) -> Store:
+    """Create an empty store for ``spec`` at ``path`` (a missing or empty directory, or the
+    leftovers of a creation that was interrupted).
+
+    The store's lock is taken before anything is written in it, so that another run sees a
+    store being created, not a directory of unknown content; ``lock``: keep it (the caller
+    then :meth:`Store.unlock` s), else release it once the manifest is written.
+    """
     path = pathlib.Path(path)
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+    if path.exists() and (not path.is_dir() or not _creation_leftovers_only(path)):
         raise InputError(f"cannot create a store at {str(path)!r}: it exists and is not an "
                          "empty directory")
-    for sub in ("", "records", "failures", "logs"):
-        (path / sub).mkdir(parents=True, exist_ok=True)
+    path.mkdir(parents=True, exist_ok=True)
     manifest = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "spec_digest": spec.digest,
         "package_version": __version__, "created_utc": _utc_now(), "spec": spec.canonical(),
         "runs": [],
     }
     store = Store(path, manifest)
-    store._write_manifest()
+    try:
+        store.lock()      # also makes records/, failures/, logs/
+    except InputError:
+        raise InputError(f"store {str(path)!r} is being created by another campaign run (it "
+                         "holds the store's lock); wait for it or use another --store") from None
+    try:
+        if _is_store(path):
+            raise _CreatedMeanwhile
+        store._write_manifest()
+    except BaseException:
+        store.unlock()
+        raise
+    if not lock:
+        store.unlock()
     return store
 
 
 def prepare_store(spec: CampaignSpec, path: str | pathlib.Path | None = None, *,
-                  new_store: bool = False) -> tuple[Store, pathlib.Path | None]:
+                  new_store: bool = False, lock: bool = False
+                  ) -> tuple[Store, pathlib.Path | None]:
     """Open the store of ``spec`` (creating it if needed), refusing one made by another spec.
 
     Returns the store and, when ``new_store`` set an old store aside, where it went.
+    ``lock``: the store is returned locked (:meth:`Store.lock`), taken before the store is
+    created, changed or moved aside; without it the lock is held only while doing so.
 
     Raises
     ------
     InputError
-        The store's digest differs from ``spec.digest`` and ``new_store`` is false, or the
-        path exists and is not a store.
+        The store's digest differs from ``spec.digest`` and ``new_store`` is false, the path
+        exists and is not a store, or another campaign process holds the store's lock.
     """
     if path is None:
         path = spec.store
     if path is None:
         raise InputError("the campaign names no store; give --store PATH")
     path = pathlib.Path(path)
+    for _ in range(3):   # another run may create the store while we look
+        try:
+            return _prepare_store(spec, path, new_store, lock)
+        except _CreatedMeanwhile:
+            continue
+    raise InputError(f"store {str(path)!r} keeps being created by other campaign runs; "
+                     "try again")
+
+
+def _prepare_store(spec: CampaignSpec, path: pathlib.Path, new_store: bool, lock: bool
+                   ) -> tuple[Store, pathlib.Path | None]:
     moved = None
+    if os.path.lexists(path) and not path.is_dir():
+        raise InputError(f"store {str(path)!r} is a file, not a directory")
     if _is_store(path):
         store = open_store(path)
-        if store.digest == spec.digest:
-            store.extend_realizations(spec.realizations)
-            return store, None
-        if not new_store:
-            raise InputError(
-                f"store {str(path)!r} holds records of a different campaign spec (digest "
-                f"{store.digest[:12]} vs {spec.digest[:12]} of this file); use --new-store to "
-                "set the old store aside and start a new one, or --store PATH")
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        moved = path.with_name(f"{path.name}.superseded-{stamp}")
-        shutil.move(str(path), str(moved))
-    elif path.exists() and path.is_dir() and any(path.iterdir()):
-        raise InputError(f"{str(path)!r} exists, is not empty and is not a campaign store; "
-                         "choose another --store")
-    return create_store(path, spec), moved
+        store.lock()
+        keep = False
+        try:
+            if store.digest == spec.digest:
+                store.extend_realizations(spec.realizations)
+                keep = lock
+                return store, None
+            if not new_store:
+                raise InputError(
+                    f"store {str(path)!r} holds records of a different campaign spec (digest "
+                    f"{store.digest[:12]} vs {spec.digest[:12]} of this file); use --new-store "
+                    "to set the old store aside and start a new one, or --store PATH")
+            stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+            moved = path.with_name(f"{path.name}.superseded-{stamp}")
+            shutil.move(str(path), str(moved))
+        finally:
+            if not keep:
+                store.unlock()
+    elif path.is_dir() and any(path.iterdir()):
+        if not _creation_leftovers_only(path):
+            raise InputError(f"{str(path)!r} exists, is not empty and is not a campaign store; "
+                             "choose another --store")
+        if _lock_held(path):
+            raise InputError(f"store {str(path)!r} is being created by another campaign run "
+                             "(it holds the store's lock); wait for it or use another --store")
+        # else: a creation that was interrupted; it is done again.
+    return create_store(path, spec, lock=lock), moved

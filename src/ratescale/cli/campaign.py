@@ -43,7 +43,18 @@ def _load_task_fn(text: str):
         raise InputError(f"--task-fn {text!r} cannot be loaded: {err}") from None
 
 
-@campaign_app.command("run")
+#: ``campaign run`` exit statuses (also in its --help).
+EXIT_TASKS_FAILED = 1
+EXIT_USER_ERROR = 2
+
+
+@campaign_app.command("run", epilog=(
+    "Exit status: 0 when every task of the campaign is recorded done; 1 when tasks failed "
+    "(no convergence, a crash, a killed worker; also failures of earlier runs not retried); "
+    "2 for a user error: a bad campaign file or store path, a store of another spec or in use "
+    "(nothing run), or tasks that all failed because of the spec (e.g. l_min larger than the "
+    "specimen, more memory than the machine has); 130 when interrupted. Failed tasks are "
+    "recorded in the store either way; stderr gets their count and the first error in one line."))
 def run(
     file: pathlib.Path = typer.Argument(..., help="Campaign TOML file (see docs/campaign.md)."),
     workers: Optional[int] = typer.Option(
@@ -71,10 +82,13 @@ def run(
     """Run (or resume) a campaign: every task not yet recorded in the store."""
     from ratescale.campaign.runner import run_campaign
     from ratescale.campaign.spec import load_spec
+    from ratescale.paths import check_output_dir
 
     spec = load_spec(file)
     if store is not None:
         spec = spec.with_store(store)
+    if spec.store is not None:   # before SLURM jobs are asked for or any task runs
+        check_output_dir(spec.store, "--store" if store is not None else "store")
     fn = _load_task_fn(task_fn) if task_fn else None
     if slurm:
         typer.echo(spec.slurm.describe(), err=True)
@@ -92,9 +106,17 @@ def run(
         f"store {report.store}: ran {report.ran} ({report.succeeded} ok, {report.failed} "
         f"failed), {report.already_done} already done, {report.corrupt} corrupt redone, "
         f"{report.skipped_failed} failed not retried; {report.wall_s:.1f} s on {report.backend}")
-    if report.failed or report.skipped_failed:
-        typer.echo(f"failures: see `ratescale campaign status {report.store}`; rerun with "
-                   "--retry-failed to try them again", err=True)
+    if report.n_failed:
+        parts = []
+        if report.failed:
+            parts.append(f"{report.failed} of the {report.ran} tasks run failed")
+        if report.skipped_failed:
+            parts.append(f"{report.skipped_failed} failed earlier, not retried")
+        typer.echo(" ".join(
+            f"ratescale: error: {'; '.join(parts)} (store {str(report.store)!r}); first error: "
+            f"{report.first_error}; see `ratescale campaign status {report.store}`, rerun with "
+            "--retry-failed to try them again".split()), err=True)
+        raise typer.Exit(EXIT_USER_ERROR if report.input_errors_only else EXIT_TASKS_FAILED)
 
 
 @campaign_app.command("status")
@@ -111,16 +133,23 @@ def status(
     rows = st.status()
     spec = st.spec
     table = Table(title=f"campaign {spec.name!r}: {store}")
-    for name in ("size [µm]", "rate [1/s]", "done", "failed", "remaining"):
+    counts = ["done", "failed", "remaining"]
+    if any(r["damaged"] for r in rows):   # a column only when some record is damaged
+        counts.append("damaged")
+    for name in ("size [µm]", "rate [1/s]", *counts):
         table.add_column(name, justify="right")
     for r in rows:
-        table.add_row(f"{r['size_m'] * 1e6:g}", f"{r['rate_per_s']:g}", str(r["done"]),
-                      str(r["failed"]), str(r["remaining"]))
-    totals = {k: sum(r[k] for r in rows) for k in ("done", "failed", "remaining")}
-    table.add_row("all", "", *(str(totals[k]) for k in ("done", "failed", "remaining")),
-                  style="bold")
+        table.add_row(f"{r['size_m'] * 1e6:g}", f"{r['rate_per_s']:g}",
+                      *(str(r[k]) for k in counts))
+    totals = {k: sum(r[k] for r in rows) for k in ("done", "failed", "remaining", "damaged")}
+    table.add_row("all", "", *(str(totals[k]) for k in counts), style="bold")
     console = _console()
     console.print(table)
+    if totals["damaged"]:
+        console.print(f"damaged records: {totals['damaged']} (a file truncated or altered: a "
+                      "checksum does not match), counted as remaining; `ratescale campaign run` "
+                      "moves them to quarantine/ and runs their tasks again",
+                      markup=False, highlight=False, soft_wrap=True)
     from ratescale.campaign.summary import remaining_cost
 
     cost = remaining_cost(st.table(), rows)

@@ -41,8 +41,34 @@ def _rate_label(rate: float) -> str:
     return f"${mant:g}\\times10^{{{e}}}$/s"
 
 
+def _frame_empty_log_axes(fig) -> None:
+    """Give a log axis that holds no positive data a frame of its own (1 to 10) and say so in
+    the panel: a small store (one realization per cell, equal strengths, a quantity measured
+    at no rate) leaves such panels, and matplotlib's log locator raises on them when drawing
+    ("Data cannot be log-scaled"). Axes whose limits were set explicitly are left alone."""
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        empty = False
+        for name in ("x", "y"):
+            scale = ax.get_xscale() if name == "x" else ax.get_yscale()
+            auto = ax.get_autoscalex_on() if name == "x" else ax.get_autoscaley_on()
+            if scale != "log" or not auto:
+                continue
+            lo, hi = ax.dataLim.intervalx if name == "x" else ax.dataLim.intervaly
+            if np.isfinite(lo) and np.isfinite(hi) and hi > 0:
+                continue
+            (ax.set_xlim if name == "x" else ax.set_ylim)(1.0, 10.0)
+            empty = True
+        if empty:
+            ax.text(0.5, 0.5, "nothing to draw on this log axis\n(no positive values)",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                    color="0.4")
+
+
 def _save(fig, path) -> pathlib.Path:
     path = pathlib.Path(path)
+    _frame_empty_log_axes(fig)
     fig.savefig(path, dpi=DPI, bbox_inches="tight")
     _plt().close(fig)
     return path
@@ -72,8 +98,8 @@ def stress_strain(curves: dict, path) -> pathlib.Path:
     plt = _plt()
     rates = sorted({r for _, r in curves})
     sizes = sorted({d for d, _ in curves})
-    ncol = min(len(rates), 4)
-    nrow = int(np.ceil(len(rates) / ncol))
+    ncol = max(1, min(len(rates), 4))                    # one empty panel when no curves
+    nrow = max(1, int(np.ceil(len(rates) / ncol)))
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.0 * nrow), squeeze=False,
                              constrained_layout=True)
     colors = _colors(len(sizes))
@@ -89,9 +115,10 @@ def stress_strain(curves: dict, path) -> pathlib.Path:
         ax.set_ylim(bottom=0)
         ax.set_xlim(left=0)
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(rates):]:
+    for ax in list(axes.flat)[max(len(rates), 1):]:
         ax.set_visible(False)
-    axes.flat[0].legend(fontsize=7, loc="lower right")
+    if curves:
+        axes.flat[0].legend(fontsize=7, loc="lower right")
     fig.suptitle("Mean nominal stress–strain curves (Fig. 5)", fontsize=11)
     return _save(fig, path)
 

@@ -28,6 +28,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import shutil
 import tempfile
 import warnings
@@ -62,6 +63,17 @@ class ValidationOutput:
     data: tuple
     claims: tuple
     completeness: dict
+
+
+def _any_finite(values) -> bool:
+    """Whether ``values`` (None, a number or an array) holds a finite number: a quantity whose
+    every rate is NaN (no cell with enough realizations, a single size) has nothing to draw."""
+    if values is None:
+        return False
+    try:
+        return bool(np.isfinite(np.asarray(values, dtype=float)).any())
+    except (TypeError, ValueError):
+        return False
 
 
 def _sha256(path: pathlib.Path) -> str:
@@ -161,6 +173,13 @@ def _fit(store):
                                                                skip_incomplete=True))
     except InputError as err:
         return None, None, str(err)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+        # Degenerate data the fit does not refuse itself (e.g. every realization of a rate
+        # equally strong: no spread to fit), reported in the document as a fit that could not
+        # run rather than a traceback.
+        reason = " ".join(str(err).split()) or type(err).__name__
+        return None, None, (f"the mean-curve fit failed on these strengths "
+                            f"({type(err).__name__}: {reason})")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -220,6 +239,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     table = store.table()
     n_done = int(np.sum(np.asarray(table["status"]).astype(str) == "done"))
     state = cl.completeness(table, spec.sizes, spec.rates, spec.realizations)
+    lacks = store_lacks(spec, state)
+    for line in lacks:
+        say(f"note: {line}")
     say("calibrating (mean-curve fit, then maximum likelihood)")
     mean_fit, ml_fit, fit_problem = _fit(store)
     grid = cl.grid_of(table, spec.sizes, spec.rates)
@@ -233,11 +255,19 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         (figures_dir / name).unlink(missing_ok=True)
     for name in DATA_FILES:
         (data_dir / name).unlink(missing_ok=True)
+    report_problem = None
     with tempfile.TemporaryDirectory() as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if n_done:
-                write_report(store, model=mean_fit, out_dir=tmp)
+                try:
+                    write_report(store, model=mean_fit, out_dir=tmp)
+                except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+                    # Without a mean fit the report fits the store itself, and degenerate
+                    # data can fail there too: the document goes on without its figures.
+                    reason = " ".join(str(err).split()) or type(err).__name__
+                    report_problem = f"{type(err).__name__}: {reason}"
+                    say(f"the report's figures could not be drawn ({report_problem})")
         for name in REPORT_FIGURES:
             if (pathlib.Path(tmp) / name).is_file():
                 shutil.copyfile(pathlib.Path(tmp) / name, figures_dir / name)
@@ -264,7 +294,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     series = {label: s for label, s in (("mean σ̄_N (claim 4)", mean_slopes),
                                         ("std δ_N (claim 8)", std_slopes),
                                         ("cracked fraction (claim 2)", cracked_slopes))
-              if s[0] is not None}
+              if _any_finite(s[0])}
     if series:
         figures.size_exponents(grid.rates, series, figures_dir / "size_exponents.png",
                                reference={"Eq. (27): std ∝ D⁻¹": ("std δ_N (claim 8)", -1.0),
@@ -293,11 +323,35 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
 
     say("document")
     text = _document(store, table, grid, state, measured, fit_problem, drawn, cracks, rows,
-                     figures_dir, document, data_dir, manifest)
+                     figures_dir, document, data_dir, manifest, lacks=lacks,
+                     report_problem=report_problem)
     document.write_text(text, encoding="utf-8")
     return ValidationOutput(document=document, figures=tuple(figures_dir / n for n in drawn),
                             data=tuple(data_dir / n for n in written + ["manifest.json"]),
                             claims=tuple(measured), completeness=state)
+
+
+def store_lacks(spec, state) -> list[str]:
+    """What a small store cannot show, one sentence each: a size effect needs at least two
+    sizes, a rate effect two rates, a spread two realizations per cell (and a statistic over
+    several cells :data:`~ratescale.report.claims.MIN_CELL`). The document states them; the
+    claims they concern read "not measurable yet"."""
+    out = []
+    if len(spec.sizes) < 2:
+        out.append(f"the campaign has one size ({cl.format_size(spec.sizes[0])}): the size "
+                   "effect (claims 2-8) needs at least 2 sizes")
+    if len(spec.rates) < 2:
+        out.append(f"the campaign has one rate ({cl.format_rate(spec.rates[0])}): the rate "
+                   "effect (claims 2, 4 and 6-10) needs at least 2 rates")
+    count = np.asarray(state["count"])
+    if count.size and int(count.max()) < 2:
+        out.append("no cell holds 2 realizations: a spread (std, confidence intervals) needs "
+                   f"at least 2 per cell, a statistic over several cells (slopes, exponents) "
+                   f"{cl.MIN_CELL}")
+    elif count.size and int(count.max()) < cl.MIN_CELL:
+        out.append(f"no cell holds {cl.MIN_CELL} realizations, the least a cell needs to "
+                   "enter a statistic over several cells (slopes, exponents)")
+    return out
 
 
 def _refresh_tables(store) -> None:
@@ -383,12 +437,40 @@ def _code_without_docs(source: str) -> str | None:
     return ast.dump(tree, include_attributes=False)
 
 
+#: What a record's ``commit`` may hold: an abbreviated or full hexadecimal object name (the
+#: workers write 12 digits, :func:`ratescale.campaign.tasks.code_provenance`) and ``-dirty``
+#: when the source differed from it. Anything else (a store written by other means, or edited)
+#: is not a commit and never reaches git's command line, where ``--output=FILE`` would be an
+#: option that writes a file.
+COMMIT_ID = re.compile(r"[0-9a-f]{7,40}(-dirty)?")
+
+
+def valid_commit(value) -> bool:
+    """Whether ``value`` is a commit as records hold it (:data:`COMMIT_ID`)."""
+    return isinstance(value, str) and COMMIT_ID.fullmatch(value) is not None
+
+
+def _one_line(text) -> str:
+    """A string from the store's records (host, processor, error) as one line of the
+    document: its runs of whitespace and control characters become one space."""
+    return " ".join("".join(ch if ch.isprintable() else " " for ch in str(text)).split())
+
+
+def _commit_text(commit: str) -> str:
+    """A record's commit for the document: as is when valid, otherwise a mark (a field that
+    is not a commit may hold anything, Markdown or line breaks included)."""
+    return commit if valid_commit(commit) else "(a field that is not a commit id)"
+
+
 def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
     """What differs between the first of ``commits`` and each other one (``git diff``).
 
     Returns ``{"against": first, "changes": [{"commit", "simulation": [files], "record":
     [files], "documentation": [files]}]}``, or ``{"unchecked": reason}`` when there is nothing
-    to compare or git cannot (not a checkout, a commit unknown to it, a ``-dirty`` one).
+    to compare or git cannot (not a checkout, a commit unknown to it, a ``-dirty`` one, a
+    record's field that is not a commit id by :data:`COMMIT_ID`: that one is never given to
+    git). Revisions follow ``--end-of-options`` on git's command line as well (git >= 2.24;
+    an older git fails the call, which leaves the commits unchecked).
     A Python file whose syntax tree is the same once docstrings are dropped (it differs in
     docstrings, comments or layout only) is listed under "documentation", not as a change of
     the simulation or of the record writing.
@@ -396,7 +478,8 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
     import subprocess
 
     def show(commit: str, path: str) -> str | None:
-        done = subprocess.run(["git", "-C", str(repository), "show", f"{commit}:{path}"],
+        done = subprocess.run(["git", "-C", str(repository), "show", "--end-of-options",
+                               f"{commit}:{path}"],
                               capture_output=True, text=True, encoding="utf-8",
                               errors="replace", timeout=30)
         return done.stdout if done.returncode == 0 else None
@@ -411,14 +494,19 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
         return old is not None and old == new
 
     commits = [c for c in commits if c]
+    invalid = [c for c in commits if not valid_commit(c)]
+    if invalid:
+        return {"unchecked": f"{len(invalid)} record commit field(s) are not commit ids "
+                             f"(e.g. {invalid[0][:40]!r}); git was not asked"}
     if len(commits) < 2:
         return {"unchecked": "one commit"}
     if any(c.endswith("-dirty") for c in commits):
         return {"unchecked": "a record was computed with uncommitted changes"}
 
     def changed(a: str, b: str, paths) -> list[str]:
-        done = subprocess.run(["git", "-C", str(repository), "diff", "--name-only", a, b,
-                               "--", *paths], capture_output=True, text=True,
+        done = subprocess.run(["git", "-C", str(repository), "diff", "--name-only",
+                               "--end-of-options", a, b, "--", *paths], capture_output=True,
+                              text=True,
                               encoding="utf-8", errors="replace", timeout=30)
         if done.returncode != 0:
             lines = done.stderr.strip().splitlines()
@@ -445,7 +533,7 @@ def code_changes(commits: list[str], repository: pathlib.Path) -> dict:
 def _code_sentence(manifest: dict) -> str:
     """One sentence on whether the records' commits ran the same simulation."""
     per = manifest.get("records_per_commit", {})
-    listed = ", ".join(f"{c} ({n} records)" for c, n in per.items()) or "?"
+    listed = ", ".join(f"{_commit_text(c)} ({n} records)" for c, n in per.items()) or "?"
     check = manifest.get("code_changes", {})
     if "changes" not in check:
         return f"Code: {listed}."
@@ -538,7 +626,7 @@ _CONTEXT = {
         "the paper's ≈ 120 MPa. The Gauss–Weibull field of facet strengths (CoV 20 %) takes "
         "some 10 % off the mean of a specimen this small; a calibration of the facet strength "
         "made with the field would have absorbed that, and the reconstruction of the law and "
-        "its constants in `../shared/spec/equations.md` §7 keeps the paper's numbers without "
+        "its constants in `docs/equations.md` §7 keeps the paper's numbers without "
         "recalibrating. The modulus here is the nominal one (σ_a against u/D), which includes "
         "the grip layers: the gripped cells move rigidly, +3–6 % over the interior-gauge "
         "modulus at 100 µm. The interior-gauge modulus is 267–275 GPa at 100–200 µm, below "
@@ -607,7 +695,7 @@ def _img(figures_dir, document, name) -> str:
 
 
 def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, cell_rows,
-              figures_dir, document, data_dir, manifest) -> str:
+              figures_dir, document, data_dir, manifest, lacks=(), report_problem=None) -> str:
     spec = store.spec
     count = state["count"]
     n_done = int(manifest["records"])
@@ -635,11 +723,14 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
     fails = store.failures()
     if fails:
         L += ["", "Failed realizations (rerun with `--retry-failed`):", ""]
-        L += [f"- `{f['task_id']}`: {f.get('error', '?')}" for f in fails[:20]]
+        L += [f"- `{f['task_id']}`: {_one_line(f.get('error', '?'))}" for f in fails[:20]]
     L += ["", "Realizations per cell (rate × size):", ""]
     L += cl.markdown_table(["rate"] + [cl.format_size(d) for d in grid.sizes],
                    [[cl.format_rate(r)] + [str(int(c)) for c in count[i]]
                     for i, r in enumerate(grid.rates)])
+    if lacks:
+        L += ["", "What this store cannot show:", ""]
+        L += [f"- {line[0].upper()}{line[1:]}." for line in lacks]
     if state["missing"] or state["thin"]:
         L += ["", f"Missing cells: {len(state['missing'])}; thin cells (fewer than "
                   f"{min(cl.THIN, state['expected'])} realizations): {len(state['thin'])}. "
@@ -648,8 +739,10 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
     per_real = manifest["cpu_s_total"] / max(n_done, 1) * len(grid.rates) * len(grid.sizes)
     cost = "Cost" if complete else "Cost so far"
     L += ["", f"{cost}: {cpu_h:.1f} CPU-hours ({manifest['wall_s_total'] / 3600:.1f} "
-              f"worker-hours of wall time) on {', '.join(manifest['cpu_models']) or '?'} "
-              f"(hosts: {', '.join(manifest['hosts']) or '?'}); that is {per_real:.0f} CPU-s per "
+              f"worker-hours of wall time) on "
+              f"{', '.join(map(_one_line, manifest['cpu_models'])) or '?'} "
+              f"(hosts: {', '.join(map(_one_line, manifest['hosts'])) or '?'}); "
+              f"that is {per_real:.0f} CPU-s per "
               f"realization of all {len(grid.rates) * len(grid.sizes)} cells. "
               f"{_code_sentence(manifest)} Median CPU seconds per task:", ""]
     L += cl.markdown_table(["rate"] + [cl.format_size(d) for d in grid.sizes],
@@ -668,6 +761,9 @@ def _document(store, table, grid, state, measured, fit_problem, drawn, cracks, c
                             for c in measured])
     if fit_problem:
         L += ["", f"The calibration could not run on this store yet: {fit_problem}"]
+    if report_problem:
+        L += ["", f"The report's figures (Figs. 5-10, the rate effect) could not be drawn "
+                  f"from this store: {report_problem}"]
     # --- claims
     for c in measured:
         L += ["", f"## Claim {c.number}", "", f"*{c.statement}*", "",
