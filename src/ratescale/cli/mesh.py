@@ -36,6 +36,7 @@ def mesh(
     import numpy as np
 
     from ratescale.errors import InputError
+    from ratescale.paths import check_output_dir
     from ratescale.meso import fields
     from ratescale.meso.geometry import generate
     from ratescale.report.figures_meso import plot_midplane
@@ -44,6 +45,7 @@ def mesh(
 
     if seed < 0:
         raise InputError(f"--seed {seed} must be a non-negative integer")
+    check_output_dir(out)
     D = parse_size(size)
     L = parse_size(width) if width is not None else D
     b = parse_size(thickness)

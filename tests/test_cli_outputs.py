@@ -1,0 +1,157 @@
+"""Output paths that cannot be written: one line naming the path, exit 2, nothing created.
+
+Every command that writes checks its output path before its work (a simulation, a fit) and
+the CLI reports what the system still refuses as one line; these tests feed each command an
+existing file where a directory belongs, a directory where a file belongs, a path under a
+regular file, and a directory it may not write in.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import pytest
+
+from ratescale.cli.main import main
+
+
+def _tree(root: pathlib.Path) -> dict:
+    """Every path below ``root`` with its size and modification time."""
+    return {p: (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*")}
+
+
+def _run(args, capsys):
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _assert_one_line(rc, out, err, *expected):
+    assert "Traceback" not in out + err
+    assert rc == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ratescale: error: "), err
+    for text in expected:
+        assert text in lines[0], lines[0]
+
+
+def _commands(target: pathlib.Path) -> dict:
+    """The writing commands with ``target`` as their output directory (or file)."""
+    return {
+        "simulate": ["simulate", "--size", "50um", "--rate", "1e5", "--out", target],
+        "mesh": ["mesh", "--size", "50um", "--out", target],
+        "report": ["report", "no-such-store", "--out", target],
+        "validation --figures": ["validation", "no-such-store", "--figures", target,
+                                 "--document", target.parent / "doc.md"],
+        "validation --data": ["validation", "no-such-store", "--data", target,
+                              "--document", target.parent / "doc.md",
+                              "--figures", target.parent / "figs"],
+    }
+
+
+@pytest.mark.parametrize("command", list(_commands(pathlib.Path("x"))))
+def test_directory_output_given_a_file(command, tmp_path, capsys):
+    regular = tmp_path / "a-file"
+    regular.write_text("keep me")
+    before = _tree(tmp_path)
+    _assert_one_line(*_run(_commands(regular)[command], capsys), str(regular),
+                     "is a file, not a directory")
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("command", list(_commands(pathlib.Path("x"))))
+def test_directory_output_under_a_file(command, tmp_path, capsys):
+    regular = tmp_path / "a-file"
+    regular.write_text("keep me")
+    before = _tree(tmp_path)
+    _assert_one_line(*_run(_commands(regular / "sub" / "dir")[command], capsys),
+                     "cannot be created", "is a file, not a directory")
+    assert _tree(tmp_path) == before
+
+
+EXAMPLES = pathlib.Path(__file__).parents[1] / "examples" / "measured_strengths"
+MODEL = pathlib.Path(__file__).parents[1] / "src" / "ratescale" / "data" / "aln_example_model.json"
+
+
+def _file_commands(target: pathlib.Path) -> dict:
+    """The commands that write one file, with ``target`` as that file."""
+    return {
+        "fit": ["fit", EXAMPLES / "synthetic_strengths.csv", "--no-ml", "--out", target],
+        "export-fe": ["export-fe", "--model", MODEL, "--element-size", "1mm", "--rates", "1e4",
+                      "--out", target],
+        "validation --document": ["validation", "no-such-store", "--document", target,
+                                  "--figures", target.parent / "figs"],
+        "predict --plot": ["predict", "--sizes", "50um:1mm:5", "--rates", "1", "--plot",
+                           target],
+    }
+
+
+@pytest.mark.parametrize("command", list(_file_commands(pathlib.Path("x"))))
+def test_file_output_given_a_directory(command, tmp_path, capsys):
+    target = tmp_path / "a-dir"
+    target.mkdir()
+    before = _tree(tmp_path)
+    _assert_one_line(*_run(_file_commands(target)[command], capsys), str(target),
+                     "is a directory")
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("command", list(_file_commands(pathlib.Path("x"))))
+def test_file_output_under_a_file(command, tmp_path, capsys):
+    regular = tmp_path / "a-file"
+    regular.write_text("keep me")
+    before = _tree(tmp_path)
+    _assert_one_line(*_run(_file_commands(regular / "out.csv")[command], capsys),
+                     str(regular), "not a directory")
+    assert _tree(tmp_path) == before
+
+
+def _unprivileged() -> list[str] | None:
+    """A command prefix that runs as an unprivileged user (root may write anywhere)."""
+    if os.geteuid() != 0:
+        return []
+    setpriv = shutil.which("setpriv")
+    if setpriv is None:
+        return None
+    return [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+
+
+def test_read_only_directory():
+    """A directory without write permission, for a user who is not root (as root, the command
+    runs as `nobody`: root's writes pass every permission bit)."""
+    prefix = _unprivileged()
+    if prefix is None:
+        pytest.skip("running as root without setpriv: no unprivileged user to run as")
+    # In the system's temporary directory (searchable by everyone), so that `nobody` reaches
+    # it; pytest's tmp_path is private to its user.
+    base = pathlib.Path(tempfile.mkdtemp(prefix="ratescale-ro-"))
+    try:
+        _check_read_only(base, prefix)
+    finally:
+        (base / "locked").chmod(0o755) if (base / "locked").exists() else None
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def _check_read_only(base: pathlib.Path, prefix: list[str]) -> None:
+    base.chmod(0o755)
+    locked = base / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    caches = base / "caches"  # matplotlib and numba must not need root's home
+    caches.mkdir()
+    caches.chmod(0o777)
+    env = dict(os.environ, HOME=str(caches), MPLCONFIGDIR=str(caches),
+               NUMBA_CACHE_DIR=str(caches))
+    cmd = [*prefix, sys.executable, "-m", "ratescale.cli.main", "mesh", "--size", "50um",
+           "--out", str(locked / "mesh")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+    if "ratescale: error" not in done.stderr and done.returncode != 0:
+        pytest.skip(f"the interpreter cannot run as an unprivileged user: {done.stderr[-300:]}")
+    _assert_one_line(done.returncode, done.stdout, done.stderr, str(locked),
+                     "no permission to write")
+    assert not (locked / "mesh").exists()
