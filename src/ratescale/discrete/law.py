@@ -1,4 +1,4 @@
-"""Facet damage law of the discrete model, spec ``equations.md`` §3 (Eqs. 13–19) and §8.C.
+"""Facet damage law of the discrete model, ``docs/equations.md`` §3 (Eqs. 13–19) and §8.C.
 
 Symbols (per facet, strains in the facet frame (n, l, m), SI units):
 

@@ -1,6 +1,6 @@
 """Facet material parameters of the discrete model and the material TOML file.
 
-A :class:`Material` holds the *mean* facet parameters of spec ``equations.md`` §7 (SI units);
+A :class:`Material` holds the *mean* facet parameters of ``docs/equations.md`` §7 (SI units);
 the random field ``h`` of §4 scales strengths and energies per facet later, in
 :class:`ratescale.discrete.law.FacetLaw`.
 
