@@ -23,6 +23,8 @@ import numpy as np
 from _common import median_time, save
 
 from ratescale.stats import calibrate as cal
+from ratescale.stats.fit_options import FitOptions
+from ratescale.stats.strength_table import StrengthTable
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
 SIZES = np.array([50, 100, 200, 400, 800]) * 1e-6
@@ -37,19 +39,19 @@ TRUTH = RateDependentWeakestLink(
                   q=[1, 0.99, 0.98, 0.96, 0.94, 0.92, 0.9, 0.88, 0.85, 0.84]))
 
 
-def table(n=70, seed=1) -> cal.StrengthTable:
+def table(n=70, seed=1) -> StrengthTable:
     rng = np.random.default_rng(seed)
     rows = [np.c_[np.full(n, d), np.full(n, r), TRUTH.strength(d, r).sample(size=n, rng=rng)]
             for r in RATES for d in SIZES]
     a = np.vstack(rows)
-    return cal.StrengthTable.from_arrays(a[:, 0], a[:, 1], a[:, 2])
+    return StrengthTable.from_arrays(a[:, 0], a[:, 1], a[:, 2])
 
 
 def main() -> None:
     t = table()
-    mean_only = cal.FitOptions(maximum_likelihood=False)
-    point_ml = cal.FitOptions(bootstrap=0, covariance_draws=2, widen=False)
-    laplace = cal.FitOptions(bootstrap=0)
+    mean_only = FitOptions(maximum_likelihood=False)
+    point_ml = FitOptions(bootstrap=0, covariance_draws=2, widen=False)
+    laplace = FitOptions(bootstrap=0)
     t_mean = median_time(lambda: cal.fit_table(t, mean_only), repeat=3, warmup=1)
     t_ml = median_time(lambda: cal.fit_table(t, point_ml, rng=np.random.default_rng(0)),
                        repeat=3, warmup=0)
@@ -59,7 +61,7 @@ def main() -> None:
         result = cal.fit_table(t, options, rng=np.random.default_rng(0))
         return result, time.perf_counter() - start
 
-    res, t_default = once(cal.FitOptions())
+    res, t_default = once(FitOptions())
     _, t_laplace = once(laplace)
     mean_err, std_err = [], []
     for rf in res.rate_fits:

@@ -16,7 +16,7 @@ Per run: σ_N from the reaction at x1 = D (at 1/s it equals the Eq. (24) maximum
 wherever the gripped nuclei lie on the faces; with ``cells`` and ``bare`` the gripped nuclei lie
 inside and Eq. (24) is low by about twice their mean depth over D), the initial modulus (from
 Eq. (24) against u/D, which that offset does not bias), and the main-crack position
-(``report.localisation.crack_position``: densest tenth of x1/D among facets with final
+(``discrete.localisation.crack_position``: densest tenth of x1/D among facets with final
 ω > 0.9). Per (treatment, size): mean σ_N with its 95 % t interval, the count of cracks in the
 outer tenth next to a loaded face (x1/D < 0.1 or > 0.9; 0.2 expected for uniform positions)
 and in the first layer of cells (within l_min of a face; 2 l_min/D expected), each with its
@@ -95,10 +95,10 @@ def mean_ci(x) -> tuple[float, float]:
 
 def run_one(variant: str, size_um: float, seed: int, uniform: bool, rate: float,
             thickness_um: float = 10.0) -> dict:
+    from ratescale.discrete.localisation import crack_position
     from ratescale.discrete.options import SolverOptions
     from ratescale.discrete.realization import build_realization
     from ratescale.discrete.simulate import simulate
-    from ratescale.report.localisation import crack_position
 
     opts, geo = VARIANTS[variant]
     cpu = time.process_time()

@@ -16,6 +16,7 @@ import pytest
 import typer.main
 
 import ratescale.cli.main as cli_main
+import ratescale.cli.root as cli_root
 from ratescale.cli.main import main
 
 ROOT = typer.main.get_command(cli_main.app)
@@ -167,14 +168,14 @@ def test_demo_stops_at_a_step_that_exits(tmp_path, monkeypatch, capsys):
     """A step ending with typer.Exit (an interrupted campaign: 130) ends the demo with it."""
     spec = tmp_path / "demo.toml"
     spec.write_text("")
-    real_app = cli_main.app
+    real_app = cli_root.app
 
     def app(args=None, standalone_mode=True, **kwargs):
         if args[0] == "demo":
             return real_app(args=args, standalone_mode=standalone_mode, **kwargs)
         return 130  # the status of a step run with standalone_mode=False that exited
 
-    monkeypatch.setattr(cli_main, "app", app)
+    monkeypatch.setattr(cli_root, "app", app)  # the app demo runs its steps through
     rc, out, _ = _run(["demo", "--spec", str(spec), "--out", str(tmp_path / "out")], capsys)
     assert rc == 130
     assert "[1/5]" in out and "[2/5]" not in out

@@ -41,8 +41,8 @@ def test_real_simulation_through_the_campaign_equals_a_direct_call(tmp_path):
 def test_compact_records_thin_the_curves_and_add_localisation(tmp_path):
     """curve_points and field_sizes: the record's curve follows the full one (the peak kept
     exactly, every full point within the thinned polyline's reach) and its fields are float32;
-    the localisation scalars equal report.localisation's on the direct run's fields."""
-    from ratescale.report.localisation import localisation_summary
+    the localisation scalars equal discrete.localisation's on the direct run's fields."""
+    from ratescale.discrete.localisation import localisation_summary
 
     spec = spec_from_mapping({"campaign": {
         "name": "compact", "root_seed": 3, "realizations": 1, "sizes": ["50um", "100um"],

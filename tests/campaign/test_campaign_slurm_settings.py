@@ -9,10 +9,10 @@ import pickle
 
 import pytest
 
+from ratescale.campaign.environment import WORKER_ENV
 from ratescale.campaign.runner import run_campaign
 from ratescale.campaign.slurm import SlurmSettings, job_script, slurm_from_mapping
 from ratescale.campaign.spec import load_spec
-from ratescale.campaign.tasks import WORKER_ENV
 from ratescale.cli.main import main
 from ratescale.errors import InputError
 

@@ -15,7 +15,10 @@ import pytest
 
 from ratescale.errors import InputError
 from ratescale.stats import calibrate as cal
+from ratescale.stats.fit_options import FitOptions
 from ratescale.stats.model_file import model_from_dict
+from ratescale.stats.parameter_space import L_INF, SLOTS
+from ratescale.stats.strength_table import StrengthTable
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
 SIZES = np.array([50e-6, 100e-6, 200e-6, 400e-6, 800e-6])
@@ -29,17 +32,17 @@ OPTS = dict(prior_m0=30.0, prior_p_gr0=5e-4)
 
 def _table(rows):
     a = np.vstack(rows)
-    return cal.StrengthTable.from_arrays(a[:, 0], a[:, 1], a[:, 2])
+    return StrengthTable.from_arrays(a[:, 0], a[:, 1], a[:, 2])
 
 
-def stratified_table(n: int, rates=RATES.rate, sizes=SIZES) -> cal.StrengthTable:
+def stratified_table(n: int, rates=RATES.rate, sizes=SIZES) -> StrengthTable:
     """n exact quantiles (i - 1/2)/n per cell: a sample without sampling noise."""
     q = (np.arange(n) + 0.5) / n
     return _table([np.c_[np.full(n, d), np.full(n, r), TRUTH.strength(d, r).ppf(q)]
                    for r in rates for d in sizes])
 
 
-def sampled_table(n: int, rng: np.random.Generator, rates=RATES.rate) -> cal.StrengthTable:
+def sampled_table(n: int, rng: np.random.Generator, rates=RATES.rate) -> StrengthTable:
     return _table([np.c_[np.full(n, d), np.full(n, r),
                          TRUTH.strength(d, r).sample(size=n, rng=rng)]
                    for r in rates for d in SIZES])
@@ -48,7 +51,7 @@ def sampled_table(n: int, rng: np.random.Generator, rates=RATES.rate) -> cal.Str
 @pytest.fixture(scope="module")
 def exact_fit():
     return cal.fit_table(stratified_table(4000),
-                         cal.FitOptions(maximum_likelihood=False, **OPTS))
+                         FitOptions(maximum_likelihood=False, **OPTS))
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +60,7 @@ def mc_fit():
     # widen=False: the bootstrap holds the fixed parameters, so that its spread is the
     # sampling error of the fitted ones that the tests below compare the truth with
     # (tests/fit/test_fit_uncertainty.py checks the widened draws).
-    return cal.fit_table(table, cal.FitOptions(bootstrap=16, widen=False, **OPTS),
+    return cal.fit_table(table, FitOptions(bootstrap=16, widen=False, **OPTS),
                          rng=np.random.default_rng(5))
 
 
@@ -71,7 +74,7 @@ def test_exact_data_recovers_identifiable_parameters(exact_fit):
     assert mid.params.delta == pytest.approx(0.92 * STATIC.delta, rel=1e-2)
     assert high.params.mu == pytest.approx(2.0 * STATIC.mu, rel=1e-4)
     # Every specimen is smaller than the RVE at 1e5/s: l0 set very large, as in the paper.
-    assert high.params.l0 >= 0.999 * cal.L_INF and "l0" in high.fixed
+    assert high.params.l0 >= 0.999 * L_INF and "l0" in high.fixed
     # ... and then the mean cannot see q: it is held, not fitted.
     assert "delta" in high.fixed
 
@@ -102,7 +105,7 @@ def test_monte_carlo_parameters_within_four_standard_errors(mc_fit):
              (1e3, STATIC.m * 1.33, STATIC.p_gr * 0.2, STATIC.mu * 2.0, STATIC.delta * 0.846)]
     checked = 0
     for rf, true in zip(mc_fit.rate_fits, truth):
-        for slot, t in zip(cal.SLOTS, true):
+        for slot, t in zip(SLOTS, true):
             if slot in rf.fixed:
                 continue
             if rf.rate > 1 and slot == "delta":
@@ -172,11 +175,11 @@ def test_model_from_ml_needs_the_ml_fit(exact_fit):
 # ---------------------------------------------------------------------------- bad input
 def test_empty_table_says_what_to_do():
     with pytest.raises(InputError, match="empty.*campaign run"):
-        cal.fit_table(cal.StrengthTable.from_arrays([], [], []))
+        cal.fit_table(StrengthTable.from_arrays([], [], []))
 
 
 def test_one_size_only():
-    t = cal.StrengthTable.from_arrays(np.full(10, 1e-4), np.ones(10), np.linspace(1e8, 2e8, 10))
+    t = StrengthTable.from_arrays(np.full(10, 1e-4), np.ones(10), np.linspace(1e8, 2e8, 10))
     with pytest.raises(InputError, match="only one specimen size.*at least 2 sizes"):
         cal.fit_table(t)
 
@@ -185,19 +188,19 @@ def test_rate_with_too_few_realizations_names_it_and_the_way_out():
     t = stratified_table(20, rates=[1.0, 1e5], sizes=SIZES[:3])
     keep = ~((t.rate_per_s == 1e5) & (t.size_m == SIZES[1]))
     keep[np.flatnonzero((t.rate_per_s == 1e5) & (t.size_m == SIZES[1]))[:2]] = True
-    short = cal.StrengthTable(t.size_m[keep], t.rate_per_s[keep], t.strength_pa[keep])
+    short = StrengthTable(t.size_m[keep], t.rate_per_s[keep], t.strength_pa[keep])
     with pytest.raises(InputError) as err:
-        cal.fit_table(short, cal.FitOptions(maximum_likelihood=False))
+        cal.fit_table(short, FitOptions(maximum_likelihood=False))
     msg = str(err.value)
     assert "100000/s at 100 um has 2" in msg and "--skip-incomplete" in msg
-    res = cal.fit_table(short, cal.FitOptions(maximum_likelihood=False, skip_incomplete=True))
+    res = cal.fit_table(short, FitOptions(maximum_likelihood=False, skip_incomplete=True))
     assert list(res.rates) == [1.0, 1e5]
     assert list(res.rate_fits[1].sizes) == [SIZES[0], SIZES[2]]
     assert any("dropped" in n for n in res.notes)
 
 
 def test_no_rate_with_two_complete_sizes():
-    t = cal.StrengthTable.from_arrays(np.repeat([1e-4, 2e-4], 3), np.ones(6),
+    t = StrengthTable.from_arrays(np.repeat([1e-4, 2e-4], 3), np.ones(6),
                                       np.linspace(1e8, 2e8, 6))
     with pytest.raises(InputError, match="no rate has two complete sizes"):
         cal.fit_table(t)
@@ -206,11 +209,11 @@ def test_no_rate_with_two_complete_sizes():
 @pytest.mark.parametrize("bad", [[-1.0, 1.0], [np.nan, 1.0]])
 def test_non_positive_values_rejected(bad):
     with pytest.raises(InputError, match="non-positive or non-finite"):
-        cal.StrengthTable.from_arrays([1e-4, 2e-4], [1.0, 1.0], np.array(bad) * 1e8)
+        StrengthTable.from_arrays([1e-4, 2e-4], [1.0, 1.0], np.array(bad) * 1e8)
 
 
 def test_options_validated():
     with pytest.raises(InputError, match="bundle_count"):
-        cal.FitOptions(bundle_count="floor")
+        FitOptions(bundle_count="floor")
     with pytest.raises(InputError, match="min_realizations"):
-        cal.FitOptions(min_realizations=1)
+        FitOptions(min_realizations=1)

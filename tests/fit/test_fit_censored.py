@@ -12,6 +12,8 @@ from scipy import stats
 
 from ratescale.stats import calibrate as cal
 from ratescale.stats import ml_fit
+from ratescale.stats.fit_options import FitOptions
+from ratescale.stats.strength_table import StrengthTable
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
 STATIC = StaticRVE(l0=140e-6, m=30.0, p_gr=1e-3, mu=130e6, delta=20e6)
@@ -70,11 +72,11 @@ def test_censored_maximum_likelihood_recovers_the_parameters():
     limit instead biases mu0 and delta0 low by far more than that (about 13 SE here)."""
     d, x, cens = _censored_sample()
     assert 0.3 < cens.mean() < 0.45
-    opts = cal.FitOptions(bootstrap=0, widen=False, prior_m0=STATIC.m, prior_p_gr0=STATIC.p_gr)
+    opts = FitOptions(bootstrap=0, widen=False, prior_m0=STATIC.m, prior_p_gr0=STATIC.p_gr)
     rate = np.ones_like(d)
     fits = {}
     for name, flag in (("censored", cens), ("naive", None)):
-        res = cal.fit_table(cal.StrengthTable.from_arrays(d, rate, x, censored=flag), opts)
+        res = cal.fit_table(StrengthTable.from_arrays(d, rate, x, censored=flag), opts)
         p, se = res.ml.params[0], res.ml.log_se[0]
         fits[name] = {k: math.log(getattr(p, k) / getattr(STATIC, k)) / se[k]
                       for k in ("l0", "mu", "delta")}
@@ -84,8 +86,8 @@ def test_censored_maximum_likelihood_recovers_the_parameters():
 
 def test_censoring_is_reported_and_chooses_the_ml_parameters():
     d, x, cens = _censored_sample(per_cell=12)
-    res = cal.fit_table(cal.StrengthTable.from_arrays(d, np.ones_like(d), x, censored=cens),
-                        cal.FitOptions(bootstrap=0, widen=False, covariance_draws=4))
+    res = cal.fit_table(StrengthTable.from_arrays(d, np.ones_like(d), x, censored=cens),
+                        FitOptions(bootstrap=0, widen=False, covariance_draws=4))
     doc = res.model_dict()
     assert doc["fit"]["model_parameters_from"] == "ml"            # auto: censored -> ML
     assert doc["static_rve"]["mu"] == pytest.approx(res.ml.params[0].mu)

@@ -15,6 +15,7 @@ import pytest
 from test_fit_calibrate import OPTS, STATIC, sampled_table
 
 from ratescale.stats import calibrate as cal
+from ratescale.stats.fit_options import FitOptions
 
 
 @pytest.mark.slow
@@ -23,7 +24,7 @@ def test_standard_errors_cover_the_truth():
     replicates = 30
     for k in range(replicates):
         table = sampled_table(70, np.random.default_rng(1000 + k), rates=[1.0, 1e5])
-        res = cal.fit_table(table, cal.FitOptions(maximum_likelihood=False, **OPTS))
+        res = cal.fit_table(table, FitOptions(maximum_likelihood=False, **OPTS))
         st, high = res.rate_fits
         hits["mu0"] += abs(math.log(st.params.mu / STATIC.mu)) < 2 * st.log_se["mu"]
         hits["mu_high"] += abs(math.log(high.params.mu / (2 * STATIC.mu))) < 2 * high.log_se["mu"]

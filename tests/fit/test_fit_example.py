@@ -22,7 +22,9 @@ import numpy as np
 import pytest
 
 from ratescale.stats import calibrate as cal
+from ratescale.stats.fit_options import FitOptions
 from ratescale.stats.model_file import model_from_dict
+from ratescale.stats.parameter_space import RATE_NAMES, SLOTS, STATIC_NAMES
 from ratescale.stats.strength_csv import read_strength_csv
 from ratescale.stats.uncertainty import ParameterDraws, prediction_intervals
 
@@ -58,7 +60,7 @@ def _intervals(res):
 def quick_fit():
     """Observed-information uncertainty, fixed parameters held: the fast variant."""
     return cal.fit_table(read_strength_csv(EXAMPLE / "synthetic_strengths.csv"),
-                         cal.FitOptions(bootstrap=0, widen=False, confidence=0.99))
+                         FitOptions(bootstrap=0, widen=False, confidence=0.99))
 
 
 def test_fibre_parameters_within_four_sampling_errors_of_one_cell(quick_fit):
@@ -104,7 +106,7 @@ def test_default_fit_contains_the_truth_at_both_ends_of_the_rates():
     every fitted parameter within 4 bootstrap standard deviations of the truth (20 resamples:
     the SD's own relative error is ~16 %, hence 4)."""
     res = cal.fit_table(read_strength_csv(EXAMPLE / "synthetic_strengths.csv"),
-                        cal.FitOptions(confidence=0.99), rng=np.random.default_rng(0))
+                        FitOptions(confidence=0.99), rng=np.random.default_rng(0))
     doc = json.loads(json.dumps(res.model_dict()))
     model, draws = model_from_dict(doc), ParameterDraws.from_dict(doc["uncertainty"])
     for rate in (1.0, RATE):
@@ -118,8 +120,8 @@ def test_default_fit_contains_the_truth_at_both_ends_of_the_rates():
     static = _truth_params(1.0)
     for i, rate in enumerate(ml.rates):
         true = _truth_params(rate)
-        names = cal.STATIC_NAMES if i == 0 else cal.RATE_NAMES
-        for k, slot in enumerate(cal.SLOTS):
+        names = STATIC_NAMES if i == 0 else RATE_NAMES
+        for k, slot in enumerate(SLOTS):
             if not ml.free[i][k]:
                 continue
             est, t = getattr(ml.params[i], slot), true[k]

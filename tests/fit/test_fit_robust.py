@@ -20,6 +20,8 @@ from ratescale.errors import InputError
 from ratescale.stats import calibrate as cal
 from ratescale.stats import likelihood as lk
 from ratescale.stats import ml_fit
+from ratescale.stats.fit_options import FitOptions
+from ratescale.stats.strength_table import StrengthTable
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -124,7 +126,7 @@ def test_bootstrap_groups_are_the_per_row_grouping():
     rng = np.random.default_rng(0)
     d = rng.choice([50e-6, 100e-6, 200e-6], 300)
     r = rng.choice([1.0, 1e4], 300)
-    t = cal.StrengthTable.from_arrays(d, r, rng.uniform(1e8, 2e8, 300))
+    t = StrengthTable.from_arrays(d, r, rng.uniform(1e8, 2e8, 300))
     groups = {}
     for i in range(len(t)):
         groups.setdefault((t.size_m[i], t.rate_per_s[i]), []).append(i)
@@ -158,7 +160,7 @@ def test_all_censored_table_is_refused_in_one_line(tmp_path, capsys):
     assert err.startswith("ratescale: error: ") and len(err.strip().splitlines()) == 1, err
     assert "no specimen broke" in err and "do not identify" in err
     assert not out.exists()
-    t = cal.StrengthTable.from_arrays([1e-4, 2e-4], [1, 1], [1e8, 1e8], censored=[1, 1])
+    t = StrengthTable.from_arrays([1e-4, 2e-4], [1, 1], [1e8, 1e8], censored=[1, 1])
     with pytest.raises(InputError, match="all 2 specimens are censored"):
         cal.fit_table(t)
 
@@ -179,9 +181,9 @@ def test_a_rate_without_a_broken_specimen_is_named(tmp_path, capsys):
 def test_progress_callback_is_called_for_every_stage():
     rng = np.random.default_rng(3)
     d = np.repeat([50e-6, 100e-6, 200e-6], 12)
-    t = cal.StrengthTable.from_arrays(d, np.ones(d.size), rng.normal(1.2e8, 1.5e7, d.size))
+    t = StrengthTable.from_arrays(d, np.ones(d.size), rng.normal(1.2e8, 1.5e7, d.size))
     calls = []
-    cal.fit_table(t, cal.FitOptions(bootstrap=3), rng=np.random.default_rng(0),
+    cal.fit_table(t, FitOptions(bootstrap=3), rng=np.random.default_rng(0),
                   progress=lambda *a: calls.append(a))
     stages = list(dict.fromkeys(c[0] for c in calls))
     assert stages == ["mean-curve fit", "maximum likelihood", "bootstrap"]
@@ -192,7 +194,7 @@ def test_progress_callback_is_called_for_every_stage():
         assert done[-1] == total.pop()
     assert [c[1] for c in calls if c[0] == "bootstrap"] == [0, 1, 2, 3]
     calls.clear()
-    cal.fit_table(t, cal.FitOptions(bootstrap=0, covariance_draws=4),
+    cal.fit_table(t, FitOptions(bootstrap=0, covariance_draws=4),
                   rng=np.random.default_rng(0), progress=lambda *a: calls.append(a))
     assert calls[-1][0] == "observed information" and calls[-1][1] == calls[-1][2]
 

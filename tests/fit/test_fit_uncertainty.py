@@ -9,7 +9,9 @@ from scipy import stats
 
 from ratescale.errors import ModelFileError
 from ratescale.stats import calibrate as cal
+from ratescale.stats.fit_options import FitOptions
 from ratescale.stats.model_file import load_model, model_from_dict
+from ratescale.stats.strength_table import StrengthTable
 from ratescale.stats.uncertainty import ParameterDraws, prediction_intervals
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
@@ -84,7 +86,7 @@ def _quantile_table(static: StaticRVE, sizes, n):
     q = (np.arange(n) + 0.5) / n
     d = np.repeat(sizes, n)
     x = np.concatenate([model.strength(s, 1.0).ppf(q) for s in sizes])
-    return cal.StrengthTable.from_arrays(d, np.ones_like(d), x)
+    return StrengthTable.from_arrays(d, np.ones_like(d), x)
 
 
 @pytest.mark.parametrize("l0s, says", [
@@ -94,7 +96,7 @@ def _quantile_table(static: StaticRVE, sizes, n):
 def test_what_the_data_do_not_determine_is_stated(l0s, says):
     static = StaticRVE(l0=l0s, m=30.0, p_gr=1e-3, mu=130e6, delta=20e6)
     res = cal.fit_table(_quantile_table(static, [50e-6, 100e-6, 200e-6], 10),
-                        cal.FitOptions(maximum_likelihood=False))
+                        FitOptions(maximum_likelihood=False))
     text = "\n".join(res.identifiability)
     assert "one strain rate only (1/s)" in text
     assert says in text
@@ -117,10 +119,10 @@ def tail_fits():
     sizes = [50e-6, 100e-6, 200e-6, 400e-6]
     d = np.repeat(sizes, 20)
     x = np.concatenate([model.strength(s, 1.0).sample(size=20, rng=rng) for s in sizes])
-    table = cal.StrengthTable.from_arrays(d, np.ones_like(d), x)
+    table = StrengthTable.from_arrays(d, np.ones_like(d), x)
     out = {}
     for widen in (False, True):
-        res = cal.fit_table(table, cal.FitOptions(bootstrap=8, widen=widen),
+        res = cal.fit_table(table, FitOptions(bootstrap=8, widen=widen),
                             rng=np.random.default_rng(1))
         doc = json.loads(json.dumps(res.model_dict("ml")))
         out[widen] = (res, prediction_intervals(model_from_dict(doc),
@@ -169,7 +171,7 @@ def test_observed_information_draws_widen_too():
     same draws of the fixed ones; the spread of log mu0 is near its observed-information SE
     where the tail is held (30 draws: the sample std is within 40 % of it, 3.4 sigma)."""
     table = _quantile_table(TAIL, [50e-6, 100e-6, 200e-6, 400e-6], 20)
-    res = cal.fit_table(table, cal.FitOptions(bootstrap=0, widen=False, covariance_draws=30))
+    res = cal.fit_table(table, FitOptions(bootstrap=0, widen=False, covariance_draws=30))
     sd = np.log(res.ml.draws[:, 0, 3]).std(ddof=1)
     assert res.ml.method == "observed information"
     assert abs(sd / res.ml.log_se[0]["mu"] - 1) < 0.4

@@ -12,8 +12,8 @@ import pytest
 
 from ratescale.cli.main import main
 from ratescale.errors import InputError
-from ratescale.stats import calibrate as cal
 from ratescale.stats.strength_csv import parse_strength_csv, read_strength_csv
+from ratescale.stats.strength_table import table_from_store
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "report"))
 from report_store import build_store  # noqa: E402  (the report tests' synthetic store)
@@ -63,7 +63,7 @@ def test_a_table_and_a_store_are_the_same_observations(tmp_path):
     """The store's realizations written as a CSV give the same StrengthTable."""
     store = build_store(tmp_path / "store", sizes=("50um", "200um"), rates=(1.0, 1e4),
                         realizations=5, keep_fields="none")
-    from_store = cal.table_from_store(store)
+    from_store = table_from_store(store)
     rows = "\n".join(f"{float(d)!r},{float(r)!r},{float(s)!r}" for d, r, s in
                      zip(from_store.size_m, from_store.rate_per_s, from_store.strength_pa))
     path = tmp_path / "table.csv"

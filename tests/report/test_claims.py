@@ -7,18 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from ratescale.report import claims as cl
+from ratescale.study.claims import ONE_CRACK_SLOPE
+from ratescale.study.markdown import markdown_table
+from ratescale.study.measures import softening_ratio
+from ratescale.study.statistics import completeness, loglog_slope
+from ratescale.study.verdicts import measure_claims
 
 SIZES = np.array([50e-6, 100e-6, 200e-6, 400e-6, 800e-6])
 
 
 def test_loglog_slope_of_a_power_law_is_its_exponent():
     y = 3.0 * SIZES ** -0.37
-    assert cl.loglog_slope(SIZES, y) == pytest.approx(-0.37, abs=1e-12)
+    assert loglog_slope(SIZES, y) == pytest.approx(-0.37, abs=1e-12)
     stacked = np.stack([y, y ** 2, np.where(SIZES > 1e-4, y, np.nan)])
-    np.testing.assert_allclose(cl.loglog_slope(SIZES, stacked), [-0.37, -0.74, -0.37],
+    np.testing.assert_allclose(loglog_slope(SIZES, stacked), [-0.37, -0.74, -0.37],
                                atol=1e-12)
-    assert math.isnan(cl.loglog_slope(SIZES, np.r_[1.0, np.full(4, np.nan)]))
+    assert math.isnan(loglog_slope(SIZES, np.r_[1.0, np.full(4, np.nan)]))
 
 
 def test_softening_ratio_of_a_linear_drop():
@@ -27,10 +31,10 @@ def test_softening_ratio_of_a_linear_drop():
     e_p, a = 2e-4, 0.8
     strain = np.r_[np.linspace(0, e_p, 20), np.linspace(e_p, e_p * (1 + a), 7)[1:]]
     stress = np.r_[np.linspace(0, 1e8, 20), np.linspace(1e8, 0, 7)[1:]]
-    assert cl.softening_ratio(strain, stress) == pytest.approx(a / 2, rel=1e-12)
+    assert softening_ratio(strain, stress) == pytest.approx(a / 2, rel=1e-12)
     # Never down to half: right-censored, +inf (it softens more gradually than any measured).
-    assert cl.softening_ratio(strain[:22], stress[:22]) == math.inf
-    assert math.isnan(cl.softening_ratio(strain[:1], stress[:1]))
+    assert softening_ratio(strain[:22], stress[:22]) == math.inf
+    assert math.isnan(softening_ratio(strain[:1], stress[:1]))
 
 
 def _synthetic_table(n=200, seed=1):
@@ -60,7 +64,7 @@ def _synthetic_table(n=200, seed=1):
 
 def test_synthetic_grid_gives_the_exponents_it_was_built_with():
     table, soft = _synthetic_table()
-    claims = {c.number: c for c in cl.measure_claims(table, soft, None, None)}
+    claims = {c.number: c for c in measure_claims(table, soft, None, None)}
     # Claim 4: the mean's slope -0.2 at rate 1 (inside its 95 % interval), ~0 at 1e5.
     lo, hi = claims[4].values["ci"]
     assert lo[0] < -0.2 < hi[0] and lo[1] < 0 < hi[1]
@@ -90,11 +94,11 @@ def test_thin_cells_do_not_count_as_evidence():
     """Cells of 3 realizations (below MIN_CELL) give no slope, hence no verdict, instead of a
     bootstrap interval wide enough to 'hold' any value."""
     table, soft = _synthetic_table(n=3)
-    claims = {c.number: c for c in cl.measure_claims(table, soft, None, None)}
+    claims = {c.number: c for c in measure_claims(table, soft, None, None)}
     for k in (3, 4, 8, 9, 10):
         assert claims[k].verdict == "not measurable yet", k
     empty = {k: v[:0] for k, v in table.items()}
-    assert {c.verdict for c in cl.measure_claims(empty, soft[:0], None, None)} == {
+    assert {c.verdict for c in measure_claims(empty, soft[:0], None, None)} == {
         "not measurable yet"}
 
 
@@ -102,20 +106,20 @@ def test_an_empty_cell_keeps_the_claims_on_the_campaigns_grid():
     table, soft = _synthetic_table(n=20)
     keep = table["rate_per_s"] == 1.0
     part = {k: v[keep] for k, v in table.items()}
-    claims = cl.measure_claims(part, soft[keep], None, None, sizes=SIZES, rates=[1.0, 1e5])
+    claims = measure_claims(part, soft[keep], None, None, sizes=SIZES, rates=[1.0, 1e5])
     slope = {c.number: c for c in claims}[4].values["slope"]
     assert slope.shape == (2,) and np.isfinite(slope[0]) and np.isnan(slope[1])
 
 
 def test_markdown_cells_escape_the_bar():
-    assert cl.markdown_table(["a"], [["abs |x|"]])[2] == "| abs \\|x\\| |"
+    assert markdown_table(["a"], [["abs |x|"]])[2] == "| abs \\|x\\| |"
 
 
 def test_completeness_names_missing_and_thin_cells():
     table, _ = _synthetic_table(n=3)
     keep = ~((table["rate_per_s"] == 1e5) & (table["size_m"] == 800e-6))
     part = {k: v[keep] for k, v in table.items()}
-    state = cl.completeness(part, SIZES, [1.0, 1e5], expected=70)
+    state = completeness(part, SIZES, [1.0, 1e5], expected=70)
     assert state["missing"] == [(1e5, 800e-6)]
     assert len(state["thin"]) == 9 and all(c == 3 for *_, c in state["thin"])
     assert state["count"].tolist() == [[3] * 5, [3] * 4 + [0]]
@@ -143,7 +147,7 @@ def _cracking_table(one_crack_at_low_rate: bool, n=40, seed=2):
 
 def test_one_crack_and_volume_cracking_are_told_apart_by_the_size_exponent():
     table = _cracking_table(one_crack_at_low_rate=True)
-    claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
+    claim = {c.number: c for c in measure_claims(table, np.full(400, np.nan), None, None)}[2]
     # The exponents built in, −1 and 0, to within the scatter: 10 % per specimen, 40 per
     # cell, so a cell mean is known to ~1.6 % and a slope over ln 16 to ~0.01.
     slope = claim.values["cracked_slope"]
@@ -152,6 +156,6 @@ def test_one_crack_and_volume_cracking_are_told_apart_by_the_size_exponent():
     # The same volume share at both rates: not one crack at the low rate, cracking through the
     # volume at the high one: one of the two holds, so "partly".
     table = _cracking_table(one_crack_at_low_rate=False)
-    claim = {c.number: c for c in cl.measure_claims(table, np.full(400, np.nan), None, None)}[2]
-    assert claim.values["cracked_ci"][0][0] > cl.ONE_CRACK_SLOPE
+    claim = {c.number: c for c in measure_claims(table, np.full(400, np.nan), None, None)}[2]
+    assert claim.values["cracked_ci"][0][0] > ONE_CRACK_SLOPE
     assert claim.verdict == "partly"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from ratescale.discrete.localisation import band_width, localisation
 from ratescale.errors import InputError
-from ratescale.report.localisation import band_width, localisation
 
 
 def test_uniform_weights_on_a_uniform_grid():
@@ -56,7 +56,7 @@ def test_bad_shapes():
 
 
 def test_crack_position_is_the_densest_window_of_cracked_facets():
-    from ratescale.report.localisation import crack_position
+    from ratescale.discrete.localisation import crack_position
 
     D = 200e-6
     rng = np.random.default_rng(3)

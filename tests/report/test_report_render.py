@@ -14,7 +14,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from report_store import BAND, build_store  # noqa: E402
 
 from ratescale.report.html import mean_curve, write_report  # noqa: E402
-from ratescale.stats import calibrate as cal  # noqa: E402
+from ratescale.stats.calibrate import fit_store  # noqa: E402
+from ratescale.stats.fit_options import FitOptions  # noqa: E402
 
 FIGURES = ("fig5_stress_strain.png", "fig6_damage_maps.png", "fig6_damage_final.png",
            "fig7_mean_size_effect.png",
@@ -53,7 +54,7 @@ def test_summary_table_lists_every_cell(rendered, store):
 
 
 def test_report_with_a_given_model_document(store, tmp_path):
-    res = cal.fit_store(store, cal.FitOptions(maximum_likelihood=False))
+    res = fit_store(store, FitOptions(maximum_likelihood=False))
     index = write_report(store, res.model_dict(), tmp_path)
     assert all((tmp_path / f).exists() for f in FIGURES)
     assert "mean-curve fit made for this report" not in index.read_text()
@@ -77,7 +78,7 @@ def test_report_of_an_empty_store_is_an_input_error(tmp_path):
 
 
 def test_localisation_recovers_the_built_band_widths(store):
-    from ratescale.report.localisation import localisation
+    from ratescale.discrete.localisation import localisation
 
     for rate, band in BAND.items():
         f = store.fields(100e-6, rate, 0)

@@ -13,6 +13,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from report_store import build_store  # noqa: E402
 
 from ratescale.cli.main import main  # noqa: E402
+from ratescale.study.provenance import code_changes, code_sentence  # noqa: E402
 
 
 def test_validation_of_a_partial_store(tmp_path, capsys):
@@ -67,8 +68,6 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     # solver does.
     import subprocess
 
-    from ratescale.report.validation import _code_sentence, code_changes
-
     def git(*args):
         return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
                               capture_output=True, text=True).stdout.strip()
@@ -92,12 +91,12 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     assert same == {"against": commits[0], "changes": [
         {"commit": commits[1], "simulation": [], "record": ["src/ratescale/campaign/tasks.py"],
          "documentation": []}]}
-    sentence = _code_sentence({"records_per_commit": {commits[0]: 3, commits[1]: 1},
+    sentence = code_sentence({"records_per_commit": {commits[0]: 3, commits[1]: 1},
                                "code_changes": same})
     assert "is the same in all of them" in sentence and "tasks.py" in sentence
     split = code_changes(commits, tmp_path)
     assert split["changes"][1]["simulation"] == ["src/ratescale/discrete/newmark.py"]
-    assert "not one simulation" in _code_sentence({"records_per_commit": {},
+    assert "not one simulation" in code_sentence({"records_per_commit": {},
                                                    "code_changes": split})
     # A docstring, a comment and a blank line change no syntax tree: documentation only.
     solver.write_text('"""The solver."""\n\n# why\na = 1\nb = 2\n')
@@ -105,7 +104,7 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     documented = code_changes([commits[2], git("rev-parse", "--short=12", "HEAD")], tmp_path)
     assert documented["changes"][0]["simulation"] == []
     assert documented["changes"][0]["documentation"] == ["src/ratescale/discrete/newmark.py"]
-    assert "docstrings and comments only" in _code_sentence({"records_per_commit": {},
+    assert "docstrings and comments only" in code_sentence({"records_per_commit": {},
                                                              "code_changes": documented})
     # Nothing to compare, or nothing git can compare: said, not guessed.
     assert code_changes(commits[:1], tmp_path) == {"unchecked": "one commit"}
@@ -113,10 +112,43 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     assert "unchecked" in code_changes([commits[0], "0" * 12], tmp_path)
 
 
+def test_the_localisation_scalars_are_record_writing_not_simulation(tmp_path):
+    """discrete/localisation.py (report/localisation.py before it moved) computes a record's
+    localisation scalars: a change there, or the move, splits no simulation."""
+    import subprocess
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
+                              capture_output=True, text=True).stdout.strip()
+
+    git("init", "-q")
+    git("config", "user.email", "t@t")
+    git("config", "user.name", "t")
+    old = tmp_path / "src/ratescale/report/localisation.py"
+    new = tmp_path / "src/ratescale/discrete/localisation.py"
+    old.parent.mkdir(parents=True)
+    new.parent.mkdir(parents=True)
+    old.write_text("a = 1\n")
+    commits = []
+    for step in ("start", "move", "change"):
+        if step == "move":
+            old.rename(new)
+        elif step == "change":
+            new.write_text("a = 2\n")
+        git("add", "-A")
+        git("commit", "-q", "-m", step)
+        commits.append(git("rev-parse", "--short=12", "HEAD"))
+    changes = code_changes(commits, tmp_path)["changes"]
+    assert [c["simulation"] for c in changes] == [[], []]
+    assert all(c["record"] for c in changes)
+    assert "is the same in all of them" in code_sentence({"records_per_commit": {},
+                                                          "code_changes": {"changes": changes}})
+
+
 def test_ml_std_errors_are_in_units_of_the_sample_std_standard_error():
     """(ML std − sample std) / SE with SE = s/√(2(n−1)), the normal-theory standard error of a
     sample std: a prediction 2 SE above reads +2, one equal to the sample std reads 0."""
-    from ratescale.report.claims import _ml_std_errors
+    from ratescale.study.model_verdicts import _ml_std_errors
 
     s, n = 10e6, 9
     se = s / np.sqrt(2 * (n - 1))

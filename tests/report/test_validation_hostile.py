@@ -28,8 +28,7 @@ from ratescale.campaign.spec import spec_from_mapping  # noqa: E402
 from ratescale.campaign.store import create_store  # noqa: E402
 from ratescale.campaign.tasks import TaskOutcome, make_tasks  # noqa: E402
 from ratescale.cli.main import main  # noqa: E402
-from ratescale.report import validation  # noqa: E402
-from ratescale.report.validation import code_changes, valid_commit  # noqa: E402
+from ratescale.study.provenance import REPOSITORY, code_changes, valid_commit  # noqa: E402
 
 GOOD = "0123456789ab"
 
@@ -177,13 +176,13 @@ def test_a_hostile_commit_in_the_records_writes_no_file(tmp_path, monkeypatch, c
     # Two distinct commits, one of them hostile: code_changes compares them.
     store = build(tmp_path / "st", commits=lambda k: GOOD if k % 2 else bad)
     before = snapshot(tmp_path)
-    repository_before = sorted(p.name for p in validation._REPOSITORY.iterdir())
+    repository_before = sorted(p.name for p in REPOSITORY.iterdir())
 
     rc, out, paths = run_validation(tmp_path, store, capsys)
     assert rc == 0, out.err
 
     assert not victim.exists() and not touched.exists()
-    assert not (validation._REPOSITORY / relative).exists() and not (cwd / relative).exists()
+    assert not (REPOSITORY / relative).exists() and not (cwd / relative).exists()
     assert list(cwd.iterdir()) == []
     assert existing.read_text() == "keep me\n"
     assert existing.stat().st_mtime_ns == 1_000_000_000_000_000_000
@@ -196,7 +195,7 @@ def test_a_hostile_commit_in_the_records_writes_no_file(tmp_path, monkeypatch, c
         assert after[name][0] == before[name][0], name
         if name not in tables:
             assert after[name][1] == before[name][1], name
-    assert sorted(p.name for p in validation._REPOSITORY.iterdir()) == repository_before
+    assert sorted(p.name for p in REPOSITORY.iterdir()) == repository_before
     # git never saw the field; the manifest says why the commits are unchecked; the document
     # does not print the field.
     assert not any(arg == bad or arg.startswith((f"{bad}:", "-o")) or "\n" in arg

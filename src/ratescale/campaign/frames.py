@@ -3,22 +3,22 @@
 :meth:`Store.to_dataframe` gives one row per recorded realization, :meth:`Store.to_dataset`
 the scalars over the full grid size × rate × realization; both come from
 :meth:`Store.table` and carry the units of their columns and what the manifest says of the
-campaign. pandas and xarray are imported here only, when asked for.
+campaign. pandas and xarray are imported here only, when asked for. The functions take a
+:class:`~ratescale.campaign.store.Store` (its ``table()``, ``tasks()``, ``manifest`` and
+``path``); the store module imports this one, not the other way round.
 """
 
 from __future__ import annotations
 
 import importlib
 import json
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from ratescale.campaign.store import COORDINATE_COLUMNS
-
-if TYPE_CHECKING:
-    from ratescale.campaign.store import Store
-
+#: Table columns that are not result scalars (the grid coordinates of a row and its status).
+COORDINATE_COLUMNS = ("task_id", "size_index", "rate_index", "realization", "size_m",
+                      "rate_per_s", "seed", "status")
 #: Unit of a column from the end of its name (SI); other numbers are dimensionless ("1").
 _SUFFIX_UNITS = (("_per_s", "1/s"), ("_pa", "Pa"), ("_j", "J"), ("_m", "m"), ("_s", "s"))
 _LONG_NAMES = {
@@ -63,7 +63,7 @@ def _attrs(column: str, values: np.ndarray) -> dict[str, str]:
     return out
 
 
-def campaign_attrs(store: "Store") -> dict[str, Any]:
+def campaign_attrs(store) -> dict[str, Any]:
     """What the manifest says of the campaign, as flat attributes (JSON for the tables)."""
     m = store.manifest
     spec = m["spec"]
@@ -78,7 +78,7 @@ def campaign_attrs(store: "Store") -> dict[str, Any]:
     }
 
 
-def to_dataframe(store: "Store"):
+def to_dataframe(store):
     """One row per recorded realization (done or failed): the columns of :meth:`Store.table`
     in its order, a RangeIndex; ``attrs["units"]`` maps columns to SI units and the other
     ``attrs`` describe the campaign (:func:`campaign_attrs`)."""
@@ -90,7 +90,7 @@ def to_dataframe(store: "Store"):
     return frame
 
 
-def to_dataset(store: "Store"):
+def to_dataset(store):
     """The scalars over the grid ``size_m × rate_per_s × realization`` (every task of the
     campaign; NaN and status ``"remaining"`` where nothing is recorded, NaN where a task
     failed), coordinates in m and 1/s, ``seed`` and ``task_id`` as coordinates of every

@@ -21,10 +21,11 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from typing import Any, Callable, Iterator
 
+from ratescale.campaign.environment import WORKER_ENV
 from ratescale.campaign.spec import CampaignSpec
 from ratescale.campaign.store import Store, prepare_store
-from ratescale.campaign.tasks import (WORKER_ENV, Task, TaskOutcome, execute_task, in_rounds,
-                                      make_tasks, simulation_parameters)
+from ratescale.campaign.tasks import (Task, TaskOutcome, execute_task, in_rounds, make_tasks,
+                                      simulation_parameters)
 from ratescale.errors import InputError
 from ratescale.paths import check_output_dir
 

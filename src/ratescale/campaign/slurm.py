@@ -42,6 +42,8 @@ import unicodedata
 from dataclasses import dataclass
 from typing import Any, Iterator, Mapping
 
+from ratescale.campaign.checks import check_keys, positive_int
+from ratescale.campaign.environment import WORKER_ENV
 from ratescale.errors import InputError
 
 # ASCII digits and spaces only: ``\d`` and ``\s`` would let other digits and line breaks in.
@@ -191,9 +193,7 @@ def slurm_from_mapping(table: Mapping[str, Any]) -> SlurmSettings:
     InputError
         Unknown key (named with the allowed ones), or a value of the wrong kind.
     """
-    from ratescale.campaign.spec import _check_keys, _positive_int  # spec imports this module
-
-    _check_keys(table, _FIELDS, "slurm")
+    check_keys(table, _FIELDS, "slurm")
     values: dict[str, Any] = {}
     for key in ("queue", "account", "python", "interface", "log_directory", "walltime",
                 "memory"):
@@ -204,7 +204,7 @@ def slurm_from_mapping(table: Mapping[str, Any]) -> SlurmSettings:
             values[key] = _lines(table[key], key)
     for key, minimum in (("cores", 1), ("jobs", 1), ("min_jobs", 0)):
         if key in table:
-            values[key] = _positive_int(table[key], f"slurm.{key}", minimum)
+            values[key] = positive_int(table[key], f"slurm.{key}", minimum)
     settings = SlurmSettings(**values)     # checks every string (SlurmSettings.__post_init__)
     if settings.min_jobs > settings.jobs:
         raise InputError(f"slurm.min_jobs = {settings.min_jobs} exceeds slurm.jobs = "
@@ -223,8 +223,6 @@ def cluster_kwargs(settings: SlurmSettings, campaign: str) -> dict[str, Any]:
     One single-threaded worker per core (``processes = cores``): each task is a serial
     simulation. The worker environment's one-thread variables come first in the prologue.
     """
-    from ratescale.campaign.tasks import WORKER_ENV  # (tasks → spec → this module)
-
     exports = "export " + " ".join(f"{k}={v}" for k, v in WORKER_ENV.items())
     kwargs: dict[str, Any] = {
         "cores": settings.cores, "processes": settings.cores, "memory": settings.job_memory,

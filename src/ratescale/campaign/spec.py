@@ -44,7 +44,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from ratescale import __version__
+from ratescale._version import __version__
+from ratescale.campaign.checks import check_keys, positive_int
 from ratescale.campaign.slurm import SlurmSettings, slurm_from_mapping
 from ratescale.errors import InputError, ModelFileError, read_text
 from ratescale.units import parse_rate, parse_size
@@ -181,7 +182,7 @@ class CampaignSpec:
 
     def with_realizations(self, realizations: int) -> "CampaignSpec":
         """Copy with another realization count (same digest)."""
-        return _replace(self, realizations=_positive_int(realizations, "campaign.realizations"))
+        return _replace(self, realizations=positive_int(realizations, "campaign.realizations"))
 
     def with_store(self, store: str | pathlib.Path) -> "CampaignSpec":
         """Copy that writes to another store directory."""
@@ -190,12 +191,6 @@ class CampaignSpec:
 
 def _replace(spec: CampaignSpec, **changes) -> CampaignSpec:
     return dataclasses.replace(spec, **changes)
-
-
-def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InputError(f"{where} = {value!r} must be an integer >= {minimum}")
-    return value
 
 
 def _decimal(value: float) -> float:
@@ -212,13 +207,6 @@ def _increasing(values: list[float], where: str, unit: str) -> tuple[float, ...]
         if not b > a:
             raise InputError(f"{where} must be strictly increasing; got {a:g} then {b:g} {unit}")
     return tuple(values)
-
-
-def _check_keys(table: Mapping, allowed: tuple[str, ...], where: str) -> None:
-    for key in table:
-        if key not in allowed:
-            raise InputError(
-                f"unknown key {key!r} in table [{where}]; allowed: {', '.join(allowed)}")
 
 
 def _resolve_section(name: str, table: dict, base_dir: pathlib.Path) -> dict:
@@ -285,7 +273,7 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
     camp = data.get("campaign")
     if camp is None:
         raise InputError("the campaign file has no [campaign] table")
-    _check_keys(camp, _CAMPAIGN_KEYS, "campaign")
+    check_keys(camp, _CAMPAIGN_KEYS, "campaign")
     for required in ("root_seed", "realizations", "sizes", "rates"):
         if required not in camp:
             raise InputError(f"[campaign] needs the key {required!r}")
@@ -293,8 +281,8 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
     name = camp.get("name", "campaign")
     if not isinstance(name, str) or not name:
         raise InputError(f"campaign.name = {name!r} must be a non-empty string")
-    root_seed = _positive_int(camp["root_seed"], "campaign.root_seed", minimum=0)
-    realizations = _positive_int(camp["realizations"], "campaign.realizations")
+    root_seed = positive_int(camp["root_seed"], "campaign.root_seed", minimum=0)
+    realizations = positive_int(camp["realizations"], "campaign.realizations")
     for key in ("sizes", "rates"):
         if not isinstance(camp[key], list):
             raise InputError(f"campaign.{key} must be a list, got {camp[key]!r}")
@@ -318,7 +306,7 @@ def spec_from_mapping(data: Mapping[str, Any], base_dir: str | pathlib.Path = ".
                              "not in campaign.sizes")
     curve_points = camp.get("curve_points", 0)
     if curve_points != 0:
-        curve_points = _positive_int(curve_points, "campaign.curve_points", minimum=3)
+        curve_points = positive_int(curve_points, "campaign.curve_points", minimum=3)
     store = camp.get("store")
     if store is not None:
         if not isinstance(store, str) or not store:

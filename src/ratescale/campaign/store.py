@@ -38,7 +38,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from ratescale import __version__
+from ratescale._version import __version__
+from ratescale.campaign.frames import to_dataframe, to_dataset
 from ratescale.campaign.seeds import task_seed
 from ratescale.campaign.spec import CampaignSpec, spec_from_canonical
 from ratescale.campaign.tasks import Task, TaskOutcome, make_tasks, task_id
@@ -48,9 +49,6 @@ FORMAT = "ratescale-campaign-store"
 FORMAT_VERSION = 1
 _CURVE_PREFIX = "curve__"
 _FIELD_PREFIX = "field__"
-#: Table columns that are not result scalars.
-COORDINATE_COLUMNS = ("task_id", "size_index", "rate_index", "realization", "size_m",
-                      "rate_per_s", "seed", "status")
 
 
 def _utc_now() -> str:
@@ -460,15 +458,11 @@ class Store:
     def to_dataframe(self):
         """pandas DataFrame, one row per recorded realization (the ``frames`` extra;
         :func:`ratescale.campaign.frames.to_dataframe`)."""
-        from ratescale.campaign.frames import to_dataframe
-
         return to_dataframe(self)
 
     def to_dataset(self):
         """xarray Dataset of the scalars over size × rate × realization, SI units in the
         attributes (the ``frames`` extra; :func:`ratescale.campaign.frames.to_dataset`)."""
-        from ratescale.campaign.frames import to_dataset
-
         return to_dataset(self)
 
     def write_tables(self) -> None:

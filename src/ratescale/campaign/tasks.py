@@ -30,14 +30,7 @@ import numpy as np
 
 from ratescale.campaign.seeds import task_seed
 from ratescale.campaign.spec import CampaignSpec, _thaw
-
-#: Environment of every worker (local process or SLURM job): one thread each, the workers are
-#: the parallelism.
-WORKER_ENV = {
-    "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-    "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1",
-}
-
+from ratescale.discrete.localisation import localisation_summary
 
 @dataclass(frozen=True)
 class Task:
@@ -175,8 +168,6 @@ class _WithLocalisation:
         self._size = size
 
     def summary(self) -> dict:
-        from ratescale.report.localisation import localisation_summary
-
         return {**self._result.summary(),
                 **localisation_summary(self._result.fields(), self._size)}
 

@@ -19,6 +19,7 @@ from typing import Optional
 
 import typer
 
+from ratescale.cli import root
 
 _RATES = "<rates of the model>"
 
@@ -44,7 +45,6 @@ def register(app: typer.Typer) -> None:
                                                    "this process may use)."),
     ) -> None:
         """Run a small campaign, fit the model, write the report and predict curves."""
-        from ratescale.cli.main import app as root
         from ratescale.errors import InputError
 
         if not spec.is_file():
@@ -71,7 +71,7 @@ def register(app: typer.Typer) -> None:
             if _RATES in args:  # predict at the rates the model was calibrated at
                 args[args.index(_RATES)] = _model_rates(model)
             typer.secho(f"\n[{k}/{len(steps)}] {title}: ratescale {' '.join(args)}", bold=True)
-            status = root(args=args, standalone_mode=False)
+            status = root.app(args=args, standalone_mode=False)
             if status:  # a step that ends with typer.Exit (e.g. an interrupted campaign)
                 raise typer.Exit(status)
         typer.secho(f"\ndemo finished in {time.perf_counter() - start:.0f} s", bold=True)

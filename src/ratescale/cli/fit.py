@@ -36,7 +36,7 @@ def read_data(data_path: str):
     path = pathlib.Path(data_path)
     if path.is_dir():
         from ratescale.campaign.store import open_store
-        from ratescale.stats.calibrate import table_from_store
+        from ratescale.stats.strength_table import table_from_store
 
         return table_from_store(open_store(path)), "store"
     if path.is_file():
@@ -66,8 +66,12 @@ def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = 
 
     from ratescale.errors import InputError
     from ratescale.paths import check_output_file, write_text_atomic
-    from ratescale.stats.calibrate import FitOptions, censoring_warnings, fit_table
+    from ratescale.stats.calibrate import fit_table
+    from ratescale.stats.fit_options import FitOptions
+    from ratescale.stats.fitted_model import fit_records, model_from_fit
+    from ratescale.stats.identifiability import censoring_warnings
     from ratescale.stats.ml_fit import MAX_ML_ROWS
+    from ratescale.stats.model_file import save_model
 
     if parameters not in ("auto", "mean", "ml"):
         raise InputError(f"--parameters {parameters!r}: allowed auto, mean, ml")
@@ -87,11 +91,11 @@ def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = 
     if warn is not None:
         for text in censoring_warnings(table, result.rate_fits):
             warn(text)
-    doc = result.model_dict(parameters)
-    doc["fit"][kind] = str(pathlib.Path(data_path).resolve())
-    write_text_atomic(out_path, json.dumps(doc, indent=2) + "\n")
+    model = model_from_fit(result, parameters)
+    records = fit_records(result, parameters, **{kind: str(pathlib.Path(data_path).resolve())})
+    save_model(model, out_path, **records)  # the one writer of model files (atomic)
     write_text_atomic(md, result.report_markdown())
-    write_text_atomic(js, json.dumps(doc["fit"], indent=2) + "\n")
+    write_text_atomic(js, json.dumps(records["fit"], indent=2) + "\n")
     return result, out_path, md, js
 
 
@@ -220,7 +224,7 @@ def register(app: typer.Typer) -> None:
         import time
 
         from ratescale.paths import check_output_dir, check_output_file
-        from ratescale.report.validation import write_validation
+        from ratescale.study.validation import write_validation
 
         check_output_file(document, "--document")
         check_output_dir(figures, "--figures")

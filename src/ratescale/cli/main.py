@@ -1,7 +1,8 @@
 """The ``ratescale`` console script.
 
-Each sub-command lives in its own module of this package and registers itself through
-``register(app)``; heavy imports happen inside the commands so that ``--help`` is fast.
+The application (:data:`ratescale.cli.root.app`) gets its commands here: each sub-command
+lives in its own module of this package and registers itself through ``register(app)``; heavy
+imports happen inside the commands so that ``--help`` is fast.
 User errors (:class:`ratescale.errors.RatescaleError`) become one line on stderr and exit 2,
 and so does a file the system refuses (an :class:`OSError`: an output path that is a directory,
 under a regular file, read-only, a full disk), named with the system's reason; usage errors (missing, unknown or malformed arguments) print typer's usage line and error
@@ -14,47 +15,15 @@ import sys
 
 import typer
 
-from ratescale import __version__
-from ratescale.cli.usage import UsageGroup
+from ratescale.cli.root import app
 from ratescale.errors import ConvergenceError, RatescaleError
-
-app = typer.Typer(
-    name="ratescale",
-    help=(
-        "Rate-dependent size effect on the tensile strength of quasibrittle structures: "
-        "simulate specimens with a discrete mesoscale model, run campaigns, calibrate the "
-        "rate-dependent finite weakest-link model and predict strength distributions."
-    ),
-    cls=UsageGroup,
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    # Click's plain help, for every command and group (they inherit it): typer's rich help
-    # panel shows a value type after every option, so flags read `--json <bool>`, while the
-    # plain formatter leaves flags bare. Usage errors are then plain text too.
-    rich_markup_mode=None,
-)
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"ratescale {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                 help="Print the version and exit."),
-) -> None:
-    """ratescale command line."""
 
 
 def _register_all() -> None:
     # One module per command group; each owns its own file so that they evolve independently.
-    from ratescale.cli import campaign, demo, fit, mesh, predict, simulate
+    from ratescale.cli import campaign, demo, fit, holdout, mesh, predict, simulate
 
-    for module in (predict, mesh, simulate, campaign, fit, demo):
+    for module in (predict, mesh, simulate, campaign, fit, holdout, demo):
         module.register(app)
 
 

@@ -53,6 +53,7 @@ def _probability_list(values: list[str] | None) -> list[float]:
     """The --pf values, each once; the default where the option is not given. An option that
     names no probability (``--pf ""``, ``--pf ,``) is an error, not the default."""
     from ratescale.errors import InputError
+    from ratescale.stats.prediction import pf_key
 
     out, seen = [], {}
     for text in values or []:
@@ -70,7 +71,7 @@ def _probability_list(values: list[str] | None) -> list[float]:
                 raise InputError(f"--pf {part!r} is below the smallest normal double "
                                  f"({PF_MIN:.4g}), where it has lost its digits; allowed: "
                                  f"{PF_MIN:.4g} <= pf < 1")
-            key = _pf_key(p)
+            key = pf_key(p)
             if key in seen:
                 same = (f"{part.strip()!r} is given twice" if seen[key] == part.strip()
                         else f"{part.strip()!r} repeats {seen[key]!r}")
@@ -82,10 +83,6 @@ def _probability_list(values: list[str] | None) -> list[float]:
         if not found:
             raise InputError(f"--pf {text!r} names no probability; give e.g. --pf 1e-6")
     return out or list(DEFAULT_PF)
-
-
-def _pf_key(p: float) -> str:
-    return f"{p:g}"
 
 
 def _load(model_path: str | None):
@@ -113,35 +110,6 @@ def _load(model_path: str | None):
             calibrated_range(doc, source))
 
 
-def _check_finite(model, sizes, rates, values: dict) -> None:
-    """InputError at the first (size, rate) where a prediction is not a finite number, or
-    where the mean strength underflows to 0: the model cannot give that number in double
-    precision. One line naming the point and the RVE there, instead of a NaN printed."""
-    import warnings
-
-    import numpy as np
-
-    from ratescale.errors import InputError
-
-    d, r = np.broadcast_arrays(np.asarray(sizes, float), np.asarray(rates, float))
-    for name, value in values.items():
-        a = np.broadcast_to(np.asarray(value, float), d.shape).ravel()
-        bad = ~np.isfinite(a) | ((a <= 0) if name == "mean" else (a < 0))
-        if not bad.any():
-            continue
-        k = int(np.flatnonzero(bad)[0])
-        size, rate = float(d.ravel()[k]), float(r.ravel()[k])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            par = model.rve_parameters(size, rate)
-        why = "underflows to 0" if np.isfinite(a[k]) else "is not a finite number"
-        raise InputError(
-            f"no finite prediction at D = {size:g} m, {rate:g}/s: the {name} {why}; the model "
-            f"cannot represent this size at this rate in double precision (RVE there: n = "
-            f"{float(par.n):.4g}, m = {float(par.m):.4g}, ln P_gr = {float(par.log_p_gr):.4g}, "
-            f"mu_G = {float(par.mu):.4g} Pa, delta_G = {float(par.delta):.4g} Pa)")
-
-
 def _intervals(model, draws, sizes, rates, pfs):
     """PredictionIntervals, or None without draws; a rate beyond the data warns once."""
     if draws is None:
@@ -152,24 +120,6 @@ def _intervals(model, draws, sizes, rates, pfs):
     if iv.reason:
         _stderr(f"ratescale: warning: {iv.reason}")
     return iv
-
-
-def _pair(band) -> list | None:
-    """[low, high] for JSON, None where there is no interval."""
-    import numpy as np
-
-    lo, hi = (float(v) for v in np.asarray(band).reshape(2))
-    return None if not (np.isfinite(lo) and np.isfinite(hi)) else [lo, hi]
-
-
-def _interval_record(iv, index=()) -> dict | None:
-    import numpy as np
-
-    if iv is None or not bool(np.asarray(iv.supported)[index]):
-        return None
-    return {"confidence": iv.confidence, "method": iv.method, "draws": iv.count,
-            "mean_pa": _pair(iv.mean[index]), "std_pa": _pair(iv.std[index]),
-            "quantiles": {_pf_key(p): _pair(b[index]) for p, b in iv.quantiles.items()}}
 
 
 def _with_warnings(fn):
@@ -186,68 +136,6 @@ def _with_warnings(fn):
             seen.add(text)
             _stderr(f"ratescale: warning: {text}")
     return result
-
-
-def point_report(model, size: float, rate: float, pfs: list[float], draws=None,
-                 calibrated=None) -> dict:
-    """The JSON-ready summary of one (D, ε̇): moments, quantiles, their confidence intervals
-    (where ``draws`` are given), RVE parameters, and where the point lies outside the
-    ``calibrated`` range (:class:`ratescale.stats.model_file.CalibratedRange`) by how much."""
-    import math
-
-    from ratescale.errors import InputError
-    from ratescale.stats.model_file import extrapolation, range_ratio
-
-    s = model.strength(size=size, rate=rate)
-    mean, std = s.mean(), s.std()
-    quantiles = {_pf_key(p): float(s.ppf(p)) for p in pfs}
-    _check_finite(model, size, rate, {"mean": mean, "std": std,
-                                      **{f"quantile at P_f = {k}": v
-                                         for k, v in quantiles.items()}})
-    iv = _intervals(model, draws, size, rate, pfs)
-    if draws is None:
-        note = "the model file has no uncertainty record (not written by ratescale fit with " \
-               "its maximum-likelihood fit): no intervals"
-    else:
-        note = iv.reason
-        lo, hi = draws.data_sizes
-        if range_ratio(size, lo, hi) != 1.0:
-            note = ((note + "; ") if note else "") + (
-                f"D = {size * 1e6:.6g} um lies outside the tested sizes "
-                f"({lo * 1e6:.4g}-{hi * 1e6:.4g} um): the prediction extrapolates the model, "
-                "and the interval includes the parameters the data do not determine")
-    outside = extrapolation(calibrated, [size], [rate])
-    if outside is not None:
-        outside = {"size_ratio": outside["size_ratio"][0],
-                   "rate_ratio": outside["rate_ratio"][0], "note": outside["note"]}
-    rep = {
-        "size_m": size,
-        "rate_per_s": rate,
-        "mean_pa": mean,
-        "std_pa": std,
-        "cov": std / mean,
-        "quantiles": quantiles,
-        "n": s.n,
-        "n_b": s.n_b,
-        "n_f": s.n_f,
-        "l0_m": s.l0,
-        "m": s.m,
-        "p_gr": s.p_gr,
-        "log_p_gr": s.log_p_gr,
-        "mu_pa": s.mu,
-        "delta_pa": s.delta,
-        "bundle_count": model.bundle_count,
-        "tail": model.tail,
-        "intervals": _interval_record(iv),
-        "intervals_note": note,
-        "calibrated_range": None if calibrated is None else calibrated.to_dict(),
-        "extrapolation": outside,
-    }
-    for key, value in rep.items():  # the last guard: nothing printed is a NaN or an infinity
-        if isinstance(value, float) and not math.isfinite(value):
-            raise InputError(f"no finite prediction at D = {size:g} m, {rate:g}/s: {key} is "
-                             "not a finite number")
-    return rep
 
 
 def _with_interval(text: str, band) -> str:
@@ -353,6 +241,7 @@ def predict(
 
     from ratescale.errors import InputError
     from ratescale.stats.model_file import extrapolation
+    from ratescale.stats.prediction import check_finite, interval_pair, pf_key, point_prediction
     from ratescale.units import parse_rate, parse_rate_list, parse_size, parse_size_list
 
     _PENDING.clear()
@@ -373,7 +262,9 @@ def predict(
             raise InputError("--plot draws curves: use it with --sizes")
         d, r = parse_size(size), parse_rate(rate)
         m, source, draws, calibrated = _load(model)
-        rep = _with_warnings(lambda: point_report(m, d, r, pfs, draws, calibrated))
+        rep = _with_warnings(lambda: point_prediction(
+            m, d, r, pfs, draws, calibrated,
+            warn=lambda text: _stderr(f"ratescale: warning: {text}")))
         _flush_stderr()
         if as_json:
             typer.echo(json.dumps({"model": source, **rep}, allow_nan=False))
@@ -405,9 +296,9 @@ def predict(
         means, stds = m.mean_std(d[:, None], r[None, :])
         quant = ({p: m.quantile(d[:, None], r[None, :], p) for p in pfs} if need_quantiles
                  else {})
-        _check_finite(m, d[:, None], r[None, :],
+        check_finite(m, d[:, None], r[None, :],
                       {"mean": means, "std": stds,
-                       **{f"quantile at P_f = {_pf_key(p)}": q for p, q in quant.items()}})
+                       **{f"quantile at P_f = {pf_key(p)}": q for p, q in quant.items()}})
         return means, stds, quant
 
     means, stds, quant = _with_warnings(predictions)
@@ -427,11 +318,11 @@ def predict(
         for j in range(r.size):
             c = {"rate_per_s": float(r[j]), "mean_pa": means[:, j].tolist(),
                  "std_pa": stds[:, j].tolist(),
-                 "quantiles": {_pf_key(p): q[:, j].tolist() for p, q in quant.items()}}
+                 "quantiles": {pf_key(p): q[:, j].tolist() for p, q in quant.items()}}
             if iv is not None:
-                c["intervals"] = ({"mean_pa": [_pair(b) for b in iv.mean[:, j]],
-                                   "std_pa": [_pair(b) for b in iv.std[:, j]],
-                                   "quantiles": {_pf_key(p): [_pair(x) for x in b[:, j]]
+                c["intervals"] = ({"mean_pa": [interval_pair(b) for b in iv.mean[:, j]],
+                                   "std_pa": [interval_pair(b) for b in iv.std[:, j]],
+                                   "quantiles": {pf_key(p): [interval_pair(x) for x in b[:, j]]
                                                  for p, b in iv.quantiles.items()}}
                                   if iv.supported[0, j] else None)
             curves.append(c)

@@ -18,11 +18,16 @@ import warnings
 
 import numpy as np
 
+from ratescale.discrete.localisation import localisation
 from ratescale.errors import InputError
 from ratescale.report import figures
-from ratescale.report.localisation import localisation
 from ratescale.report.midplane_maps import midplane_maps
-from ratescale.stats import calibrate as cal
+from ratescale.stats.calibrate import fit_table
+from ratescale.stats.fit_options import FitOptions
+from ratescale.stats.fit_report import markdown_from_report
+from ratescale.stats.fit_result import FitResult
+from ratescale.stats.parameter_space import L_INF
+from ratescale.stats.strength_table import summarise, table_from_store
 
 #: Fields loaded per (size, rate) cell for the localisation measures (bounded for speed).
 MAX_FIELDS_PER_CELL = 20
@@ -57,7 +62,7 @@ def mean_curve(curves: list, points: int = 200):
 def _model_from(model, table):
     """(document, fit report dict or None, notes) from whatever was given."""
     notes = []
-    if isinstance(model, cal.FitResult):
+    if isinstance(model, FitResult):
         doc = model.model_dict()
         return doc, doc.get("fit"), notes
     if isinstance(model, dict):
@@ -66,7 +71,7 @@ def _model_from(model, table):
         raise InputError(f"model must be a FitResult, a model document or None, not "
                          f"{type(model).__name__}")
     try:
-        res = cal.fit_table(table, cal.FitOptions(maximum_likelihood=False,
+        res = fit_table(table, FitOptions(maximum_likelihood=False,
                                                   skip_incomplete=True))
     except InputError as err:
         notes.append(f"no model: the store cannot be fitted yet ({err})")
@@ -129,8 +134,8 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    table = cal.table_from_store(store)
-    summary = cal.summarise(table)
+    table = table_from_store(store)
+    summary = summarise(table)
     doc, fit_report, notes = _model_from(model, table)
     sizes, rates = summary.sizes, summary.rates
     entries: list[tuple[str, str | None, str]] = []     # (title, file or None, caption/reason)
@@ -236,7 +241,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         st = doc["static_rve"]
         r_tab = np.asarray(rf["rate"], float)
         l0 = np.asarray(rf["l0"], float)
-        big = l0 >= 0.999 * cal.L_INF
+        big = l0 >= 0.999 * L_INF
         log_se, held = None, {}
         if fit_report and len(fit_report.get("rates", [])) == r_tab.size:
             rows = fit_report["rates"]
@@ -276,7 +281,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
         rf = doc["rate_functions"]
         for r in rates:
             k = np.flatnonzero(np.isclose(rf["rate"], r))
-            if k.size and rf["l0"][k[0]] >= 0.999 * cal.L_INF:
+            if k.size and rf["l0"][k[0]] >= 0.999 * L_INF:
                 high[r] = asymptotes.high_rate_std(model_sizes, l0s=st["l0"],
                                                    delta0=st["delta"], q=rf["q"][k[0]])
     figures.std_size_effect(sizes, rates, summary.std, out / "fig10_std_size_effect.png",
@@ -305,7 +310,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     # Text outputs
     fit_md = None
     if fit_report is not None:
-        fit_md = cal.markdown_from_report(fit_report)
+        fit_md = markdown_from_report(fit_report)
         (out / "fit_report.md").write_text(fit_md, encoding="utf-8")
         (out / "fit_report.json").write_text(json.dumps(fit_report, indent=2) + "\n",
                                              encoding="utf-8")

@@ -1,6 +1,6 @@
 """Maximum-likelihood calibration over every specimen, and the uncertainty of the fit.
 
-The sequence is that of the mean-curve fit (:mod:`ratescale.stats.calibrate`), which it
+The sequence is that of the mean-curve fit (:mod:`ratescale.stats.mean_curve_fit`), which it
 starts from: the static set first, then rate by rate with the static set fixed. A specimen that
 broke at sigma contributes ``log pdf(sigma)``; one that did not break (right-censored: it
 carried sigma and survived) contributes its survival probability, ``log(1 - P_f(sigma))``.
@@ -22,7 +22,8 @@ data cannot: a tail fixed at its prior makes the design quantiles' interval as w
 prior range, an RVE size known only to exceed the specimens makes a large part's interval
 wide, while predictions the data do pin down stay narrow.
 
-All parameters are logarithms of the five fibre slots (``calibrate.SLOTS``). No file I/O.
+All parameters are logarithms of the five fibre slots (``parameter_space.SLOTS``). No file
+I/O; the fit's record is :func:`ratescale.stats.fit_report.ml_dict`.
 """
 
 from __future__ import annotations
@@ -36,21 +37,17 @@ import numpy as np
 from scipy import optimize, stats
 
 from ratescale.stats import likelihood as lk
-from ratescale.stats.calibrate import (
+from ratescale.stats.fit_result import FitResult, MLFit
+from ratescale.stats.parameter_space import (
     L_INF,
-    RATE_NAMES,
     SLOTS,
-    STATIC_NAMES,
-    FitResult,
-    MLFit,
-    StrengthTable,
-    _bounds,
-    _finite,
-    _fix_rule,
-    _model_values,
-    _params,
-    _sd_from_curvature,
+    fix_rule,
+    from_log,
+    log_bounds,
+    parameter_key,
+    sd_from_curvature,
 )
+from ratescale.stats.strength_table import StrengthTable
 
 _LOG_L_INF = math.log(L_INF)
 #: Tries per replicate and rate to draw fixed parameters that the data do not reject.
@@ -105,7 +102,7 @@ class _Rows:
 def log_likelihood(x, rows: _Rows, static: bool, l0s, bundle) -> np.ndarray:
     """Per-specimen log-likelihood at log parameters ``x``: log pdf, or log survival where
     the specimen did not break."""
-    p = _params(x)
+    p = from_log(x)
     sp = lk.specimen_parameters(rows.sizes, p, p.l0 if static else l0s, bundle)
     spo = lk.SpecimenParameters(*(getattr(sp, f)[rows.inverse] for f in sp.__dataclass_fields__))
     ll = lk.log_pdf(rows.strength, spo)
@@ -123,7 +120,7 @@ def _nll(x, rows: _Rows, static, l0s, bundle) -> float:
         if not np.all(np.isfinite(ll)):
             return 1e300
         return float(-ll.sum())
-    p = _params(x)
+    p = from_log(x)
     sp = lk.specimen_parameters(rows.sizes, p, p.l0 if static else l0s, bundle)
     total = lk.summed_log_likelihood(sp, *cells)
     return float(-total) if np.isfinite(total) else 1e300
@@ -178,12 +175,12 @@ def _ml_log_sd(x, free, rows: _Rows, static, l0s, bundle) -> np.ndarray:
     """Standard errors of the free log parameters from the observed information; very large
     along directions without curvature."""
     w, vec = np.linalg.eigh(_hessian(x, np.flatnonzero(free), rows, static, l0s, bundle))
-    return _sd_from_curvature(w, vec)
+    return sd_from_curvature(w, vec)
 
 
 def _ml_bounds(rows: _Rows, static: bool, base):
     """The mean fit's bounds, with room for the very large RVE (l0 = L_INF)."""
-    lo, hi = _bounds(static, rows.sizes, rows.strength, base)
+    lo, hi = log_bounds(static, rows.sizes, rows.strength, base)
     lo[0] = min(lo[0], _LOG_L_INF)
     hi[0] = max(hi[0], _LOG_L_INF)
     return lo, hi
@@ -249,9 +246,9 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
             how = "the fit ran into its bound" if at_bound[j] else \
                 f"log-parameter standard error {sd[j]:.3g} > {opts.identifiability_threshold:g}"
             smallest = rows.strength[rows.size_per_row == rows.sizes[0]]
-            x[k], fixed[SLOTS[k]] = _fix_rule(k, x, static, xs[-1] if xs else None,
-                                              [float(np.std(smallest, ddof=1))],
-                                              float(rows.sizes.max()), how, opts)
+            x[k], fixed[SLOTS[k]] = fix_rule(k, x, static, xs[-1] if xs else None,
+                                             [float(np.std(smallest, ddof=1))],
+                                             float(rows.sizes.max()), how, opts)
             free[k] = False
             x, ll = _ml_rate(x, free, rows, static, l0s, opts.bundle_count, lo, hi)
         se = dict.fromkeys(SLOTS, float("nan"))
@@ -264,7 +261,7 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
         ses.append(se)
         if static:
             l0s = math.exp(x[0])
-            base = _params(x)
+            base = from_log(x)
         if progress is not None:
             progress(i + 1, len(rates))
     return _Chain(xs, lls, fixed_all, ses)
@@ -281,7 +278,7 @@ def plausible_ranges(table: StrengthTable, rates, xs, frees, opts) -> list[dict]
       (``tail_m_factor`` = 2, ``tail_p_gr_factor`` = 10), within the fit's bounds;
     * an RVE set very large (every specimen smaller): [largest size, L_INF];
     * any other fixed slot: the fit's bounds at that rate (the plausibility bounds of
-      :func:`ratescale.stats.calibrate._bounds`).
+      :func:`ratescale.stats.parameter_space.log_bounds`).
     """
     out = []
     base = None
@@ -301,7 +298,7 @@ def plausible_ranges(table: StrengthTable, rates, xs, frees, opts) -> list[dict]
                 ranges[int(k)] = (float(lo[k]), float(hi[k]))
         out.append({k: r for k, r in ranges.items() if r[1] > r[0]})
         if static:
-            base = _params(xs[0])
+            base = from_log(xs[0])
     return out
 
 
@@ -320,7 +317,7 @@ class _Proposal:
         self.rows = rows if rows is not None else [_Rows.of(table, r) for r in rates]
         self.chain, self.ranges, self.opts, self.rng = chain, ranges, opts, rng
         self.l0s = math.exp(chain.xs[0][0])
-        self.base = _params(chain.xs[0])
+        self.base = from_log(chain.xs[0])
         self.rejected = 0
 
     def __call__(self, i: int, x0: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -340,7 +337,7 @@ class _Proposal:
                                self.opts.bundle_count, lo, hi, ftol=_REPLICATE_FTOL)
             if self.chain.lls[i] - llo <= limit:
                 if static:
-                    self.l0s, self.base = math.exp(yo[0]), _params(yo)
+                    self.l0s, self.base = math.exp(yo[0]), from_log(yo)
                 return yo
         self.rejected += 1
         return x0
@@ -375,7 +372,7 @@ def _laplace_draws(table, rates, chain: _Chain, frees, ranges, opts, rng,
     for i, rate in enumerate(rates):
         rows = _Rows.of(table, rate)
         static = i == 0
-        lo, hi = _ml_bounds(rows, static, None if static else _params(chain.xs[0]))
+        lo, hi = _ml_bounds(rows, static, None if static else from_log(chain.xs[0]))
         f_idx = np.flatnonzero(frees[i])
         w, vec = np.linalg.eigh(_hessian(np.asarray(chain.xs[i], float), f_idx, rows, static,
                                          None if static else l0s, opts.bundle_count))
@@ -453,7 +450,7 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
             sd = d.std(axis=0, ddof=1) if len(draws) > 1 else np.full(d.shape[1:], np.nan)
             for k in range(len(SLOTS)):
                 for i in range(len(rates)):
-                    key = _key(i, k, rates)
+                    key = parameter_key(i, k, rates)
                     interval[key] = [float(np.exp(q[0, i, k])), float(np.exp(q[1, i, k]))] \
                         if frees[i][k] else [None, None]
                     log_sd[key] = float(sd[i, k]) if np.isfinite(sd[i, k]) else None
@@ -462,9 +459,9 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         d = np.array([_model_log_values(x) for x in
                       _laplace_draws(table, rates, chain, frees, ranges, opts, rng,
                                      report("observed information"))])
-    varied = {_key(i, k, rates): [float(v) for v in _range_values(i, k, r, xs)]
+    varied = {parameter_key(i, k, rates): [float(v) for v in _range_values(i, k, r, xs)]
               for i, rr in enumerate(ranges) for k, r in rr.items()}
-    return MLFit(rates=rates, params=tuple(_params(x) for x in xs),
+    return MLFit(rates=rates, params=tuple(from_log(x) for x in xs),
                  free=tuple(tuple(bool(v) for v in f) for f in frees),
                  log_likelihood=chain.log_likelihood, bootstrap=opts.bootstrap,
                  confidence=opts.confidence, interval=interval, log_sd=log_sd,
@@ -486,11 +483,6 @@ def _cell_rows(table: StrengthTable) -> list[np.ndarray]:
     return [rows[c] for c in np.argsort(first)]
 
 
-def _key(i: int, k: int, rates) -> str:
-    """"name@rate" of slot k at rate i, in model-file terms."""
-    return f"{(STATIC_NAMES if i == 0 else RATE_NAMES)[k]}@{rates[i]:g}"
-
-
 def _range_values(i, k, r, xs) -> tuple[float, float]:
     """A log range of slot k at rate i in model-file terms (ratios to the static set above)."""
     shift = 0.0 if i == 0 or k == 0 else float(xs[0][k])
@@ -503,35 +495,3 @@ def _model_log_values(xs) -> np.ndarray:
     out = x.copy()
     out[1:, 1:] = x[1:, 1:] - x[0, 1:]
     return out
-
-
-def _parameter_entry(ml: MLFit, i: int, k: int, value) -> dict:
-    """One parameter (slot k at rate i) of the ``maximum_likelihood`` section."""
-    key = _key(i, k, ml.rates)
-    entry = {"value": value, "status": "fitted" if ml.free[i][k] else "fixed"}
-    if ml.fixed and SLOTS[k] in ml.fixed[i]:
-        entry["reason"] = ml.fixed[i][SLOTS[k]]
-    entry["interval"] = ml.interval.get(key)
-    if key in ml.varied:
-        entry["plausible_range"] = ml.varied[key]
-    entry["relative_se_observed_information"] = (_finite(ml.log_se[i][SLOTS[k]])
-                                                 if ml.log_se else None)
-    entry["log_sd"] = ml.log_sd.get(key)
-    return entry
-
-
-def ml_dict(ml: MLFit) -> dict:
-    """The ``maximum_likelihood`` section of the fit record."""
-    static = ml.params[0]
-    rows = []
-    for i, (rate, p) in enumerate(zip(ml.rates, ml.params)):
-        vals = _model_values(p, static, i == 0)
-        names = STATIC_NAMES if i == 0 else RATE_NAMES
-        rows.append({"rate_per_s": float(rate), "parameters": {
-            n: _parameter_entry(ml, i, k, vals[n]) for k, n in enumerate(names)}})
-    return {"method": "maximum likelihood over all realizations, rate by rate; censored "
-                      "specimens by their survival probability",
-            "log_likelihood": ml.log_likelihood, "bootstrap": ml.bootstrap,
-            "uncertainty_method": ml.method,
-            "confidence": ml.confidence, "bootstrap_failures": ml.failures,
-            "draws_rejected": ml.rejected, "rates": rows}

@@ -193,19 +193,23 @@ def model_from_dict(doc, source: str = "model") -> RateDependentWeakestLink:
 
 
 def model_to_dict(model: RateDependentWeakestLink, **extra) -> dict:
-    """The ``ratescale-model/1`` document of a model; ``extra`` adds top-level keys."""
-    s, r = model.static_rve, model.rate_functions
-    doc = {
-        "format": FORMAT,
-        **{k: v for k, v in extra.items() if v is not None},
-        "static_rve": {k: float(getattr(s, k)) for k in _STATIC_KEYS},
-        "rate_functions": {k: [float(x) for x in getattr(r, k)] for k in _RATE_KEYS},
-        "options": {"bundle_count": model.bundle_count, "tail": model.tail},
-    }
+    """The ``ratescale-model/1`` document of a model: the one function that lays it out.
+
+    ``extra`` adds top-level keys after the model's own sections (those that are None are
+    left out): a fitted model's ``fit`` and ``uncertainty`` records
+    (:func:`ratescale.stats.fitted_model.fit_records`), or a ``note``.
+    """
     for k in ("format", "static_rve", "rate_functions", "options"):
         if k in extra:
             raise InputError(f"extra key {k!r} would overwrite the model itself")
-    return doc
+    s, r = model.static_rve, model.rate_functions
+    return {
+        "format": FORMAT,
+        "static_rve": {k: float(getattr(s, k)) for k in _STATIC_KEYS},
+        "rate_functions": {k: [float(x) for x in getattr(r, k)] for k in _RATE_KEYS},
+        "options": {"bundle_count": model.bundle_count, "tail": model.tail},
+        **{k: v for k, v in extra.items() if v is not None},
+    }
 
 
 def load_document(path) -> dict:
@@ -347,7 +351,8 @@ def load_model(path) -> RateDependentWeakestLink:
 
 
 def save_model(model: RateDependentWeakestLink, path, **extra) -> pathlib.Path:
-    """Write ``model`` as ``ratescale-model/1`` JSON (``extra``: more top-level keys).
+    """Write ``model`` as ``ratescale-model/1`` JSON (``extra``: more top-level keys, see
+    :func:`model_to_dict`): the one writer of model files (``ratescale fit`` included).
 
     The path is checked first (:func:`ratescale.paths.check_output_file`: not a directory,
     its directory writable or creatable), and the file is written to a temporary name beside

@@ -33,7 +33,7 @@ import re
 import numpy as np
 
 from ratescale.errors import InputError, read_text
-from ratescale.stats.calibrate import StrengthTable
+from ratescale.stats.strength_table import StrengthTable
 from ratescale.units import scale_decimal, unit_power
 
 __all__ = ["COLUMNS", "parse_strength_csv", "read_strength_csv"]

@@ -75,7 +75,7 @@ class ParameterDraws:
 
     @classmethod
     def from_fit(cls, result) -> "ParameterDraws":
-        """The draws of a :class:`ratescale.stats.calibrate.FitResult` with its ML fit."""
+        """The draws of a :class:`ratescale.stats.fit_result.FitResult` with its ML fit."""
         ml = result.ml
         s = ml.params[0]
         centre = np.array([[p.l0, s.m, s.p_gr, s.mu, s.delta] if i == 0 else

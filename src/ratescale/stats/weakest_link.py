@@ -46,7 +46,6 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
 # Panel ends as probabilities of the chain distribution: dense in both tails so that each
 # panel holds a smooth, moderately varying piece of 1 − P_f. The sub-1e-14 part below the
 # first point contributes ≤ 1e-14 · σ_lo to the mean and is dropped.
-_Q_LO = 1e-14
 _BREAK_CDF = np.array([1e-14, 1e-11, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 0.04, 0.1, 0.2, 0.35, 0.5])
 _BREAK_SF = np.array([0.35, 0.2, 0.1, 0.04, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-11, 1e-14, 1e-18])
 

@@ -14,7 +14,9 @@ the densest window of ``width`` · D along x1 among the facets with ω above ``t
 (default: the densest tenth of x1/D among facets with ω > 0.9), reported as the median x1/D
 of the facets in it.
 
-Pure numerics (no plotting, no files).
+Pure numerics (no plotting, no files). The campaign's workers add :func:`localisation_summary`
+to every record (:mod:`ratescale.campaign.tasks`); the report draws the measures
+(:mod:`ratescale.report.html`).
 """
 
 from __future__ import annotations

@@ -1,0 +1,115 @@
+"""CLI: ``ratescale holdout`` — does a calibration extrapolate to sizes it was not fitted on?
+
+::
+
+    ratescale holdout DATA --train 50um,100um,200um,400um [--test 800um]
+                      [--parameters auto|mean|ml] [--bootstrap 20] [--seed 0] [--json]
+                      [--out FILE.json]
+
+DATA is a campaign store or a CSV table of measured strengths, as for ``ratescale fit``. The
+model is calibrated on the training sizes as ``fit`` does; each held-out (rate, size) cell gets
+its measured and predicted mean, std and 5 % / 1 % quantiles, the mean error in % and in
+standard errors, the std ratio, and whether the 95 % intervals contain the held-out mean and
+std (:mod:`ratescale.stats.holdout`).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import typer
+
+
+def _table(check) -> str:
+    mpa = 1e-6
+
+    def band(iv) -> str:
+        return "[      –      ]" if iv is None else f"[{iv[0] * mpa:6.2f}, {iv[1] * mpa:6.2f}]"
+
+    def mark(v) -> str:
+        return "–" if v is None else ("yes" if v else "NO")
+
+    head = (f"{'rate /s':>9} {'D um':>6} {'n':>4}  {'held-out mean':>15} {'predicted':>8} "
+            f"{'95 % interval':>16} {'error':>7} {'in SE':>6}  {'in?':>3}  {'std':>5} "
+            f"{'pred.':>5} {'ratio':>5} {'95 % interval':>16} {'in?':>3}  "
+            f"{'q5%':>6} {'pred.':>6}  {'q1%':>6} {'pred.':>6}")
+    lines = [head]
+    for c in check.cells:
+        lines.append(
+            f"{c.rate_per_s:9.4g} {c.size_m * 1e6:6.4g} {c.count:4d}  "
+            f"{c.mean_pa * mpa:8.2f} ± {c.mean_se_pa * mpa:4.2f} {c.predicted_mean_pa * mpa:8.2f} "
+            f"{band(c.mean_interval_pa):>16} {100 * c.mean_error:+6.2f}% {c.mean_error_se:+6.1f}"
+            f"  {mark(c.mean_covered):>3}  {c.std_pa * mpa:5.2f} {c.predicted_std_pa * mpa:5.2f} "
+            f"{c.std_ratio:5.2f} {band(c.std_interval_pa):>16} {mark(c.std_covered):>3}  "
+            f"{c.quantiles_pa[0.05] * mpa:6.2f} {c.predicted_quantiles_pa[0.05] * mpa:6.2f}  "
+            f"{c.quantiles_pa[0.01] * mpa:6.2f} {c.predicted_quantiles_pa[0.01] * mpa:6.2f}")
+    s = check.summary()
+    at = s["worst_mean_error_at"]
+    width = ("no intervals (the fit has no uncertainty record)" if s["mean_half_width"] is None
+             else f"mean half-width of the mean's interval {100 * s['mean_half_width']:.1f} %")
+    lines.append(
+        f"worst mean error {100 * s['worst_mean_error']:+.2f} % (at {at['rate_per_s']:g}/s, "
+        f"{at['size_m'] * 1e6:g} um; worst {s['worst_mean_error_se']:.1f} SE); std ratio "
+        f"{s['std_ratio_min']:.2f} … {s['std_ratio_max']:.2f}; intervals containing the "
+        f"held-out value {s['intervals_containing']} of {s['intervals_judged']}; {width}")
+    return "\n".join(lines)
+
+
+def holdout_cmd(
+    data: str = typer.Argument(..., help="Campaign store directory, or a CSV table of measured "
+                                         "strengths (the format of `ratescale fit`)."),
+    train: str = typer.Option(..., "--train", help="Training sizes, e.g. 50um,100um,200um."),
+    test: Optional[str] = typer.Option(None, "--test",
+                                       help="Test sizes (default: every other size)."),
+    parameters: str = typer.Option("auto", "--parameters",
+                                   help="Model parameters: mean, ml or auto, as for `fit`."),
+    bootstrap: int = typer.Option(20, "--bootstrap", min=0,
+                                  help="Bootstrap resamples of the intervals, as for `fit`."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead."),
+    out: Optional[str] = typer.Option(None, "--out", help="Also write the JSON to this file."),
+) -> None:
+    """Fit on some sizes, predict the others: mean error, std ratio, quantiles and whether
+    the 95 % intervals contain the held-out values, per rate."""
+    import json
+    import warnings
+
+    import numpy as np
+
+    from ratescale.cli.fit import read_data
+    from ratescale.errors import InputError
+    from ratescale.paths import check_output_file, write_text_atomic
+    from ratescale.stats.fit_options import FitOptions
+    from ratescale.stats.holdout import held_out_check
+    from ratescale.units import parse_size_list
+
+    if parameters not in ("auto", "mean", "ml"):
+        raise InputError(f"--parameters {parameters!r}: allowed auto, mean, ml")
+    out_path = check_output_file(out, "--out") if out is not None else None
+    train_sizes = parse_size_list(train)
+    test_sizes = parse_size_list(test) if test is not None else None
+    table, _ = read_data(data)
+    # The fit's trial parameters overflow harmlessly on the way to the optimum (rejected
+    # points); a user reads the comparison, not those.
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        check = held_out_check(table, train_sizes, test_sizes,
+                               FitOptions(bootstrap=bootstrap, skip_incomplete=True),
+                               parameters=parameters, rng=np.random.default_rng(seed))
+    doc = check.to_dict()
+    if out_path is not None:
+        write_text_atomic(out_path, json.dumps(doc, indent=2) + "\n")
+    if as_json:
+        typer.echo(json.dumps(doc))
+        return
+    typer.echo(f"trained on {', '.join(f'{s * 1e6:g}' for s in check.train_sizes_m)} um "
+               f"({check.parameters} parameters), held out "
+               f"{', '.join(f'{s * 1e6:g}' for s in check.test_sizes_m)} um; MPa")
+    typer.echo(_table(check))
+    if out_path is not None:
+        typer.echo(f"written to {out_path}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's command to the application."""
+    app.command("holdout")(holdout_cmd)

@@ -1,0 +1,102 @@
+"""The held-out check: split by size, fit on one side, compare on the other (``ratescale
+holdout``). The numbers it reports are recomputed here from the cells' own fields; the bad
+requests are one line and exit 2."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ratescale.cli.main import main
+from ratescale.stats import example_model
+from ratescale.stats.holdout import HeldOutCell, _cell_statistics
+
+SIZES_UM = (50, 100, 200, 400)
+RATES = (1.0, 1e4)
+
+
+@pytest.fixture(scope="module")
+def table_csv(tmp_path_factory):
+    """40 strengths per cell drawn from the bundled model (inverse cdf of uniforms)."""
+    model = example_model()
+    rng = np.random.default_rng(3)
+    rows = ["size_um,rate_per_s,strength_MPa"]
+    for rate in RATES:
+        for size in SIZES_UM:
+            strength = model.strength(size=size * 1e-6, rate=rate)
+            for u in rng.uniform(0.02, 0.98, 40):
+                rows.append(f"{size},{rate:g},{strength.ppf(u) / 1e6:.6f}")
+    path = tmp_path_factory.mktemp("holdout") / "lab.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def _run(args, capsys):
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    return rc, out, err
+
+
+def test_cells_are_the_held_out_sizes_and_their_numbers_add_up(table_csv, capsys):
+    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", "--parameters",
+                         "mean", "--bootstrap", "0", "--json"], capsys)
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["test_sizes_m"] == [pytest.approx(400e-6)]
+    cells = doc["cells"]
+    assert sorted(c["rate_per_s"] for c in cells) == list(RATES)
+    for c in cells:
+        assert c["count"] == 40
+        # Definitions, recomputed from the cell's own fields (rounding only).
+        assert c["mean_error"] == pytest.approx(c["predicted_mean_pa"] / c["mean_pa"] - 1,
+                                                rel=1e-12)
+        assert c["mean_error_se"] == pytest.approx(
+            (c["predicted_mean_pa"] - c["mean_pa"]) / c["mean_se_pa"], rel=1e-12)
+        assert c["std_ratio"] == pytest.approx(c["predicted_std_pa"] / c["std_pa"], rel=1e-12)
+    summary = doc["summary"]
+    assert summary["cells"] == 2
+    assert abs(summary["worst_mean_error"]) == pytest.approx(
+        max(abs(c["mean_error"]) for c in cells), rel=1e-12)
+
+
+def test_cell_statistics_are_the_sample_moments_of_the_broken_specimens():
+    x = np.array([10.0, 12.0, 15.0, 11.0, 30.0])
+    censored = np.array([False, False, False, False, True])
+    n, mean, se, std, q = _cell_statistics(x, censored)
+    assert (n, mean) == (4, 12.0)
+    assert std == pytest.approx(math.sqrt(((10 - 12) ** 2 + 0 + 9 + 1) / 3), rel=1e-14)
+    assert se == pytest.approx(std / 2, rel=1e-14)
+    assert q[0.05] == pytest.approx(np.quantile([10, 11, 12, 15], 0.05), rel=1e-14)
+    assert _cell_statistics(np.array([1.0, 2.0]), np.array([False, True])) is None
+
+
+def test_coverage_and_half_width():
+    cell = HeldOutCell(rate_per_s=1.0, size_m=1e-3, count=30, mean_pa=100.0, mean_se_pa=1.0,
+                       std_pa=5.0, quantiles_pa={}, predicted_mean_pa=98.0,
+                       predicted_std_pa=6.0, predicted_quantiles_pa={},
+                       mean_interval_pa=(95.0, 101.0), std_interval_pa=(5.5, 7.0))
+    assert cell.mean_covered is True and cell.std_covered is False
+    assert cell.mean_half_width == pytest.approx(3.0 / 98.0)
+    assert cell.mean_error == pytest.approx(-0.02) and cell.mean_error_se == pytest.approx(-2)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--train", "50um,100um,200um,400um"], "needs at least one test size"),
+    (["--train", "50um,100um", "--test", "100um"], "both a training and a test size"),
+    (["--train", "50um"], "at 1/s the training data have 1 size"),
+    (["--train", "50um,70um"], "training size 70 um is not in the data"),
+    (["--train", "50um,100um", "--test", "3mm"], "test size 3000 um is not in the data"),
+    (["--train", "50um,100um", "--parameters", "best"], "--parameters 'best'"),
+])
+def test_bad_requests_are_one_line(table_csv, args, expected, capsys, tmp_path):
+    out_file = tmp_path / "h.json"
+    rc, out, err = _run(["holdout", table_csv, *args, "--bootstrap", "0", "--out", out_file],
+                        capsys)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ratescale: error: ") and expected in err, err
+    assert not out_file.exists()
