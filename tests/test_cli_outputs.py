@@ -54,26 +54,6 @@ def _commands(target: pathlib.Path) -> dict:
     }
 
 
-@pytest.mark.parametrize("command", list(_commands(pathlib.Path("x"))))
-def test_directory_output_given_a_file(command, tmp_path, capsys):
-    regular = tmp_path / "a-file"
-    regular.write_text("keep me")
-    before = _tree(tmp_path)
-    _assert_one_line(*_run(_commands(regular)[command], capsys), str(regular),
-                     "is a file, not a directory")
-    assert _tree(tmp_path) == before
-
-
-@pytest.mark.parametrize("command", list(_commands(pathlib.Path("x"))))
-def test_directory_output_under_a_file(command, tmp_path, capsys):
-    regular = tmp_path / "a-file"
-    regular.write_text("keep me")
-    before = _tree(tmp_path)
-    _assert_one_line(*_run(_commands(regular / "sub" / "dir")[command], capsys),
-                     "cannot be created", "is a file, not a directory")
-    assert _tree(tmp_path) == before
-
-
 EXAMPLES = pathlib.Path(__file__).parents[1] / "examples" / "measured_strengths"
 MODEL = pathlib.Path(__file__).parents[1] / "src" / "ratescale" / "data" / "aln_example_model.json"
 
@@ -91,23 +71,40 @@ def _file_commands(target: pathlib.Path) -> dict:
     }
 
 
-@pytest.mark.parametrize("command", list(_file_commands(pathlib.Path("x"))))
-def test_file_output_given_a_directory(command, tmp_path, capsys):
-    target = tmp_path / "a-dir"
-    target.mkdir()
-    before = _tree(tmp_path)
-    _assert_one_line(*_run(_file_commands(target)[command], capsys), str(target),
-                     "is a directory")
-    assert _tree(tmp_path) == before
+def _a_file(root: pathlib.Path) -> pathlib.Path:
+    path = root / "a-file"
+    path.write_text("keep me")
+    return path
 
 
-@pytest.mark.parametrize("command", list(_file_commands(pathlib.Path("x"))))
-def test_file_output_under_a_file(command, tmp_path, capsys):
-    regular = tmp_path / "a-file"
-    regular.write_text("keep me")
+def _a_directory(root: pathlib.Path) -> pathlib.Path:
+    path = root / "a-dir"
+    path.mkdir()
+    return path
+
+
+#: situation -> (the commands, what exists, the output path given, what the line says)
+SITUATIONS = {
+    "a file where a directory belongs": (_commands, _a_file, lambda p: p,
+                                         ("is a file, not a directory",)),
+    "a directory under a regular file": (_commands, _a_file, lambda p: p / "sub" / "dir",
+                                         ("cannot be created", "is a file, not a directory")),
+    "a directory where a file belongs": (_file_commands, _a_directory, lambda p: p,
+                                         ("is a directory",)),
+    "a file under a regular file": (_file_commands, _a_file, lambda p: p / "out.csv",
+                                    ("not a directory",)),
+}
+
+
+@pytest.mark.parametrize("situation, command", [
+    (situation, command) for situation, (table, *_) in SITUATIONS.items()
+    for command in table(pathlib.Path("x"))])
+def test_an_output_path_that_cannot_be_written(situation, command, tmp_path, capsys):
+    table, make, output_of, expected = SITUATIONS[situation]
+    existing = make(tmp_path)
     before = _tree(tmp_path)
-    _assert_one_line(*_run(_file_commands(regular / "out.csv")[command], capsys),
-                     str(regular), "not a directory")
+    _assert_one_line(*_run(table(output_of(existing))[command], capsys), str(existing),
+                     *expected)
     assert _tree(tmp_path) == before
 
 

@@ -1,7 +1,7 @@
 """Usage errors of every command: a usage line (or the help) on stderr, exit 2, no traceback.
 
 The commands are discovered from the application itself, so a new command or option is
-covered without editing this file; an explicit table adds the cases of the issue.
+covered without editing this file; an explicit table adds cases found by hand.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def _discovered_cases():
                                id=f"{name} {option.opts[0]} abc")
 
 
-ISSUE_CASES = [
+HAND_CASES = [
     (["campaign"], "Commands:"),
     (["mesh", "--size", "200um"], "Missing option '--out'"),
     (["simulate", "--bogus", "1"], "No such option: --bogus"),
@@ -120,9 +120,9 @@ def test_every_command_reports_usage_errors(args, expected, capsys):
     _assert_usage_error(*_run(args, capsys), expected)
 
 
-@pytest.mark.parametrize("args, expected", ISSUE_CASES, ids=lambda v: " ".join(v)
+@pytest.mark.parametrize("args, expected", HAND_CASES, ids=lambda v: " ".join(v)
                          if isinstance(v, list) else None)
-def test_issue_cases(args, expected, capsys):
+def test_cases_found_by_hand(args, expected, capsys):
     _assert_usage_error(*_run(args, capsys), expected)
 
 
@@ -157,7 +157,7 @@ def _entry_point() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "ratescale.cli.main"]
 
 
-@pytest.mark.parametrize("args, expected", ISSUE_CASES[:3], ids=lambda v: " ".join(v)
+@pytest.mark.parametrize("args, expected", HAND_CASES[:3], ids=lambda v: " ".join(v)
                          if isinstance(v, list) else None)
 def test_console_script(args, expected):
     done = subprocess.run(_entry_point() + args, capture_output=True, text=True, timeout=60)

@@ -47,7 +47,7 @@ one gets its place here::
               | runner | __init__
     report:   figures_meso figures_model figures_sim result_file vtk | figures midplane_maps
               | html
-    study:    claims figures markdown provenance statistics | measures model_verdicts
+    study:    claims figures markdown provenance statistics | heldout measures model_verdicts
               | data_files document verdicts | validation
     cli:      usage fit mesh predict simulate | campaign root holdout | demo | main
 """

@@ -23,6 +23,16 @@ def fake_spec(store, *, sizes=("50um", "100um"), rates=(1, 1e4), realizations=3,
     return spec_from_mapping(data, resolve_sections=False)
 
 
+def campaign_toml(name, *, root_seed, realizations, l_min=None, store="st") -> str:
+    """The text of a campaign file of one cell, 30 um at 1e4/s (``l_min`` only when given)."""
+    lines = ["[campaign]", f'name = "{name}"', f"root_seed = {root_seed}",
+             f"realizations = {realizations}", 'sizes = ["30um"]', "rates = [1e4]"]
+    if l_min is not None:
+        lines.append(f'l_min = "{l_min}"')
+    lines.append(f'store = "{store}"')
+    return "\n".join(lines) + "\n"
+
+
 def record_contents(store_path) -> dict:
     """{task_id: (summary without timings, {array name: array})} of every finished record."""
     out = {}

@@ -17,6 +17,8 @@ import time
 
 import pytest
 
+from campaign_helpers import campaign_toml
+
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or not os.path.isdir("/proc"),
                                 reason="finds the worker processes through /proc")
 
@@ -47,15 +49,7 @@ SLOW_MODULE = textwrap.dedent("""
         _worker_init(driver_pid)
 """)
 
-CAMPAIGN = textwrap.dedent("""
-    [campaign]
-    name = "orphans"
-    root_seed = 1
-    realizations = 4
-    sizes = ["30um"]
-    rates = [1e4]
-    store = "st"
-""")
+CAMPAIGN = campaign_toml("orphans", root_seed=1, realizations=4)
 
 
 def _stat(pid: int) -> tuple[int, str, int] | None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import fcntl
 import os
 import pathlib
-import textwrap
 
 import pytest
 
@@ -16,17 +15,10 @@ from ratescale.cli.main import main
 from ratescale.errors import ConvergenceError, InputError
 
 from campaign_fake import fake_task
+from campaign_helpers import campaign_toml
 
-CAMPAIGN = textwrap.dedent("""
-    [campaign]
-    name = "robust"
-    root_seed = 3
-    realizations = 2
-    sizes = ["30um"]
-    rates = [1e4]
-    l_min = "{l_min}"
-    store = "st"
-""")
+#: A campaign file with ``{l_min}`` to fill in.
+CAMPAIGN = campaign_toml("robust", root_seed=3, realizations=2, l_min="{l_min}")
 
 
 def run(args, capsys):

@@ -42,7 +42,7 @@ def test_elastic_energy_conserved_over_long_run(iteration):
     # How small r is depends on the iteration and the factor: to rounding with a double
     # factor, to the iteration tolerance with a single-precision factor (PARDISO's default) or
     # with PCG's inexact solves. So the test checks the identity, which holds for every
-    # back-end, precision and iteration, and the 0.1 % bound.
+    # back-end, precision and iteration, and the specified 0.1 % bound.
     residuals = [network.M @ s.a + s.f_int for s in states]
     residual_work = np.concatenate([[0.0], np.cumsum(
         [0.5 * (b.u - a.u) @ (ra + rb)

@@ -5,6 +5,7 @@ sizes and rates outside the calibrated range or below the static RVE."""
 import copy
 import json
 import pathlib
+import sys
 
 import pytest
 
@@ -12,6 +13,9 @@ from ratescale.cli.main import main
 from ratescale.errors import InputError
 from ratescale.stats import example_model
 from ratescale.stats.fe_export import MAX_POINTS, MAX_ROWS, fe_table
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from cli_checks import one_error_line, run_cli  # noqa: E402  (tests/cli_checks.py)
 
 EXAMPLE = pathlib.Path(__file__).parents[2] / "src/ratescale/data/aln_example_model.json"
 
@@ -27,21 +31,6 @@ def _fitted(tmp_path):
     return path
 
 
-def _run(args, capsys):
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    assert "Traceback" not in out.out + out.err
-    return rc, out.out, out.err
-
-
-def _one_error_line(rc, out, err, *fragments):
-    assert rc == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("ratescale: error: "), err
-    for f in fragments:
-        assert f in lines[0], lines[0]
-
-
 def _export(out, *extra, model=EXAMPLE, size="1mm", rates="1,1e4"):
     return ["export-fe", "--model", model, "--element-size", size, "--rates", rates,
             "--out", out, *extra]
@@ -54,14 +43,14 @@ def _export(out, *extra, model=EXAMPLE, size="1mm", rates="1,1e4"):
 def test_element_sizes_beyond_the_model_are_one_line_and_write_nothing(size, fragment,
                                                                        tmp_path, capsys):
     out = tmp_path / "new" / "table.csv"
-    rc, o, e = _run(_export(out, size=size), capsys)
-    _one_error_line(rc, o, e, fragment)
+    rc, o, e = run_cli(_export(out, size=size), capsys)
+    one_error_line(rc, o, e, fragment)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_a_tiny_element_is_one_rve_and_says_so(tmp_path, capsys):
     out = tmp_path / "table.csv"
-    rc, o, e = _run(_export(out, size="1e-200"), capsys)
+    rc, o, e = run_cli(_export(out, size="1e-200"), capsys)
     assert rc == 0, e
     notes = [line for line in o.splitlines() if line.startswith("note: ")]
     assert len(notes) == 1 and "below the static RVE size l0s = 25 um" in notes[0]
@@ -74,8 +63,8 @@ def test_a_tiny_element_is_one_rve_and_says_so(tmp_path, capsys):
 ])
 def test_points_are_capped(points, fragment, tmp_path, capsys):
     out = tmp_path / "table.csv"
-    rc, o, e = _run(_export(out, "--points", points), capsys)
-    _one_error_line(rc, o, e, fragment)
+    rc, o, e = run_cli(_export(out, "--points", points), capsys)
+    one_error_line(rc, o, e, fragment)
     assert not out.exists()
 
 
@@ -96,10 +85,10 @@ def test_the_help_states_the_caps_and_force(capsys):
 def test_an_existing_table_is_kept_without_force(tmp_path, capsys):
     out = tmp_path / "table.csv"
     out.write_text("mine\n")
-    rc, o, e = _run(_export(out), capsys)
-    _one_error_line(rc, o, e, "exists; give --force to overwrite it")
+    rc, o, e = run_cli(_export(out), capsys)
+    one_error_line(rc, o, e, "exists; give --force to overwrite it")
     assert out.read_text() == "mine\n"
-    rc, o, e = _run(_export(out, "--force"), capsys)
+    rc, o, e = run_cli(_export(out, "--force"), capsys)
     assert rc == 0, e
     assert out.read_text().startswith("# ratescale export-fe")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
@@ -110,14 +99,14 @@ def test_the_out_path_is_checked_before_the_work(tmp_path, capsys):
     for out, fragment in ((tmp_path, "is a directory"),
                           (tmp_path / "file" / "t.csv", "cannot be created")):
         # a model that does not exist: the path error comes first, before any loading
-        rc, o, e = _run(_export(out, model=tmp_path / "missing.json"), capsys)
-        _one_error_line(rc, o, e, "--out", fragment)
+        rc, o, e = run_cli(_export(out, model=tmp_path / "missing.json"), capsys)
+        one_error_line(rc, o, e, "--out", fragment)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
 def test_a_missing_directory_is_created_and_said(tmp_path, capsys):
     out = tmp_path / "a" / "b" / "table.csv"
-    rc, o, e = _run(_export(out), capsys)
+    rc, o, e = run_cli(_export(out), capsys)
     assert rc == 0, e
     assert out.exists() and f"(created the directory {str(out.parent)!r})" in o
 
@@ -125,7 +114,7 @@ def test_a_missing_directory_is_created_and_said(tmp_path, capsys):
 def test_element_and_rates_outside_the_calibration_get_a_note(tmp_path, capsys):
     model = _fitted(tmp_path)
     out = tmp_path / "table.csv"
-    rc, o, e = _run(_export(out, model=model, size="10mm", rates="1,1e6"), capsys)
+    rc, o, e = run_cli(_export(out, model=model, size="10mm", rates="1,1e6"), capsys)
     assert rc == 0, e
     notes = [line for line in o.splitlines() if line.startswith("note: ")]
     assert len(notes) == 1
@@ -139,7 +128,7 @@ def test_element_and_rates_outside_the_calibration_get_a_note(tmp_path, capsys):
 def test_inside_the_calibration_there_is_no_note(tmp_path, capsys):
     model = _fitted(tmp_path)
     out = tmp_path / "table.csv"
-    rc, o, e = _run(_export(out, model=model, size="200um", rates="1,1e4"), capsys)
+    rc, o, e = run_cli(_export(out, model=model, size="200um", rates="1,1e4"), capsys)
     assert rc == 0, e
     assert "note:" not in o and "# note:" not in out.read_text()
 
@@ -158,6 +147,6 @@ def test_a_model_that_cannot_represent_the_element_is_one_line(tmp_path, capsys)
     model = tmp_path / "m.json"
     model.write_text(json.dumps(doc))
     out = tmp_path / "table.csv"
-    rc, o, e = _run(_export(out, model=model, size="1", rates="1"), capsys)
-    _one_error_line(rc, o, e, "no finite element distribution at element size 1 m")
+    rc, o, e = run_cli(_export(out, model=model, size="1", rates="1"), capsys)
+    one_error_line(rc, o, e, "no finite element distribution at element size 1 m")
     assert not out.exists()

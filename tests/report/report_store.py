@@ -43,29 +43,41 @@ def _fields(c, size, rate, rng):
     return {"facet_centroid": c, "damage_at_peak": damage, "damage_final": damage}
 
 
-def build_store(path, sizes=("50um", "100um", "200um"), rates=(1.0, 1e4, 1e5),
-                realizations=8, seed=3, keep_fields="all",
-                write_records=True):
-    spec = spec_from_mapping({"campaign": {"name": "report-test", "root_seed": 1,
+def synthetic_store(path, name, sizes, rates, realizations, keep_fields):
+    """(spec, store): a new store at ``path`` for the campaign of these cells."""
+    spec = spec_from_mapping({"campaign": {"name": name, "root_seed": 1,
                                            "realizations": realizations, "sizes": list(sizes),
                                            "rates": list(rates), "store": str(path),
                                            "keep_fields": keep_fields}},
                              resolve_sections=False)
-    store = create_store(path, spec)
+    return spec, create_store(path, spec)
+
+
+def synthetic_outcome(t, spec, rng, sigma=None, host="test", code=None):
+    """The outcome of task ``t``: σ_N ``sigma`` (drawn from TRUTH with ``rng`` when None), its
+    curve, and its fields (drawn with ``rng``) when the task keeps them."""
+    if sigma is None:
+        sigma = float(TRUTH.strength(t.size_m, t.rate_per_s).sample(size=1, rng=rng)[0])
+    e_peak = sigma / E_MOD
+    strain = np.linspace(0, 2.0 * e_peak, 60)
+    stress = np.where(strain <= e_peak, E_MOD * strain,
+                      sigma * np.exp(-(strain - e_peak) / (0.3 * e_peak)))
+    curves = {"time_s": strain / t.rate_per_s, "strain": strain, "stress_pa": stress}
+    fields = (_fields(_centroids(t, spec, rng), t.size_m, t.rate_per_s, rng)
+              if t.keep_fields else None)
+    return TaskOutcome(task=t, ok=True,
+                       summary={"nominal_strength_pa": sigma, "strain_at_peak": e_peak},
+                       curves=curves, fields=fields, error=None, traceback=None, log="",
+                       wall_s=0.01, cpu_s=0.01, host=host, pid=1,
+                       started_utc="2026-12-12T00:00:00+00:00",
+                       code={} if code is None else code)
+
+
+def build_store(path, sizes=("50um", "100um", "200um"), rates=(1.0, 1e4, 1e5),
+                realizations=8, seed=3, keep_fields="all",
+                write_records=True):
+    spec, store = synthetic_store(path, "report-test", sizes, rates, realizations, keep_fields)
     rng = np.random.default_rng(seed)
     for t in make_tasks(spec) if write_records else []:
-        sigma = float(TRUTH.strength(t.size_m, t.rate_per_s).sample(size=1, rng=rng)[0])
-        e_peak = sigma / E_MOD
-        strain = np.linspace(0, 2.0 * e_peak, 60)
-        stress = np.where(strain <= e_peak, E_MOD * strain,
-                          sigma * np.exp(-(strain - e_peak) / (0.3 * e_peak)))
-        curves = {"time_s": strain / t.rate_per_s, "strain": strain, "stress_pa": stress}
-        fields = (_fields(_centroids(t, spec, rng), t.size_m, t.rate_per_s, rng)
-                  if t.keep_fields else None)
-        outcome = TaskOutcome(task=t, ok=True,
-                              summary={"nominal_strength_pa": sigma, "strain_at_peak": e_peak},
-                              curves=curves, fields=fields, error=None, traceback=None, log="",
-                              wall_s=0.01, cpu_s=0.01, host="test", pid=1,
-                              started_utc="2026-12-12T00:00:00+00:00")
-        store.write_outcome(outcome)
+        store.write_outcome(synthetic_outcome(t, spec, rng))
     return store

@@ -62,19 +62,10 @@ def test_validation_of_an_empty_store(tmp_path, capsys):
     assert text.count("**Verdict: not measurable yet**") == 10
 
 
-def test_code_changes_between_the_commits_of_a_store(tmp_path):
+def test_code_changes_between_the_commits_of_a_store(tmp_path, git):
     # Records of two commits are one simulation when the solver, specimen, field and seed
     # sources agree; a change in how records are written does not split them, one in the
     # solver does.
-    import subprocess
-
-    def git(*args):
-        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
-                              capture_output=True, text=True).stdout.strip()
-
-    git("init", "-q")
-    git("config", "user.email", "t@t")
-    git("config", "user.name", "t")
     solver = tmp_path / "src/ratescale/discrete/newmark.py"
     writer = tmp_path / "src/ratescale/campaign/tasks.py"
     for path in (solver, writer):
@@ -112,18 +103,9 @@ def test_code_changes_between_the_commits_of_a_store(tmp_path):
     assert "unchecked" in code_changes([commits[0], "0" * 12], tmp_path)
 
 
-def test_the_localisation_scalars_are_record_writing_not_simulation(tmp_path):
+def test_the_localisation_scalars_are_record_writing_not_simulation(tmp_path, git):
     """discrete/localisation.py (report/localisation.py before it moved) computes a record's
     localisation scalars: a change there, or the move, splits no simulation."""
-    import subprocess
-
-    def git(*args):
-        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
-                              capture_output=True, text=True).stdout.strip()
-
-    git("init", "-q")
-    git("config", "user.email", "t@t")
-    git("config", "user.name", "t")
     old = tmp_path / "src/ratescale/report/localisation.py"
     new = tmp_path / "src/ratescale/discrete/localisation.py"
     old.parent.mkdir(parents=True)

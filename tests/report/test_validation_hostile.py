@@ -24,9 +24,7 @@ import pytest
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import report_store  # noqa: E402
 
-from ratescale.campaign.spec import spec_from_mapping  # noqa: E402
-from ratescale.campaign.store import create_store  # noqa: E402
-from ratescale.campaign.tasks import TaskOutcome, make_tasks  # noqa: E402
+from ratescale.campaign.tasks import make_tasks  # noqa: E402
 from ratescale.cli.main import main  # noqa: E402
 from ratescale.study.provenance import REPOSITORY, code_changes, valid_commit  # noqa: E402
 
@@ -37,28 +35,12 @@ def build(path, sizes=("50um", "100um"), rates=(1.0,), realizations=2, commits=N
           strength=None, keep_fields="none", host="test"):
     """A small store of synthetic records (report_store's curves); ``commits(k)`` gives the
     ``commit`` field of the k-th task's record, ``strength(task)`` its σ_N."""
-    spec = spec_from_mapping({"campaign": {"name": "hostile", "root_seed": 1,
-                                           "realizations": realizations, "sizes": list(sizes),
-                                           "rates": list(rates), "store": str(path),
-                                           "keep_fields": keep_fields}},
-                             resolve_sections=False)
-    store = create_store(path, spec)
+    spec, store = report_store.synthetic_store(path, "hostile", sizes, rates, realizations,
+                                               keep_fields)
     rng = np.random.default_rng(3)
     for k, t in enumerate(make_tasks(spec)):
-        sigma = (strength(t) if strength is not None else
-                 float(report_store.TRUTH.strength(t.size_m, t.rate_per_s)
-                       .sample(size=1, rng=rng)[0]))
-        e_peak = sigma / report_store.E_MOD
-        strain = np.linspace(0, 2.0 * e_peak, 60)
-        stress = np.where(strain <= e_peak, report_store.E_MOD * strain,
-                          sigma * np.exp(-(strain - e_peak) / (0.3 * e_peak)))
-        fields = (report_store._fields(report_store._centroids(t, spec, rng), t.size_m,
-                                       t.rate_per_s, rng) if t.keep_fields else None)
-        store.write_outcome(TaskOutcome(
-            task=t, ok=True, summary={"nominal_strength_pa": sigma, "strain_at_peak": e_peak},
-            curves={"time_s": strain / t.rate_per_s, "strain": strain, "stress_pa": stress},
-            fields=fields, error=None, traceback=None, log="", wall_s=0.01, cpu_s=0.01,
-            host=host, pid=1, started_utc="2026-12-12T00:00:00+00:00",
+        store.write_outcome(report_store.synthetic_outcome(
+            t, spec, rng, sigma=strength(t) if strength is not None else None, host=host,
             code={"commit": commits(k) if commits else None, "cpu_model": "test"}))
     store.write_tables()
     return store
@@ -118,14 +100,7 @@ def test_code_changes_never_gives_git_a_field_that_is_not_a_commit(tmp_path, git
     assert not (tmp_path / "victim").exists()
 
 
-def test_revisions_follow_end_of_options(tmp_path, git_calls):
-    def git(*args):
-        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True,
-                              capture_output=True, text=True).stdout.strip()
-
-    git("init", "-q")
-    git("config", "user.email", "t@t")
-    git("config", "user.name", "t")
+def test_revisions_follow_end_of_options(tmp_path, git, git_calls):
     solver = tmp_path / "src/ratescale/discrete/newmark.py"
     solver.parent.mkdir(parents=True)
     commits = []

@@ -8,14 +8,14 @@ import pytest
 
 from ratescale.cli.main import main
 from ratescale.stats import example_model, example_model_path, load_model
-from stats_docs import ISSUE_DOC  # the issue-2 example model (shared)
+from stats_docs import FORMAT_EXAMPLE_DOC  # the model-format example (shared)
 
 
 
 @pytest.fixture
 def model_file(tmp_path):
     path = tmp_path / "model.json"
-    path.write_text(json.dumps(ISSUE_DOC))
+    path.write_text(json.dumps(FORMAT_EXAMPLE_DOC))
     return path
 
 
@@ -86,7 +86,7 @@ def _write(tmp_path, doc):
 
 
 def _changed(section, key, value):
-    doc = copy.deepcopy(ISSUE_DOC)
+    doc = copy.deepcopy(FORMAT_EXAMPLE_DOC)
     doc[section][key] = value
     return doc
 

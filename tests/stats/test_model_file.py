@@ -19,14 +19,14 @@ from ratescale.stats import (
     save_model,
 )
 from ratescale.stats.model_file import load_document
-from stats_docs import ISSUE_DOC  # the issue-2 example model (shared)
+from stats_docs import FORMAT_EXAMPLE_DOC  # the model-format example (shared)
 
 pytestmark = pytest.mark.filterwarnings("error")
 
 
 
 def test_issue_example_document_loads_and_round_trips(tmp_path):
-    model = model_from_dict(ISSUE_DOC)
+    model = model_from_dict(FORMAT_EXAMPLE_DOC)
     assert model.static_rve == StaticRVE(l0=2e-5, m=30, p_gr=5e-4, mu=1.3e8, delta=2.6e7)
     path = save_model(model, tmp_path / "m.json", note="test")
     again = load_model(path)
@@ -37,7 +37,7 @@ def test_issue_example_document_loads_and_round_trips(tmp_path):
 
 
 def test_options_default_and_continuous_switch():
-    doc = copy.deepcopy(ISSUE_DOC)
+    doc = copy.deepcopy(FORMAT_EXAMPLE_DOC)
     del doc["options"]
     assert model_from_dict(doc).bundle_count == "ceil"
     doc["options"] = {"bundle_count": "continuous", "tail": "weibull"}
@@ -59,7 +59,7 @@ def test_example_model_is_illustrative_and_plausible():
 
 
 def _broken(path_keys, value):
-    doc = copy.deepcopy(ISSUE_DOC)
+    doc = copy.deepcopy(FORMAT_EXAMPLE_DOC)
     target = doc
     for k in path_keys[:-1]:
         target = target[k]
@@ -99,7 +99,7 @@ def test_file_level_errors(tmp_path):
     with pytest.raises(ModelFileError, match="is not valid JSON"):
         load_model(bad)
     nan = tmp_path / "nan.json"
-    nan.write_text(json.dumps(ISSUE_DOC).replace("30", "NaN", 1))
+    nan.write_text(json.dumps(FORMAT_EXAMPLE_DOC).replace("30", "NaN", 1))
     with pytest.raises(ModelFileError, match="NaN is not a finite number"):
         load_model(nan)
     arr = tmp_path / "list.json"
@@ -111,5 +111,5 @@ def test_file_level_errors(tmp_path):
 def test_model_in_code_equals_model_from_file():
     model = RateDependentWeakestLink(
         static_rve=StaticRVE(l0=2e-5, m=30, p_gr=5e-4, mu=1.3e8, delta=2.6e7),
-        rate_functions=RateFunctions(**ISSUE_DOC["rate_functions"]))
-    assert model_to_dict(model) == model_to_dict(model_from_dict(ISSUE_DOC))
+        rate_functions=RateFunctions(**FORMAT_EXAMPLE_DOC["rate_functions"]))
+    assert model_to_dict(model) == model_to_dict(model_from_dict(FORMAT_EXAMPLE_DOC))

@@ -7,6 +7,7 @@ import itertools
 import json
 import math
 import pathlib
+import sys
 
 import numpy as np
 import pytest
@@ -23,23 +24,10 @@ from ratescale.stats.model_file import (
     range_ratio,
     save_model,
 )
-from stats_docs import ISSUE_DOC
+from stats_docs import FORMAT_EXAMPLE_DOC
 
-
-def _run(args, capsys):
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    assert "Traceback" not in out.out + out.err
-    return rc, out.out, out.err
-
-
-def _one_error_line(rc, out, err, *fragments):
-    assert rc == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("ratescale: error: "), err
-    for f in fragments:
-        assert f in lines[0], lines[0]
-    return lines[0]
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from cli_checks import one_error_line, run_cli  # noqa: E402  (tests/cli_checks.py)
 
 
 def _finite_json(text):
@@ -65,13 +53,13 @@ def _write(tmp_path, doc, name="model.json"):
 
 
 def _changed(section, key, value):
-    doc = copy.deepcopy(ISSUE_DOC)
+    doc = copy.deepcopy(FORMAT_EXAMPLE_DOC)
     doc[section][key] = value
     return doc
 
 
 # A mean-fit model as ratescale fit writes it: the fit record names the tested sizes and rates.
-FITTED = {**copy.deepcopy(ISSUE_DOC),
+FITTED = {**copy.deepcopy(FORMAT_EXAMPLE_DOC),
           "fit": {"data": {"specimens": 100, "censored": 0,
                            "sizes_m": [5e-5, 1e-4, 2e-4, 4e-4, 8e-4],
                            "rates_per_s": [1.0, 1e4, 1e5]}}}
@@ -83,7 +71,7 @@ FITTED = {**copy.deepcopy(ISSUE_DOC),
     ("1e140", "1"), ("1e140", "1e5"), ("1e-300", "1e300"),
 ])
 def test_extreme_but_representable_points_give_finite_numbers(size, rate, capsys):
-    rc, out, err = _run(["predict", "--size", size, "--rate", rate, "--json"], capsys)
+    rc, out, err = run_cli(["predict", "--size", size, "--rate", rate, "--json"], capsys)
     assert rc == 0, err
     doc = _finite_json(out)
     assert doc["mean_pa"] > 0 and doc["std_pa"] >= 0 and math.isfinite(doc["cov"])
@@ -100,12 +88,12 @@ def test_extreme_but_representable_points_give_finite_numbers(size, rate, capsys
 ])
 def test_sizes_and_rates_beyond_the_model_are_one_line(size, rate, fragment, capsys):
     for extra in ([], ["--json"]):
-        rc, out, err = _run(["predict", "--size", size, "--rate", rate, *extra], capsys)
-        _one_error_line(rc, out, err, fragment)
+        rc, out, err = run_cli(["predict", "--size", size, "--rate", rate, *extra], capsys)
+        one_error_line(rc, out, err, fragment)
 
 
 def test_the_text_output_of_an_extreme_point_has_no_nan(capsys):
-    rc, out, _ = _run(["predict", "--size", "1e-300", "--rate", "1e300"], capsys)
+    rc, out, _ = run_cli(["predict", "--size", "1e-300", "--rate", "1e300"], capsys)
     assert rc == 0
     words = out.lower().replace("(", " ").replace(")", " ").split()
     assert "nan" not in words and "inf" not in words
@@ -116,15 +104,15 @@ def test_a_mean_that_underflows_is_an_error_not_a_nan_cov(tmp_path, capsys):
     CoV would be 0/0."""
     model = _write(tmp_path, _changed("static_rve", "m", 0.01))
     for args in (["--size", "1", "--rate", "1"], ["--sizes", "100um,1", "--rates", "1"]):
-        rc, out, err = _run(["predict", "--model", model, *args], capsys)
-        _one_error_line(rc, out, err, "D = 1 m", "the mean underflows to 0", "m = 0.0")
+        rc, out, err = run_cli(["predict", "--model", model, *args], capsys)
+        one_error_line(rc, out, err, "D = 1 m", "the mean underflows to 0", "m = 0.0")
 
 
 def test_curves_across_the_double_range_stop_at_the_first_unrepresentable_size(capsys):
-    rc, out, err = _run(["predict", "--sizes", "1e-300:1e300:5", "--rates", "1,1e300",
+    rc, out, err = run_cli(["predict", "--sizes", "1e-300:1e300:5", "--rates", "1,1e300",
                          "--json"], capsys)
-    _one_error_line(rc, out, err, "exceeds the largest double")
-    rc, out, err = _run(["predict", "--sizes", "1e-300:1e100:5", "--rates", "1e-300,1,1e300",
+    one_error_line(rc, out, err, "exceeds the largest double")
+    rc, out, err = run_cli(["predict", "--sizes", "1e-300:1e100:5", "--rates", "1e-300,1,1e300",
                          "--json"], capsys)
     assert rc == 0, err
     doc = _finite_json(out)
@@ -141,18 +129,18 @@ def test_curves_across_the_double_range_stop_at_the_first_unrepresentable_size(c
     ("x", "is not a number"),
 ])
 def test_bad_probabilities_are_one_line(pf, fragment, capsys):
-    rc, out, err = _run(["predict", "--size", "100um", "--rate", "1", "--pf", pf], capsys)
-    _one_error_line(rc, out, err, "--pf", fragment)
+    rc, out, err = run_cli(["predict", "--size", "100um", "--rate", "1", "--pf", pf], capsys)
+    one_error_line(rc, out, err, "--pf", fragment)
 
 
 def test_an_empty_pf_among_good_ones_is_still_an_error(capsys):
-    rc, out, err = _run(["predict", "--size", "100um", "--rate", "1", "--pf", "1e-3",
+    rc, out, err = run_cli(["predict", "--size", "100um", "--rate", "1", "--pf", "1e-3",
                          "--pf", ""], capsys)
-    _one_error_line(rc, out, err, "names no probability")
+    one_error_line(rc, out, err, "names no probability")
 
 
 def test_the_smallest_normal_probability_works(capsys):
-    rc, out, err = _run(["predict", "--size", "100um", "--rate", "1", "--pf", "2.3e-308",
+    rc, out, err = run_cli(["predict", "--size", "100um", "--rate", "1", "--pf", "2.3e-308",
                          "--pf", "0.9999999999999999", "--json"], capsys)
     assert rc == 0, err
     q = _finite_json(out)["quantiles"]
@@ -173,8 +161,8 @@ def test_the_smallest_normal_probability_works(capsys):
      "at most 10000 allowed"),
 ])
 def test_list_and_grid_limits_are_one_line(args, fragment, capsys):
-    rc, out, err = _run(["predict", *args], capsys)
-    _one_error_line(rc, out, err, fragment)
+    rc, out, err = run_cli(["predict", *args], capsys)
+    one_error_line(rc, out, err, fragment)
 
 
 def test_the_help_states_the_limits(capsys):
@@ -208,8 +196,8 @@ def test_extreme_parameters_are_refused_when_the_model_is_loaded(section, key, v
     model = _write(tmp_path, _changed(section, key, value))
     with pytest.raises(ModelFileError, match="model file"):
         load_document(model)
-    rc, out, err = _run(["predict", "--model", model, "--size", "100um", "--rate", "1"], capsys)
-    line = _one_error_line(rc, out, err, fragment)
+    rc, out, err = run_cli(["predict", "--model", model, "--size", "100um", "--rate", "1"], capsys)
+    line = one_error_line(rc, out, err, fragment)
     assert len(line) < 400  # a long value is cut, not echoed whole
 
 
@@ -232,12 +220,12 @@ def test_every_corner_of_the_allowed_ranges_gives_numbers_or_one_line(corner, tm
                               "p": [1, 1], "q": [1, 1]}}
     model = _write(tmp_path, doc)
     for size, rate in (("1e-6", "10"), ("1", "1"), ("1e100", "10")):
-        rc, out, err = _run(["predict", "--model", model, "--size", size, "--rate", rate,
+        rc, out, err = run_cli(["predict", "--model", model, "--size", size, "--rate", rate,
                              "--json"], capsys)
         if rc == 0:
             _finite_json(out)
         else:
-            _one_error_line(rc, out, err)
+            one_error_line(rc, out, err)
 
 
 GARBAGE = {
@@ -252,32 +240,32 @@ GARBAGE = {
     "a string": '"ratescale-model/1"',
     "format only": '{"format": "ratescale-model/1"}',
     "wrong format": '{"format": 1}',
-    "NaN": json.dumps(ISSUE_DOC).replace('"mu": 130000000.0', '"mu": NaN'),
-    "Infinity": json.dumps(ISSUE_DOC).replace('"mu": 130000000.0', '"mu": Infinity'),
-    "1e400": json.dumps(ISSUE_DOC).replace('"mu": 130000000.0', '"mu": 1e400'),
-    "a huge integer": json.dumps(ISSUE_DOC).replace('"mu": 130000000.0', '"mu": ' + "9" * 500),
-    "too many digits": json.dumps(ISSUE_DOC).replace('"mu": 130000000.0', '"mu": ' + "9" * 5000),
-    "section a list": json.dumps({**ISSUE_DOC, "static_rve": [1, 2]}),
-    "missing key": json.dumps({**ISSUE_DOC, "static_rve": {"l0": 2e-5}}),
-    "unknown key": json.dumps({**ISSUE_DOC, "options": {"tails": "power"}}),
-    "option a list": json.dumps({**ISSUE_DOC, "options": {"tail": []}}),
+    "NaN": json.dumps(FORMAT_EXAMPLE_DOC).replace('"mu": 130000000.0', '"mu": NaN'),
+    "Infinity": json.dumps(FORMAT_EXAMPLE_DOC).replace('"mu": 130000000.0', '"mu": Infinity'),
+    "1e400": json.dumps(FORMAT_EXAMPLE_DOC).replace('"mu": 130000000.0', '"mu": 1e400'),
+    "a huge integer": json.dumps(FORMAT_EXAMPLE_DOC).replace('"mu": 130000000.0', '"mu": ' + "9" * 500),
+    "too many digits": json.dumps(FORMAT_EXAMPLE_DOC).replace('"mu": 130000000.0', '"mu": ' + "9" * 5000),
+    "section a list": json.dumps({**FORMAT_EXAMPLE_DOC, "static_rve": [1, 2]}),
+    "missing key": json.dumps({**FORMAT_EXAMPLE_DOC, "static_rve": {"l0": 2e-5}}),
+    "unknown key": json.dumps({**FORMAT_EXAMPLE_DOC, "options": {"tails": "power"}}),
+    "option a list": json.dumps({**FORMAT_EXAMPLE_DOC, "options": {"tail": []}}),
     "ragged": json.dumps(_changed("rate_functions", "f", [1, 2])),
     "nested numbers": json.dumps(_changed("rate_functions", "f", [[1], [2], [3]])),
-    "bad fit record": json.dumps({**ISSUE_DOC, "fit": {"data": {"sizes_m": [0, -1]}}}),
-    "bad fit record type": json.dumps({**ISSUE_DOC, "fit": {"data": {"sizes_m": "all"}}}),
-    "bad uncertainty count": json.dumps({**ISSUE_DOC, "uncertainty": {"rate": [1], "count":
+    "bad fit record": json.dumps({**FORMAT_EXAMPLE_DOC, "fit": {"data": {"sizes_m": [0, -1]}}}),
+    "bad fit record type": json.dumps({**FORMAT_EXAMPLE_DOC, "fit": {"data": {"sizes_m": "all"}}}),
+    "bad uncertainty count": json.dumps({**FORMAT_EXAMPLE_DOC, "uncertainty": {"rate": [1], "count":
                                                                        "x"}}),
-    "uncertainty a list": json.dumps({**ISSUE_DOC, "uncertainty": [1]}),
+    "uncertainty a list": json.dumps({**FORMAT_EXAMPLE_DOC, "uncertainty": [1]}),
 }
 
 
 @pytest.mark.parametrize("name", list(GARBAGE))
 def test_malformed_model_files_are_one_line(name, tmp_path, capsys):
-    assert ISSUE_DOC["static_rve"]["mu"] == 1.3e8  # the replacements above rely on it
+    assert FORMAT_EXAMPLE_DOC["static_rve"]["mu"] == 1.3e8  # the replacements above rely on it
     model = _write(tmp_path, GARBAGE[name])
-    rc, out, err = _run(["predict", "--model", model, "--size", "100um", "--rate", "1e4"],
+    rc, out, err = run_cli(["predict", "--model", model, "--size", "100um", "--rate", "1e4"],
                         capsys)
-    line = _one_error_line(rc, out, err, str(model))
+    line = one_error_line(rc, out, err, str(model))
     assert len(line) < 600
 
 
@@ -334,11 +322,11 @@ def test_range_ratio():
 
 
 def test_calibrated_range_from_the_fit_or_the_uncertainty_record():
-    assert calibrated_range(ISSUE_DOC) is None
-    assert calibrated_range({**ISSUE_DOC, "fit": "by hand"}) is None
+    assert calibrated_range(FORMAT_EXAMPLE_DOC) is None
+    assert calibrated_range({**FORMAT_EXAMPLE_DOC, "fit": "by hand"}) is None
     cal = calibrated_range(FITTED)
     assert cal.sizes == (5e-5, 8e-4) and cal.rates == (1.0, 1e5) and cal.record == "fit.data"
-    unc = {**ISSUE_DOC, "uncertainty": {"data": {"sizes_m": [1e-4, 2e-4],
+    unc = {**FORMAT_EXAMPLE_DOC, "uncertainty": {"data": {"sizes_m": [1e-4, 2e-4],
                                                  "rates_per_s": [1, 10]}}}
     assert calibrated_range(unc).record == "uncertainty.data"
     assert extrapolation(cal, [1e-4], [1e4]) is None
@@ -347,7 +335,7 @@ def test_calibrated_range_from_the_fit_or_the_uncertainty_record():
 
 def test_a_point_outside_the_calibrated_range_says_so_and_by_how_much(tmp_path, capsys):
     model = _write(tmp_path, FITTED)
-    rc, out, err = _run(["predict", "--model", model, "--size", "10mm", "--rate", "1e6"],
+    rc, out, err = run_cli(["predict", "--model", model, "--size", "10mm", "--rate", "1e6"],
                         capsys)
     assert rc == 0, err
     notes = [line for line in out.splitlines() if line.startswith("note: ")]
@@ -356,7 +344,7 @@ def test_a_point_outside_the_calibrated_range_says_so_and_by_how_much(tmp_path, 
         in notes[0]
     assert "the rate 1e+06/s lies outside the calibrated rates 1-100000/s (10 times the " \
            "largest)" in notes[0]
-    rc, out, _ = _run(["predict", "--model", model, "--size", "10mm", "--rate", "1e6",
+    rc, out, _ = run_cli(["predict", "--model", model, "--size", "10mm", "--rate", "1e6",
                        "--json"], capsys)
     doc = _finite_json(out)
     ext = doc["extrapolation"]
@@ -373,7 +361,7 @@ def test_a_point_outside_the_calibrated_range_says_so_and_by_how_much(tmp_path, 
 
 def test_below_the_smallest_size_is_a_fraction(tmp_path, capsys):
     model = _write(tmp_path, FITTED)
-    rc, out, _ = _run(["predict", "--model", model, "--size", "1um", "--rate", "1e4",
+    rc, out, _ = run_cli(["predict", "--model", model, "--size", "1um", "--rate", "1e4",
                        "--json"], capsys)
     ext = _finite_json(out)["extrapolation"]
     assert ext["size_ratio"] == pytest.approx(0.02) and ext["rate_ratio"] == 1.0
@@ -382,44 +370,44 @@ def test_below_the_smallest_size_is_a_fraction(tmp_path, capsys):
 
 def test_inside_the_calibrated_range_there_is_no_note(tmp_path, capsys):
     model = _write(tmp_path, FITTED)
-    rc, out, _ = _run(["predict", "--model", model, "--size", "100um", "--rate", "1e4"], capsys)
+    rc, out, _ = run_cli(["predict", "--model", model, "--size", "100um", "--rate", "1e4"], capsys)
     assert rc == 0 and "note: " not in out
-    rc, out, _ = _run(["predict", "--model", model, "--size", "100um", "--rate", "1e4",
+    rc, out, _ = run_cli(["predict", "--model", model, "--size", "100um", "--rate", "1e4",
                        "--json"], capsys)
     doc = _finite_json(out)
     assert doc["extrapolation"] is None and doc["calibrated_range"]["record"] == "fit.data"
 
 
 def test_a_model_without_a_record_has_a_null_range(capsys):
-    rc, out, _ = _run(["predict", "--size", "1", "--rate", "1e9", "--json"], capsys)
+    rc, out, _ = run_cli(["predict", "--size", "1", "--rate", "1e9", "--json"], capsys)
     doc = _finite_json(out)
     assert doc["calibrated_range"] is None and doc["extrapolation"] is None
 
 
 def test_curves_outside_the_calibrated_range_say_so(tmp_path, capsys):
     model = _write(tmp_path, FITTED)
-    rc, out, _ = _run(["predict", "--model", model, "--sizes", "10um,100um,10mm",
+    rc, out, _ = run_cli(["predict", "--model", model, "--sizes", "10um,100um,10mm",
                        "--rates", "1,1e6"], capsys)
     assert rc == 0
     lines = out.strip().splitlines()
     assert len(lines) == 3 + 3 + 1 and lines[-1].startswith("note: 2 of 3 sizes lie outside")
     assert "(1/5 of the smallest to 12.5 times the largest)" in lines[-1]
     assert "1 of 2 rates lies outside the calibrated rates 1-100000/s (10 times" in lines[-1]
-    rc, out, _ = _run(["predict", "--model", model, "--sizes", "10um,100um,10mm",
+    rc, out, _ = run_cli(["predict", "--model", model, "--sizes", "10um,100um,10mm",
                        "--rates", "1,1e6", "--json"], capsys)
     doc = _finite_json(out)
     assert doc["extrapolation"]["size_ratio"] == pytest.approx([0.2, 1.0, 12.5])
     assert doc["extrapolation"]["rate_ratio"] == pytest.approx([1.0, 10.0])
     assert [c["rate_per_s"] for c in doc["curves"]] == [1.0, 1e6]
     assert set(doc["curves"][0]) == {"rate_per_s", "mean_pa", "std_pa", "quantiles"}
-    rc, out, _ = _run(["predict", "--model", model, "--sizes", "100um,200um",
+    rc, out, _ = run_cli(["predict", "--model", model, "--sizes", "100um,200um",
                        "--rates", "1,1e4", "--json"], capsys)
     assert _finite_json(out)["extrapolation"] is None
 
 
 def test_a_failed_run_prints_only_its_error_even_with_the_default_model(capsys):
     """The 'no --model' note and the rate warnings are held until the run succeeds."""
-    rc, out, err = _run(["predict", "--size", "1e300", "--rate", "1e9"], capsys)
-    _one_error_line(rc, out, err, "exceeds the largest double")
-    rc, out, err = _run(["predict", "--size", "1mm", "--rate", "1e9"], capsys)
+    rc, out, err = run_cli(["predict", "--size", "1e300", "--rate", "1e9"], capsys)
+    one_error_line(rc, out, err, "exceeds the largest double")
+    rc, out, err = run_cli(["predict", "--size", "1mm", "--rate", "1e9"], capsys)
     assert rc == 0 and "ILLUSTRATIVE" in err and "outside the rate table" in err

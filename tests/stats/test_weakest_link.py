@@ -176,7 +176,7 @@ def _quad_moments(s):
 def test_mean_std_match_adaptive_quadrature(model, size, rate):
     s = model.strength(size=size, rate=rate)
     mean, std = _quad_moments(s)
-    assert s.mean() == pytest.approx(mean, rel=1e-9)  # issue: ≤ 1e-6
+    assert s.mean() == pytest.approx(mean, rel=1e-9)  # the required accuracy: ≤ 1e-6
     assert s.std() == pytest.approx(std, rel=1e-8)
 
 

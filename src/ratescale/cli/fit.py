@@ -213,6 +213,10 @@ def register(app: typer.Typer) -> None:
             None, "--data", help="Directory of the reference data files (cells.csv, "
                                  "mean_curves.csv, model.json, fit report, claims.json, "
                                  "manifest.json); default: the store's parent."),
+        beyond: Optional[str] = typer.Option(
+            "validation/beyond/store", "--beyond",
+            help="Store of sizes beyond the grid (compared with the model calibrated on the "
+                 "grid in the out-of-sample section); skipped where it does not exist."),
     ) -> None:
         """The paper's claims measured on a campaign store: document, figures, reference data.
 
@@ -231,10 +235,11 @@ def register(app: typer.Typer) -> None:
         if data is not None:
             check_output_dir(data, "--data")
         start = time.perf_counter()
+        beyond_store = beyond if beyond and pathlib.Path(beyond).is_dir() else None
         out = write_validation(
             store, document, figures, data,
             progress=lambda m: typer.echo(f"[{time.perf_counter() - start:5.1f} s] {m}",
-                                          err=True))
+                                          err=True), beyond=beyond_store)
         state = out.completeness
         if state["missing"] or state["thin"]:
             bar = min(30, state["expected"])

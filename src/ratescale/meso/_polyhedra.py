@@ -57,6 +57,22 @@ def sort_by_angle(offsets: np.ndarray, vids: np.ndarray, normals: np.ndarray,
 
 
 @numba.njit(cache=True)
+def _vertex_mean(vids, V, s, e):
+    """Mean of the vertices ``vids[s:e]`` as a running sum over them, then one division per
+    coordinate (by 1 for an empty polygon, whose mean is then 0)."""
+    m0 = 0.0
+    m1 = 0.0
+    m2 = 0.0
+    for q in range(s, e):
+        v = vids[q]
+        m0 += V[v, 0]
+        m1 += V[v, 1]
+        m2 += V[v, 2]
+    cnt = float(max(e - s, 1))
+    return m0 / cnt, m1 / cnt, m2 / cnt
+
+
+@numba.njit(cache=True)
 def _sort_by_angle(offsets, vids, V, u, w):
     # The arithmetic is that of the numpy formulation this replaced, operation for operation
     # (the vertex mean as a running sum, dot products summed as ((0 + x0) + x2) + x1 like
@@ -67,18 +83,7 @@ def _sort_by_angle(offsets, vids, V, u, w):
         s, e = offsets[p], offsets[p + 1]
         if e <= s:
             continue
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        for q in range(s, e):
-            v = vids[q]
-            m0 += V[v, 0]
-            m1 += V[v, 1]
-            m2 += V[v, 2]
-        cnt = float(e - s)
-        m0 /= cnt
-        m1 /= cnt
-        m2 /= cnt
+        m0, m1, m2 = _vertex_mean(vids, V, s, e)
         ang = np.empty(e - s)
         for q in range(s, e):
             v = vids[q]
@@ -119,18 +124,7 @@ def _polygon_properties(offsets, vids, V, normals):
     centroid = np.zeros((nf, 3))
     for p in range(nf):
         s, e = offsets[p], offsets[p + 1]
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        for q in range(s, e):
-            v = vids[q]
-            m0 += V[v, 0]
-            m1 += V[v, 1]
-            m2 += V[v, 2]
-        cnt = float(max(e - s, 1))
-        m0 /= cnt
-        m1 /= cnt
-        m2 /= cnt
+        m0, m1, m2 = _vertex_mean(vids, V, s, e)
         A = 0.0
         c0 = 0.0
         c1 = 0.0

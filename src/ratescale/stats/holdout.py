@@ -195,15 +195,30 @@ def held_out_check(table, train_sizes, test_sizes=None, options=None, parameters
     draws where the maximum-likelihood fit ran. A test cell with fewer than two broken
     specimens is left out.
     """
+    return held_out_checks(table, train_sizes, test_sizes, options, (parameters,), rng,
+                           progress)[0]
+
+
+def held_out_checks(table, train_sizes, test_sizes=None, options=None,
+                    parameters=("mean", "ml"), rng: np.random.Generator | None = None,
+                    progress=None) -> list[HeldOutCheck]:
+    """:func:`held_out_check` for several parameter sources of one fit (it runs once)."""
     from ratescale.stats.calibrate import fit_table
     from ratescale.stats.fit_options import FitOptions
-    from ratescale.stats.model_file import model_from_dict
-    from ratescale.stats.uncertainty import draws_of, prediction_intervals
 
     train, test, train_sizes, test_sizes = split_by_size(table, train_sizes, test_sizes)
     options = FitOptions() if options is None else options
     rng = np.random.default_rng(0) if rng is None else rng
     result = fit_table(train, options, rng=rng, progress=progress)
+    return [compare(result, test, source, train_sizes, test_sizes) for source in parameters]
+
+
+def compare(result, test, parameters: str, train_sizes=(), test_sizes=()) -> HeldOutCheck:
+    """The cells of the table ``test`` against the model of the fit ``result``
+    (:class:`~ratescale.stats.fit_result.FitResult`) with its ``parameters`` source."""
+    from ratescale.stats.model_file import model_from_dict
+    from ratescale.stats.uncertainty import draws_of, prediction_intervals
+
     doc = result.model_dict(parameters)
     model = model_from_dict(doc, source="held-out fit")
     draws = draws_of(doc, "held-out fit")
@@ -220,7 +235,8 @@ def held_out_check(table, train_sizes, test_sizes=None, options=None, parameters
                                prediction_intervals))
     if not cells:
         raise InputError("no test cell has two broken specimens to compare with")
-    return HeldOutCheck(train_sizes_m=train_sizes, test_sizes_m=test_sizes,
+    test_sizes = tuple(test_sizes) or tuple(float(s) for s in np.unique(sizes))
+    return HeldOutCheck(train_sizes_m=tuple(train_sizes), test_sizes_m=test_sizes,
                         parameters=result.parameter_source(parameters), cells=tuple(cells))
 
 

@@ -14,7 +14,9 @@ How each claim is tested (pure numerics):
   positions;
 * :mod:`~ratescale.study.verdicts` -- :func:`~ratescale.study.verdicts.measure_claims` and the
   claims on the simulations (1–4, 9, 10);
-* :mod:`~ratescale.study.model_verdicts` -- the claims on the calibrated model (5–8).
+* :mod:`~ratescale.study.model_verdicts` -- the claims on the calibrated model (5–8);
+* :mod:`~ratescale.study.heldout` -- the model judged out of sample: fitted on some sizes of
+  the grid and compared at the others, and calibrated on the grid and compared beyond it.
 
 How it is reported:
 

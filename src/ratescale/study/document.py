@@ -138,7 +138,8 @@ def _img(figures_dir, document, name) -> str:
 
 
 def document_text(store, table, grid, state, measured, fit_problem, drawn, cracks, cell_rows,
-              figures_dir, document, data_dir, manifest, lacks=(), report_problem=None) -> str:
+              figures_dir, document, data_dir, manifest, lacks=(), report_problem=None,
+              sections=()) -> str:
     spec = store.spec
     count = state["count"]
     n_done = int(manifest["records"])
@@ -222,6 +223,7 @@ def document_text(store, table, grid, state, measured, fit_problem, drawn, crack
             L += ["", f"The full fit report (parameters, their standard errors and status, "
                       f"residuals per cell): `{rel_data}/fit_report.md`."]
     # --- departures
+    L += list(sections)
     L += ["", "## Where the project departs from the paper's set-up", "",
           "### Where the crack forms at quasi-static rates", ""]
     if cracks.get("rows"):

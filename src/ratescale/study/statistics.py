@@ -21,7 +21,8 @@ import numpy as np
 #: Bootstrap replicates of the multi-cell statistics, and their seed (results reproducible).
 BOOTSTRAP = 2000
 BOOTSTRAP_SEED = 20180521
-#: A cell with fewer finished realizations is "thin" (the issue's bar for a reliable std).
+#: A cell with fewer finished realizations is "thin" (too few for a reliable std: its 95 %
+#: interval at 30 runs from 0.80 to 1.34 times the estimate).
 THIN = 30
 #: Fewest realizations of a cell for it to enter a statistic over several cells (the
 #: calibration's ``min_realizations``): with two or three, most bootstrap resamples of a

@@ -128,6 +128,28 @@ def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
     return drawn, problem
 
 
+def _out_of_sample(store, state, beyond, say) -> list[str]:
+    """The document's held-out section (empty for a grid with thin cells: with fewer than
+    THIN realizations a cell's std is too uncertain to judge a prediction by)."""
+    import os
+
+    from ratescale.campaign.store import open_store
+    from ratescale.stats.strength_table import table_from_store
+    from ratescale.study import heldout
+    from ratescale.study.statistics import THIN
+
+    if state["missing"] or state["thin"] or int(np.min(state["count"])) < THIN:
+        return []
+    beyond_table = None
+    if beyond is not None:
+        beyond_table = table_from_store(open_store(beyond))
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        study = heldout.heldout_study(table_from_store(store), beyond_table, say)
+    shown = None if beyond is None else os.path.relpath(beyond)
+    return heldout.section(study, shown)
+
+
 def _refresh_tables(store) -> None:
     """Rewrite the store's ``table.csv`` and ``summary.csv`` from its records (a campaign
     stopped by a kill never wrote them), unless a campaign is writing the store right now."""
@@ -145,7 +167,7 @@ def _refresh_tables(store) -> None:
 
 
 def write_validation(store_path, document="docs/validation.md", figures_dir="docs/validation",
-                     data_dir=None, progress=None) -> ValidationOutput:
+                     data_dir=None, progress=None, beyond=None) -> ValidationOutput:
     """Measure the claims on the store and write the document, its figures and the data.
 
     Parameters
@@ -160,6 +182,10 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         Where the reference data files go; default the store's parent directory.
     progress : callable, optional
         ``progress(message)`` for each stage.
+    beyond : path, optional
+        A store of sizes beyond the grid's (``validation/beyond/store``) for the out-of-sample
+        section (:mod:`ratescale.study.heldout`), which runs when every cell of the grid holds
+        :data:`~ratescale.study.statistics.THIN` realizations.
     """
     from ratescale.campaign.store import open_store
 
@@ -211,6 +237,8 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     if figures.crack_positions_figure(cracks, figures_dir / "crack_positions.png"):
         drawn.append("crack_positions.png")
 
+    heldout_lines = _out_of_sample(store, state, beyond, say)
+
     say("reference data")
     rows = cell_rows(table, grid, softening)
     written, manifest = write_reference_data(store, table, grid, state, rows, mean_curves_csv,
@@ -219,7 +247,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     say("document")
     text = document_text(store, table, grid, state, measured, fit_problem, drawn, cracks,
                          rows[1], figures_dir, document, data_dir, manifest, lacks=lacks,
-                         report_problem=report_problem)
+                         report_problem=report_problem, sections=heldout_lines)
     document.write_text(text, encoding="utf-8")
     return ValidationOutput(document=document, figures=tuple(figures_dir / n for n in drawn),
                             data=tuple(data_dir / n for n in written + ["manifest.json"]),

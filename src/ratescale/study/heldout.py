@@ -1,0 +1,144 @@
+"""Out of sample: the model fitted on some sizes, judged at the others and beyond the grid.
+
+The calibration is judged where it was not fitted (:mod:`ratescale.stats.holdout`):
+
+* two held-out cases on the grid itself: train on the sizes up to 400 µm and predict 800 µm;
+  train up to 200 µm (a lab's coupons) and predict 400 and 800 µm;
+* beyond the grid: the model calibrated on the whole grid against the 1.6 mm specimens of
+  ``campaigns/beyond.toml`` (``validation/beyond/store``), which no calibration saw.
+
+Each with the paper's mean-curve fit and the maximum-likelihood parameters, side by side; the
+document section and the numbers for ``claims.json``-like data come from :func:`heldout_study`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ratescale.study.markdown import format_rate, format_size
+
+#: (name, largest training size [m]); the test sizes are every larger size of the grid.
+CASES = (("train ≤ 400 µm → 800 µm", 400e-6), ("train ≤ 200 µm → 400 and 800 µm", 200e-6))
+SOURCES = (("mean", "the paper's mean-curve fit"), ("ml", "maximum likelihood"))
+
+
+def _concatenate(a, b):
+    from ratescale.stats.strength_table import StrengthTable
+
+    return StrengthTable.from_arrays(np.concatenate([a.size_m, b.size_m]),
+                                     np.concatenate([a.rate_per_s, b.rate_per_s]),
+                                     np.concatenate([a.strength_pa, b.strength_pa]),
+                                     np.concatenate([a.censored, b.censored]))
+
+
+def heldout_study(table, beyond=None, say=lambda message: None) -> dict:
+    """{case name: {source: HeldOutCheck}} for the two grid cases and, where ``beyond`` (a
+    StrengthTable of sizes above the grid's) is given, ``"beyond"``."""
+    from ratescale.stats.fit_options import FitOptions
+    from ratescale.stats.holdout import held_out_checks
+
+    sizes = np.unique(table.size_m)
+    sources = [s for s, _ in SOURCES]
+    out = {}
+    for name, largest in CASES:
+        train = [float(d) for d in sizes if d <= largest * (1 + 1e-9)]
+        if len(train) < 2 or len(train) == len(sizes):
+            continue
+        say(f"held out: {name}")
+        checks = held_out_checks(table, train, None, FitOptions(skip_incomplete=True), sources)
+        out[name] = dict(zip(sources, checks))
+    if beyond is not None and len(beyond):
+        say("beyond the grid")
+        checks = held_out_checks(_concatenate(table, beyond), [float(d) for d in sizes],
+                                 sorted({float(d) for d in beyond.size_m}),
+                                 FitOptions(skip_incomplete=True), sources)
+        out["beyond"] = dict(zip(sources, checks))
+    return out
+
+
+def _mark(value) -> str:
+    return "–" if value is None else ("✅" if value else "❌")
+
+
+def _band(interval) -> str:
+    return "–" if interval is None else f"{interval[0] / 1e6:.2f} … {interval[1] / 1e6:.2f}"
+
+
+def _table(check) -> list[str]:
+    lines = ["| rate | D | held-out mean ± SE | predicted [95 %] | error (SE) | held-out std "
+             "| predicted [95 %] | ratio | in the intervals (mean, std) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for c in check.cells:
+        lines.append(
+            f"| {format_rate(c.rate_per_s)} | {format_size(c.size_m)} | "
+            f"{c.mean_pa / 1e6:.2f} ± {c.mean_se_pa / 1e6:.2f} | "
+            f"{c.predicted_mean_pa / 1e6:.2f} [{_band(c.mean_interval_pa)}] | "
+            f"{100 * c.mean_error:+.1f} % ({c.mean_error_se:+.0f}) | {c.std_pa / 1e6:.2f} | "
+            f"{c.predicted_std_pa / 1e6:.2f} [{_band(c.std_interval_pa)}] | {c.std_ratio:.2f} | "
+            f"{_mark(c.mean_covered)} {_mark(c.std_covered)} |")
+    return lines
+
+
+def summary_sentence(check) -> str:
+    s = check.summary()
+    at = s["worst_mean_error_at"]
+    width = ("" if s["mean_half_width"] is None else
+             f", mean half-width of the mean's interval {100 * s['mean_half_width']:.1f} %")
+    return (f"worst mean error {100 * s['worst_mean_error']:+.1f} % "
+            f"({format_rate(at['rate_per_s'])}, {format_size(at['size_m'])}), "
+            f"std ratio {s['std_ratio_min']:.2f} … {s['std_ratio_max']:.2f}, "
+            f"{s['intervals_containing']} of {s['intervals_judged']} intervals containing the "
+            f"held-out value{width}")
+
+
+def _targets(summary: dict):
+    """(target, met) of a held-out case: the mean within 1.5 %, the std ratio within
+    0.75 … 1.33, at least 90 % of the intervals containing the held-out value."""
+    share = summary["intervals_containing"] / max(summary["intervals_judged"], 1)
+    return [("|mean error| ≤ 1.5 %", abs(summary["worst_mean_error"]) <= 0.015),
+            ("std ratio within 0.75 … 1.33",
+             summary["std_ratio_min"] >= 0.75 and summary["std_ratio_max"] <= 1.33),
+            ("≥ 90 % of the intervals containing the held-out value", share >= 0.9)]
+
+
+def section(study: dict, beyond_store: str | None) -> list[str]:
+    """The document's section: a summary table of every case and source, then the cells."""
+    if not study:
+        return []
+    L = ["", "## Out of sample: held-out sizes and beyond the grid", "",
+         "A calibration is judged where it was not fitted. The model is fitted on some sizes of "
+         "the grid exactly as `ratescale fit` does and compared with the specimens of the "
+         "others (`ratescale holdout STORE --train SIZES`); the intervals are the fit's 95 % "
+         "intervals of the predicted mean and std (its parameter uncertainty, "
+         "`docs/calibration.md`), and \"in the intervals\" says whether they contain the "
+         "held-out mean and std.", "",
+         "| case | parameters | result |", "|---|---|---|"]
+    names = {"beyond": "grid (50–800 µm) → 1.6 mm, beyond the grid"}
+    for case, checks in study.items():
+        for source, label in SOURCES:
+            if source in checks:
+                L.append(f"| {names.get(case, case)} | {label} | "
+                         f"{summary_sentence(checks[source])} |")
+    first = CASES[0][0]
+    verdicts = []
+    for source, label in SOURCES:
+        check = study.get(first, {}).get(source)
+        if check is None:
+            continue
+        targets = _targets(check.summary())
+        met = [name for name, ok in targets if ok]
+        verdicts.append(f"{label} {len(met)} of {len(targets)}"
+                        + (f" ({'; '.join(met)})" if met else ""))
+    if verdicts:
+        wanted = "; ".join(name for name, _ in _targets(study[first][SOURCES[0][0]].summary()))
+        L += ["", f"What a calibration that extrapolates should do ({first}): {wanted}. "
+              "Targets met: " + "; ".join(verdicts) + "."]
+    for case, checks in study.items():
+        for source, label in SOURCES:
+            if source not in checks:
+                continue
+            L += ["", f"### {names.get(case, case)}, {label}", ""] + _table(checks[source])
+    if "beyond" in study and beyond_store:
+        L += ["", f"The 1.6 mm specimens: `{beyond_store}` (`campaigns/beyond.toml`, 30 "
+              "realizations per rate with their own root seed; no damage maps)."]
+    return L
