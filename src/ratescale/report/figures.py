@@ -454,3 +454,40 @@ def crack_positions(positions: dict, path, bins: int = 10) -> pathlib.Path:
     ax.set_title("Where the main crack forms (final ω > 0.9, densest tenth of x₁/D)",
                  fontsize=10)
     return _save(fig, path)
+
+
+def held_out(series: dict, path, title: str, mean_band: float = 0.015,
+             ratio_band=(0.75, 1.33)) -> pathlib.Path:
+    """Predictions against held-out cells, per rate: the relative error of the mean (left) and
+    the std ratio (right), each with the prediction's 95 % interval as an error bar and the
+    band a calibration that extrapolates should stay in.
+
+    ``series``: {label: {"rate", "mean_error", "mean_low", "mean_high", "std_ratio",
+    "ratio_low", "ratio_high"}} of arrays (relative errors as fractions; NaN: no interval).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), constrained_layout=True)
+    colors = _colors(len(series) + 1)
+    for k, (label, s) in enumerate(series.items()):
+        shift = 1.0 + 0.06 * (k - 0.5 * (len(series) - 1))  # side by side on the log axis
+        x = np.asarray(s["rate"], float) * shift
+        for ax, value, lo, hi, scale in (
+                (axes[0], s["mean_error"], s["mean_low"], s["mean_high"], 100.0),
+                (axes[1], s["std_ratio"], s["ratio_low"], s["ratio_high"], 1.0)):
+            v, lo, hi = (np.asarray(a, float) * scale for a in (value, lo, hi))
+            err = np.vstack([np.where(np.isfinite(lo), v - lo, 0.0),
+                             np.where(np.isfinite(hi), hi - v, 0.0)])
+            ax.errorbar(x, v, yerr=err, fmt="o", color=colors[k], capsize=3, label=label)
+    axes[0].axhspan(-100 * mean_band, 100 * mean_band, color="0.85", zorder=0)
+    axes[0].axhline(0.0, color="0.4", lw=0.8)
+    axes[0].set_ylabel("predicted − held-out mean (% of the held-out mean)")
+    axes[1].axhspan(*ratio_band, color="0.85", zorder=0)
+    axes[1].axhline(1.0, color="0.4", lw=0.8)
+    axes[1].set_ylabel("predicted std / held-out std")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("strain rate (1/s)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)

@@ -283,19 +283,7 @@ def _column(sp: lk.SpecimenParameters, idx=None) -> lk.SpecimenParameters:
 def sp_moments(sp: lk.SpecimenParameters, points: int = _SIMPSON_POINTS):
     """Mean and std (Pa) of the chain distributions ``sp`` (Eqs. 9, 10), Simpson's rule between
     the 1e-13 and 1 - 1e-13 quantiles (as :func:`ratescale.stats.likelihood.moments`)."""
-    lo = lk.ppf_from_log_sf(np.log1p(-1e-13), sp)
-    hi = lk.ppf_from_log_sf(np.log(1e-13), sp)
-    t = np.linspace(0.0, 1.0, points)
-    grid = lo[:, None] + (hi - lo)[:, None] * t[None, :]
-    pdf = np.exp(lk.log_pdf(grid, _column(sp)))
-    w = np.ones(points)
-    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    w *= (t[1] - t[0]) / 3.0
-    h = hi - lo
-    mass = (pdf * w).sum(axis=1) * h
-    mean = (pdf * grid * w).sum(axis=1) * h / mass
-    var = (pdf * (grid - mean[:, None]) ** 2 * w).sum(axis=1) * h / mass
-    return mean, np.sqrt(var)
+    return lk.specimen_moments(sp, points)
 
 
 @dataclass(frozen=True)

@@ -381,7 +381,12 @@ def moments(sizes, rp: RateParameters, l0s: float, bundle_count: str = "ceil",
         In Pa.
     """
     sizes = np.atleast_1d(np.asarray(sizes, dtype=float))
-    sp = specimen_parameters(sizes, rp, l0s, bundle_count)
+    return specimen_moments(specimen_parameters(sizes, rp, l0s, bundle_count), points)
+
+
+def specimen_moments(sp: SpecimenParameters, points: int = 801) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std (Pa) of the specimen distributions ``sp`` ((k,) parameters), by the
+    Simpson rule of :func:`moments`."""
     lo = ppf_from_log_sf(np.log1p(-1e-13), sp)
     hi = ppf_from_log_sf(np.log(1e-13), sp)
     t = np.linspace(0.0, 1.0, points)

@@ -101,7 +101,37 @@ def _targets(summary: dict):
             ("≥ 90 % of the intervals containing the held-out value", share >= 0.9)]
 
 
-def section(study: dict, beyond_store: str | None) -> list[str]:
+FIGURE = "held_out.png"
+
+
+def figure(study: dict, path) -> bool:
+    """The first case's predictions against the held-out cells, both parameter sources
+    (:func:`ratescale.report.figures.held_out`); False where there is no such case."""
+    from ratescale.report import figures
+
+    checks = study.get(CASES[0][0])
+    if not checks:
+        return False
+    series = {}
+    for source, label in SOURCES:
+        if source not in checks:
+            continue
+        cells = checks[source].cells
+        iv = lambda c, name, k: np.nan if getattr(c, name) is None else getattr(c, name)[k]  # noqa: E731
+        series[label] = {
+            "rate": [c.rate_per_s for c in cells],
+            "mean_error": [c.mean_error for c in cells],
+            "mean_low": [iv(c, "mean_interval_pa", 0) / c.mean_pa - 1 for c in cells],
+            "mean_high": [iv(c, "mean_interval_pa", 1) / c.mean_pa - 1 for c in cells],
+            "std_ratio": [c.std_ratio for c in cells],
+            "ratio_low": [iv(c, "std_interval_pa", 0) / c.std_pa for c in cells],
+            "ratio_high": [iv(c, "std_interval_pa", 1) / c.std_pa for c in cells]}
+    figures.held_out(series, path, f"Held out: {CASES[0][0]} (bars: 95 % intervals; grey: "
+                                   "where a calibration that extrapolates stays)")
+    return True
+
+
+def section(study: dict, beyond_store: str | None, figure_link: str | None = None) -> list[str]:
     """The document's section: a summary table of every case and source, then the cells."""
     if not study:
         return []
@@ -133,6 +163,8 @@ def section(study: dict, beyond_store: str | None) -> list[str]:
         wanted = "; ".join(name for name, _ in _targets(study[first][SOURCES[0][0]].summary()))
         L += ["", f"What a calibration that extrapolates should do ({first}): {wanted}. "
               "Targets met: " + "; ".join(verdicts) + "."]
+    if figure_link:
+        L += ["", figure_link]
     for case, checks in study.items():
         for source, label in SOURCES:
             if source not in checks:

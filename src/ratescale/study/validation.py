@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratescale.study import figures
+from ratescale.study import figures, heldout
 from ratescale.study.claims import FIG6_SIZE
 from ratescale.study.data_files import (DATA_FILES, cell_rows, curve_measures,
                                         write_reference_data)
@@ -128,14 +128,13 @@ def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
     return drawn, problem
 
 
-def _out_of_sample(store, state, beyond, say) -> list[str]:
+def _out_of_sample(store, state, beyond, say, figures_dir, document) -> list[str]:
     """The document's held-out section (empty for a grid with thin cells: with fewer than
     THIN realizations a cell's std is too uncertain to judge a prediction by)."""
     import os
 
     from ratescale.campaign.store import open_store
     from ratescale.stats.strength_table import table_from_store
-    from ratescale.study import heldout
     from ratescale.study.statistics import THIN
 
     if state["missing"] or state["thin"] or int(np.min(state["count"])) < THIN:
@@ -147,7 +146,11 @@ def _out_of_sample(store, state, beyond, say) -> list[str]:
         warnings.simplefilter("ignore")
         study = heldout.heldout_study(table_from_store(store), beyond_table, say)
     shown = None if beyond is None else os.path.relpath(beyond)
-    return heldout.section(study, shown)
+    link = None
+    if heldout.figure(study, figures_dir / heldout.FIGURE):
+        rel = os.path.relpath(figures_dir / heldout.FIGURE, document.parent)
+        link = f"![{heldout.FIGURE}]({rel})"
+    return heldout.section(study, shown, link)
 
 
 def _refresh_tables(store) -> None:
@@ -237,7 +240,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     if figures.crack_positions_figure(cracks, figures_dir / "crack_positions.png"):
         drawn.append("crack_positions.png")
 
-    heldout_lines = _out_of_sample(store, state, beyond, say)
+    heldout_lines = _out_of_sample(store, state, beyond, say, figures_dir, document)
+    if heldout_lines:
+        drawn.append(heldout.FIGURE)
 
     say("reference data")
     rows = cell_rows(table, grid, softening)
