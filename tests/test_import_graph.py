@@ -35,8 +35,9 @@ own module, on its top floor when not named. A module not named fails the test, 
 one gets its place here::
 
     stats:    asymptotes field_average fit_options grafted likelihood strength_table
-              | parameter_space strength_csv weakest_link | fit_report model_file uncertainty
-              | fe_export fitted_model prediction | fit_result joint_model
+              | parameter_space strength_csv weakest_link joint_model | chains_model
+              | fit_report model_file uncertainty | fe_export fitted_model prediction
+              | fit_result
               | identifiability mean_curve_fit ml_fit | calibrate | holdout | joint_fit
     meso:     _nuclei _polyhedra fields structure | geometry lattice
     discrete: anderson kinematics localisation material options pardiso result sums

@@ -143,10 +143,13 @@ def predict(model, size: float, rate: float, *, pf=(1e-6, 1e-3)) -> dict:
 
 
 def holdout(data, train_sizes, test_sizes=None, *, options=None, parameters: str = "auto",
-            seed: int = 0, progress=None):
+            seed: int = 0, progress=None, calibration: str = "paper"):
     """Fit on ``train_sizes`` (m), compare with the strengths at ``test_sizes`` (default:
     every other size of ``data``): the :class:`~ratescale.stats.holdout.HeldOutCheck` that
     ``ratescale holdout`` prints (``summary()``, ``cells``). ``data`` as for :func:`fit`.
+    ``calibration="chains"`` judges the joint calibration ``presets()["chains"]`` of
+    :mod:`ratescale.stats.joint_fit` instead of the paper's model (``options``,
+    ``parameters``, ``seed`` are the paper fit's).
 
     >>> import numpy as np, ratescale as rs
     >>> from ratescale.stats.strength_table import StrengthTable
@@ -159,13 +162,18 @@ def holdout(data, train_sizes, test_sizes=None, *, options=None, parameters: str
     ...                    options=FitOptions(maximum_likelihood=False))
     >>> [round(c.size_m * 1e6) for c in check.cells]
     [400]
+    >>> joint = rs.holdout(StrengthTable.from_arrays(sizes, np.ones(120), s),
+    ...                    train_sizes=[50e-6, 100e-6, 200e-6], calibration="chains")
+    >>> joint.parameters, [round(c.size_m * 1e6) for c in joint.cells]
+    ('joint-chains', [400])
     """
     import numpy as np
 
-    from ratescale.stats.holdout import held_out_check
+    from ratescale.stats.joint_fit import held_out_calibrated
 
-    return held_out_check(_table(data), train_sizes, test_sizes, options, parameters,
-                          rng=np.random.default_rng(seed), progress=progress)
+    return held_out_calibrated(_table(data), train_sizes, test_sizes, calibration, options,
+                               parameters, rng=np.random.default_rng(seed),
+                               progress=progress)
 
 
 class Campaign:

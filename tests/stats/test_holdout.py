@@ -11,27 +11,15 @@ import numpy as np
 import pytest
 
 from ratescale.cli.main import main
-from ratescale.stats import example_model
 from ratescale.stats.holdout import HeldOutCell, _cell_statistics
 
-SIZES_UM = (50, 100, 200, 400)
-RATES = (1.0, 1e4)
+from model_tables import RATES, write_model_table
 
 
 @pytest.fixture(scope="module")
 def table_csv(tmp_path_factory):
-    """40 strengths per cell drawn from the bundled model (inverse cdf of uniforms)."""
-    model = example_model()
-    rng = np.random.default_rng(3)
-    rows = ["size_um,rate_per_s,strength_MPa"]
-    for rate in RATES:
-        for size in SIZES_UM:
-            strength = model.strength(size=size * 1e-6, rate=rate)
-            for u in rng.uniform(0.02, 0.98, 40):
-                rows.append(f"{size},{rate:g},{strength.ppf(u) / 1e6:.6f}")
-    path = tmp_path_factory.mktemp("holdout") / "lab.csv"
-    path.write_text("\n".join(rows) + "\n")
-    return path
+    """40 strengths per cell drawn from the bundled model."""
+    return write_model_table(tmp_path_factory.mktemp("holdout") / "lab.csv", 40)
 
 
 def _run(args, capsys):
@@ -100,3 +88,41 @@ def test_bad_requests_are_one_line(table_csv, args, expected, capsys, tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ratescale: error: ") and expected in err, err
     assert not out_file.exists()
+
+
+def test_chains_calibration_gives_the_same_table(table_csv, capsys):
+    """``--calibration chains``: the joint calibration, judged by the same cells and summary."""
+    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", "--calibration",
+                         "chains", "--json"], capsys)
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["parameters"] == "joint-chains"
+    assert doc["test_sizes_m"] == [pytest.approx(400e-6)]
+    cells = doc["cells"]
+    assert sorted(c["rate_per_s"] for c in cells) == list(RATES)
+    for c in cells:
+        assert c["count"] == 40
+        assert c["mean_error"] == pytest.approx(c["predicted_mean_pa"] / c["mean_pa"] - 1,
+                                                rel=1e-12)
+        lo, hi = c["mean_interval_pa"]
+        assert lo <= c["predicted_mean_pa"] <= hi
+    assert doc["summary"]["cells"] == 2 and doc["summary"]["intervals_judged"] == 4
+    # the printed table: the header line, one row per cell, the summary line
+    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", "--calibration",
+                         "chains"], capsys)
+    assert rc == 0, err
+    assert "joint-chains parameters" in out and "worst mean error" in out
+    assert len(out.strip().splitlines()) == 1 + 1 + 2 + 1
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--train", "50um,100um", "--calibration", "weibull"], "--calibration 'weibull'"),
+    (["--train", "50um,100um", "--calibration", "chains", "--parameters", "ml"],
+     "--parameters ml is for --calibration paper"),
+    (["--train", "50um", "--calibration", "chains"], "at 1/s the training data have 1 size"),
+])
+def test_bad_chains_requests_are_one_line(table_csv, args, expected, capsys):
+    rc, out, err = _run(["holdout", table_csv, *args], capsys)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ratescale: error: ") and expected in err, err

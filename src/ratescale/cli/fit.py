@@ -99,6 +99,56 @@ def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = 
     return result, out_path, md, js
 
 
+STRUCTURES = ("paper", "chains")
+
+
+def run_joint_fit(data_path: str, out: str = "model.json", min_realizations: int = 5,
+                  skip_incomplete: bool = False, structure: str = "chains"):
+    """``ratescale fit --structure chains``: the joint calibration ``presets()["chains"]``
+    (:mod:`ratescale.stats.joint_fit`) of every rate at once, written as a model file with a
+    ``structure`` record, and its report beside it. Returns (report text, model path, report
+    paths). Cells with fewer than ``min_realizations`` specimens are left out where
+    ``skip_incomplete``, else refused."""
+    import dataclasses
+    import warnings
+
+    import numpy as np
+
+    from ratescale.errors import InputError
+    from ratescale.paths import check_output_file, write_text_atomic
+    from ratescale.stats.chains_model import ChainsModel, fit_markdown, fit_record
+    from ratescale.stats.joint_fit import joint_fit, presets
+    from ratescale.stats.model_file import save_model
+
+    if structure not in STRUCTURES or structure == "paper":
+        raise InputError(f"--structure {structure!r}: allowed {', '.join(STRUCTURES)}")
+    out_path = check_output_file(out, "--out")
+    md, js = _report_paths(out_path)
+    for report in (md, js):
+        check_output_file(report, "the fit report")
+    table, kind = read_data(data_path)
+    if not skip_incomplete:
+        sizes, rates = np.asarray(table.size_m, float), np.asarray(table.rate_per_s, float)
+        cells, counts = np.unique(np.stack([sizes, rates]), axis=1, return_counts=True)
+        thin = np.flatnonzero(counts < min_realizations)
+        if thin.size:
+            d, r = cells[:, thin[0]]
+            raise InputError(f"the cell D = {d * 1e6:g} um, {r:g}/s has {counts[thin[0]]} "
+                             f"specimens, fewer than --min-realizations {min_realizations}; "
+                             "give --skip-incomplete to leave such cells out")
+    options = dataclasses.replace(presets()[structure], min_realizations=min_realizations)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        fit = joint_fit(table, options)
+    model = ChainsModel(fit.model)
+    record = fit_record(fit, **{kind: str(pathlib.Path(data_path).resolve())})
+    save_model(model, out_path, fit=record)
+    text = fit_markdown(fit, out_path)
+    write_text_atomic(md, text)
+    write_text_atomic(js, json.dumps(record, indent=2) + "\n")
+    return text, out_path, md, js
+
+
 def register(app: typer.Typer) -> None:
     """Add ``fit``, ``report`` and ``export-fe``."""
 
@@ -129,6 +179,11 @@ def register(app: typer.Typer) -> None:
             False, "--no-widen",
             help="Hold the parameters the data do not determine at their fixed values in the "
                  "uncertainty draws (narrower intervals that ignore what the data cannot say)."),
+        structure: str = typer.Option(
+            "paper", "--structure",
+            help="Model structure: paper (the paper's model, fitted rate by rate) or chains "
+                 "(the joint bundle-of-chains calibration of every rate at once; no ML fit, "
+                 "no uncertainty record)."),
     ) -> None:
         """Calibrate the rate-dependent weakest-link model on simulated or measured strengths.
 
@@ -141,6 +196,18 @@ def register(app: typer.Typer) -> None:
         import sys
         import time
 
+        if structure != "paper":
+            from ratescale.errors import InputError
+
+            if structure not in STRUCTURES:
+                raise InputError(f"--structure {structure!r}: allowed {', '.join(STRUCTURES)}")
+            if parameters != "auto":
+                raise InputError(f"--parameters {parameters} is for --structure paper")
+            text, out_path, md, js = run_joint_fit(data, out, min_realizations,
+                                                   skip_incomplete, structure)
+            typer.echo(text)
+            typer.echo(f"model: {out_path}\nfit report: {md} and {js}")
+            return
         start = time.perf_counter()
         shown = {"bar": None, "tasks": {}, "line": 0.0}
 

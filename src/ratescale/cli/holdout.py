@@ -4,13 +4,15 @@
 
     ratescale holdout DATA --train 50um,100um,200um,400um [--test 800um]
                       [--parameters auto|mean|ml] [--bootstrap 20] [--seed 0] [--json]
-                      [--out FILE.json]
+                      [--out FILE.json] [--calibration paper|chains]
 
 DATA is a campaign store or a CSV table of measured strengths, as for ``ratescale fit``. The
 model is calibrated on the training sizes as ``fit`` does; each held-out (rate, size) cell gets
 its measured and predicted mean, std and 5 % / 1 % quantiles, the mean error in % and in
 standard errors, the std ratio, and whether the 95 % intervals contain the held-out mean and
-std (:mod:`ratescale.stats.holdout`).
+std (:mod:`ratescale.stats.holdout`). ``--calibration chains`` judges the joint calibration
+``presets()["chains"]`` (:mod:`ratescale.stats.joint_fit`) instead of the paper's model, by the
+same table; ``--parameters``, ``--bootstrap`` and ``--seed`` belong to the paper's fit.
 """
 
 from __future__ import annotations
@@ -68,6 +70,10 @@ def holdout_cmd(
     seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead."),
     out: Optional[str] = typer.Option(None, "--out", help="Also write the JSON to this file."),
+    calibration: str = typer.Option("paper", "--calibration",
+                                    help="Model judged: paper (the paper's model, as `fit`) "
+                                         "or chains (the joint bundle-of-chains "
+                                         "calibration)."),
 ) -> None:
     """Fit on some sizes, predict the others: mean error, std ratio, quantiles and whether
     the 95 % intervals contain the held-out values, per rate."""
@@ -80,11 +86,17 @@ def holdout_cmd(
     from ratescale.errors import InputError
     from ratescale.paths import check_output_file, write_text_atomic
     from ratescale.stats.fit_options import FitOptions
-    from ratescale.stats.holdout import held_out_check
+    from ratescale.stats.holdout import CALIBRATIONS
+    from ratescale.stats.joint_fit import held_out_calibrated
     from ratescale.units import parse_size_list
 
     if parameters not in ("auto", "mean", "ml"):
         raise InputError(f"--parameters {parameters!r}: allowed auto, mean, ml")
+    if calibration not in CALIBRATIONS:
+        raise InputError(f"--calibration {calibration!r}: allowed {', '.join(CALIBRATIONS)}")
+    if calibration != "paper" and parameters != "auto":
+        raise InputError(f"--parameters {parameters} is for --calibration paper; "
+                         f"--calibration {calibration} has its own parameters")
     out_path = check_output_file(out, "--out") if out is not None else None
     train_sizes = parse_size_list(train)
     test_sizes = parse_size_list(test) if test is not None else None
@@ -93,9 +105,9 @@ def holdout_cmd(
     # points); a user reads the comparison, not those.
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        check = held_out_check(table, train_sizes, test_sizes,
-                               FitOptions(bootstrap=bootstrap, skip_incomplete=True),
-                               parameters=parameters, rng=np.random.default_rng(seed))
+        check = held_out_calibrated(table, train_sizes, test_sizes, calibration,
+                                    FitOptions(bootstrap=bootstrap, skip_incomplete=True),
+                                    parameters=parameters, rng=np.random.default_rng(seed))
     doc = check.to_dict()
     if out_path is not None:
         write_text_atomic(out_path, json.dumps(doc, indent=2) + "\n")

@@ -166,6 +166,10 @@ def _print_point(rep: dict, source: str) -> None:
         lines.append(f"note             {rep['intervals_note']}")
     if rep.get("extrapolation"):
         lines.append(f"note: {rep['extrapolation']['note']}")
+    if rep["n"] is None:  # a model without the paper's RVE (the chains structure)
+        lines.append("RVE              none (the model's structure has no RVE parameters)")
+        typer.echo("\n".join(lines))
+        return
     p_gr = (f"{rep['p_gr']:.4g}" if rep["p_gr"] > 0
             else f"exp({rep['log_p_gr']:.6g}) (below the smallest double)")
     lines += [

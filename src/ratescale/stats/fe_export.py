@@ -95,6 +95,10 @@ def fe_table(model, element_size: float, rates, points: int = 121, z_max: float 
     source : str
         Where the model came from, for the header.
     """
+    if not getattr(model, "has_rve", True):
+        raise InputError("export-fe tabulates the paper's model (its static RVE and grafted "
+                         f"element distribution); this model has the "
+                         f"{getattr(model, 'structure_name', 'other')!r} structure")
     if not (np.isfinite(element_size) and element_size > 0):
         raise InputError(f"element size {element_size!r} must be a positive length (m)")
     rates = np.atleast_1d(np.asarray(rates, dtype=float))

@@ -11,6 +11,12 @@ cell (rate, test size):
 * whether the 95 % intervals of the predicted mean and std (the fit's parameter uncertainty,
   :mod:`ratescale.stats.uncertainty`) contain the held-out mean and std, and their half-widths.
 
+With ``calibration="chains"``
+(:func:`ratescale.stats.joint_fit.held_out_calibrated`) the model is instead the joint
+calibration ``presets()["chains"]`` of :mod:`ratescale.stats.joint_fit` (every rate at once,
+bundle-of-chains structure), judged by the same cells; its intervals are that module's
+(parameter, sampling and, with three or more training sizes, model-form error).
+
 Numerics only: the CLI (``ratescale holdout``) prints and writes.
 """
 
@@ -27,6 +33,8 @@ from ratescale.errors import InputError
 #: Sizes closer than this (relative) are the same size.
 _SAME = 1e-9
 EMPIRICAL_PF = (0.05, 0.01)
+#: The calibrations the held-out check can judge: the paper's sequential fit, the joint one.
+CALIBRATIONS = ("paper", "chains")
 
 
 @dataclasses.dataclass(frozen=True)

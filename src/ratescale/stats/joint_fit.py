@@ -59,7 +59,8 @@ from ratescale.errors import InputError
 from ratescale.stats.joint_model import JointModel, Structure
 
 __all__ = ["JointOptions", "JointData", "JointFit", "joint_fit", "presets", "profile_l0s",
-           "ModelFormError", "model_form_error", "predict_with_intervals", "held_out_joint"]
+           "ModelFormError", "model_form_error", "predict_with_intervals", "held_out_joint",
+           "held_out_calibrated"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -701,3 +702,24 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
     extras = {"fit": fit, "model_form": mfe, "budgets": budgets,
               "fit_seconds": fit.seconds, "model_form_seconds": mfe.seconds if mfe else 0.0}
     return check, extras
+
+
+def held_out_calibrated(table, train_sizes, test_sizes=None, calibration: str = "paper",
+                        options=None, parameters: str = "auto",
+                        rng: np.random.Generator | None = None, progress=None):
+    """The :class:`~ratescale.stats.holdout.HeldOutCheck` of ``calibration``: "paper" (the
+    default) is :func:`ratescale.stats.holdout.held_out_check`, "chains" the joint held-out
+    check of ``presets()["chains"]`` (``options``, ``parameters``, ``rng`` and ``progress``
+    belong to the paper's fit and are not used; the joint fit is deterministic)."""
+    from ratescale.stats.holdout import CALIBRATIONS, held_out_check
+
+    if calibration not in CALIBRATIONS:
+        raise InputError(f"calibration {calibration!r}: allowed {', '.join(CALIBRATIONS)}")
+    if calibration == "paper":
+        return held_out_check(table, train_sizes, test_sizes, options, parameters, rng,
+                              progress)
+    # the model-form error leaves the largest training size out: it needs three
+    n_train = len({float(s) for s in train_sizes})
+    check, _ = held_out_joint(table, train_sizes, test_sizes, options=presets()[calibration],
+                              model_form=n_train >= 3, label=f"joint-{calibration}")
+    return check

@@ -14,6 +14,11 @@ value, and what is allowed.
                         "q": [1, 0.95, 0.9]},
      "options": {"bundle_count": "ceil", "tail": "power"}}
 
+A file may instead hold a ``structure`` record (``{"name": "chains", ...}``, the joint
+calibration of :mod:`ratescale.stats.joint_fit`, read into a
+:class:`ratescale.stats.chains_model.ChainsModel`) and then no ``static_rve``,
+``rate_functions`` or ``options``.
+
 SI units throughout (m, Pa, 1/s). Other top-level keys (``note``, ``material``,
 ``calibration``, …) are allowed and kept by :func:`load_document`; unknown keys *inside*
 ``static_rve``, ``rate_functions`` and ``options`` are rejected, because there they are
@@ -155,6 +160,8 @@ def model_from_dict(doc, source: str = "model") -> RateDependentWeakestLink:
     if fmt != FORMAT:
         raise ModelFileError(f"{source}: format={_short(fmt)} is not supported; expected "
                              f"{FORMAT!r}")
+    if "structure" in doc:
+        return _structure_model(doc, source)
     static = _section(doc, "static_rve", _STATIC_KEYS, source)
     rates = _section(doc, "rate_functions", _RATE_KEYS, source)
     options = {**_OPTION_DEFAULTS,
@@ -192,6 +199,19 @@ def model_from_dict(doc, source: str = "model") -> RateDependentWeakestLink:
     return model
 
 
+def _structure_model(doc: dict, source: str):
+    """The model of a file with a ``structure`` record (the joint "chains" calibration,
+    :mod:`ratescale.stats.chains_model`); it has no ``static_rve``, ``rate_functions`` or
+    ``options`` of the paper's model."""
+    from ratescale.stats.chains_model import ChainsModel
+
+    for key in ("static_rve", "rate_functions", "options"):
+        if key in doc:
+            raise ModelFileError(f"{source}: a model with a structure record has no {key} "
+                                 "section (the structure holds the whole model)")
+    return ChainsModel.from_record(doc["structure"], source)
+
+
 def model_to_dict(model: RateDependentWeakestLink, **extra) -> dict:
     """The ``ratescale-model/1`` document of a model: the one function that lays it out.
 
@@ -199,9 +219,12 @@ def model_to_dict(model: RateDependentWeakestLink, **extra) -> dict:
     left out): a fitted model's ``fit`` and ``uncertainty`` records
     (:func:`ratescale.stats.fitted_model.fit_records`), or a ``note``.
     """
-    for k in ("format", "static_rve", "rate_functions", "options"):
+    for k in ("format", "static_rve", "rate_functions", "options", "structure"):
         if k in extra:
             raise InputError(f"extra key {k!r} would overwrite the model itself")
+    if getattr(model, "structure_name", None) is not None:  # the chains model's record
+        return {"format": FORMAT, "structure": model.to_record(),
+                **{k: v for k, v in extra.items() if v is not None}}
     s, r = model.static_rve, model.rate_functions
     return {
         "format": FORMAT,

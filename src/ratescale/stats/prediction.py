@@ -83,7 +83,10 @@ def point_prediction(model, size: float, rate: float, pfs: list[float], draws=No
     iv = None if draws is None else prediction_intervals(model, draws, size, rate, pfs)
     if iv is not None and iv.reason and warn is not None:
         warn(iv.reason)
-    if draws is None:
+    if draws is None and not getattr(model, "has_rve", True):
+        note = (f"the {getattr(model, 'structure_name', 'joint')} structure's model file has no "
+                "uncertainty record: no intervals")
+    elif draws is None:
         note = "the model file has no uncertainty record (not written by ratescale fit with " \
                "its maximum-likelihood fit): no intervals"
     else:

@@ -1,0 +1,255 @@
+"""The joint "chains" calibration as a model ``predict`` can use, and its model-file record.
+
+A ``ratescale-model/1`` file may hold, instead of ``static_rve`` and ``rate_functions``, the
+record ``"structure": {"name": "chains", ...}`` (``docs/model-format.md``): the parameter
+vector of :class:`ratescale.stats.joint_model.JointModel` by name, the log10 of its reference
+(lowest) rate and the settings of its :class:`~ratescale.stats.joint_model.Structure`.
+:class:`ChainsModel` gives what ``ratescale predict`` calls on a model: ``strength(size=,
+rate=)`` (``mean()``, ``std()``, ``ppf(p)``), ``mean_std`` and ``quantile`` on grids. What the
+chains structure has no counterpart for (the RVE parameters of the paper's model, the static
+RVE ``export-fe`` tabulates) is None or a one-line :class:`~ratescale.errors.InputError`.
+
+SI units (m, Pa, 1/s). No I/O.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ratescale.errors import InputError, ModelFileError
+from ratescale.stats.joint_model import JointModel, Structure
+
+__all__ = ["STRUCTURE_NAME", "ChainsModel", "ChainsStrength"]
+
+STRUCTURE_NAME = "chains"
+#: The Structure settings a record carries, and their JSON types.
+_SETTINGS = {"tail": str, "prior_m0": float, "prior_p_gr0": float, "kappa": (float, None),
+             "correlation_length": float, "field_cov": float, "hinge_width": float,
+             "bundle_count": str, "transition": (float, None), "chain_field": bool,
+             "max_ld_slope": float, "core_functions": list}
+_RECORD_KEYS = ("name", "x_ref", "parameters", "settings")
+_NO_RVE = ("the chains structure has no RVE of the paper's model (n, n_b, m, P_gr, mu_G, "
+           "delta_G)")
+
+
+class ChainsStrength:
+    """The strength distribution of one specimen (size, rate) of a :class:`ChainsModel`.
+
+    ``mean()``, ``std()``, ``ppf(p)``, ``cdf(s)``, ``sf(s)`` as the paper model's; the RVE
+    attributes (``n``, ``n_b``, ``n_f``, ``l0``, ``m``, ``p_gr``, ``log_p_gr``, ``mu``,
+    ``delta``) are None: the chains structure has none."""
+
+    n = n_b = n_f = l0 = m = p_gr = log_p_gr = mu = delta = None
+
+    def __init__(self, model: JointModel, size: float, rate: float):
+        self.size, self.rate = float(size), float(rate)
+        self._cell = model.cell(np.array([self.size]), self.rate)
+        mean, std = self._cell.moments()
+        self._mean, self._std = float(mean[0]), float(std[0])
+
+    def mean(self) -> float:
+        return self._mean
+
+    def std(self) -> float:
+        return self._std
+
+    def ppf(self, p):
+        p = np.asarray(p, float)
+        out = np.array([self._cell.quantile(0, float(v)) for v in p.ravel()]).reshape(p.shape)
+        return float(out) if out.ndim == 0 else out
+
+    def sf(self, s):
+        s = np.asarray(s, float)
+        out = np.exp(self._cell.log_sf(0, s.ravel())).reshape(s.shape)
+        return float(out) if out.ndim == 0 else out
+
+    def cdf(self, s):
+        return 1.0 - self.sf(s)
+
+
+class ChainsModel:
+    """A calibrated "chains" :class:`JointModel` behind the interface ``predict`` uses."""
+
+    structure_name = STRUCTURE_NAME
+    has_rve = False
+
+    def __init__(self, joint: JointModel):
+        if joint.structure.variant != STRUCTURE_NAME:
+            raise InputError(f"structure {joint.structure.variant!r}: a ChainsModel holds the "
+                             f"{STRUCTURE_NAME!r} structure")
+        self.joint = joint
+
+    @property
+    def bundle_count(self) -> str:
+        return self.joint.structure.bundle_count
+
+    @property
+    def tail(self) -> str:
+        return self.joint.structure.tail
+
+    def strength(self, size: float, rate: float) -> ChainsStrength:
+        size, rate = float(size), float(rate)
+        if not (math.isfinite(size) and size > 0 and math.isfinite(rate) and rate > 0):
+            raise InputError(f"size {size!r} m and rate {rate!r}/s must be positive numbers")
+        return ChainsStrength(self.joint, size, rate)
+
+    def _grid(self, sizes, rates, fn):
+        d, r = np.broadcast_arrays(np.asarray(sizes, float), np.asarray(rates, float))
+        out = np.empty(d.shape)
+        flat_d, flat_r, flat = d.ravel(), r.ravel(), out.reshape(-1)
+        for k in range(flat.size):
+            flat[k] = fn(self.strength(flat_d[k], flat_r[k]))
+        return out
+
+    def mean_std(self, sizes, rates):
+        """Mean and std (Pa) on the broadcast grid of ``sizes`` (m) and ``rates`` (1/s)."""
+        d, r = np.broadcast_arrays(np.asarray(sizes, float), np.asarray(rates, float))
+        means, stds = np.empty(d.shape), np.empty(d.shape)
+        for rate in np.unique(r):
+            at = r == rate
+            m, s = self.joint.moments(d[at], float(rate))
+            means[at], stds[at] = m, s
+        return means, stds
+
+    def quantile(self, sizes, rates, p: float):
+        """The strength (Pa) at failure probability ``p`` on the broadcast grid."""
+        return self._grid(sizes, rates, lambda s: s.ppf(p))
+
+    def rve_parameters(self, size, rate):
+        raise InputError(f"{_NO_RVE}: at D = {float(np.max(size)):g} m, "
+                         f"{float(np.max(rate)):g}/s")
+
+    @property
+    def static_rve(self):
+        raise InputError(f"{_NO_RVE}; export-fe tabulates the paper's model only")
+
+    # ------------------------------------------------------------------ the file record
+    def to_record(self) -> dict:
+        s = self.joint.structure
+        settings = {k: getattr(s, k) for k in _SETTINGS}
+        settings["core_functions"] = list(s.core_functions)
+        for k in ("prior_m0", "prior_p_gr0", "correlation_length", "field_cov", "hinge_width",
+                  "max_ld_slope", "kappa", "transition"):
+            if settings[k] is not None:
+                settings[k] = float(settings[k])
+        return {"name": STRUCTURE_NAME, "x_ref": float(self.joint.x_ref),
+                "parameters": {n: float(v) for n, v in zip(s.names, self.joint.x)},
+                "settings": settings}
+
+    @classmethod
+    def from_record(cls, record, source: str = "model") -> "ChainsModel":
+        """The model of a ``structure`` record; ModelFileError (one line) naming the key."""
+        where = f"{source}: structure"
+        if not isinstance(record, dict):
+            raise ModelFileError(f"{where} must be an object, not {type(record).__name__}")
+        unknown = sorted(set(record) - set(_RECORD_KEYS))
+        if unknown:
+            raise ModelFileError(f"{where}: unknown key structure.{unknown[0]}; allowed: "
+                                 f"{', '.join(_RECORD_KEYS)}")
+        if record.get("name") != STRUCTURE_NAME:
+            raise ModelFileError(f"{where}.name={record.get('name')!r} is not supported; "
+                                 f"allowed: {STRUCTURE_NAME!r}")
+        for key in _RECORD_KEYS[1:]:
+            if key not in record:
+                raise ModelFileError(f"{where}: missing key structure.{key}")
+        x_ref = _number(record["x_ref"], "structure.x_ref", source)
+        settings = record["settings"]
+        if not isinstance(settings, dict):
+            raise ModelFileError(f"{where}.settings must be an object")
+        bad = sorted(set(settings) - set(_SETTINGS))
+        if bad:
+            raise ModelFileError(f"{where}: unknown key structure.settings.{bad[0]}; allowed: "
+                                 f"{', '.join(_SETTINGS)}")
+        kw = {}
+        for key, value in settings.items():
+            kind = _SETTINGS[key]
+            name = f"structure.settings.{key}"
+            if isinstance(kind, tuple) and value is None:
+                kw[key] = None
+            elif kind is str or kind is bool:
+                if not isinstance(value, kind):
+                    raise ModelFileError(f"{source}: {name}={value!r} must be a "
+                                         f"{'text' if kind is str else 'true or false'}")
+                kw[key] = value
+            elif kind is list:
+                if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                    raise ModelFileError(f"{source}: {name}={value!r} must be a list of names")
+                kw[key] = tuple(value)
+            else:
+                kw[key] = _number(value, name, source)
+        try:
+            structure = Structure(STRUCTURE_NAME, **kw)
+        except (ValueError, TypeError) as err:
+            raise ModelFileError(f"{source}: structure.settings: {err}") from None
+        params = record["parameters"]
+        if not isinstance(params, dict):
+            raise ModelFileError(f"{where}.parameters must be an object of numbers")
+        names = structure.names
+        for n in names:
+            if n not in params:
+                raise ModelFileError(f"{source}: missing key structure.parameters.{n} (the "
+                                     f"settings need {', '.join(names)})")
+        extra = sorted(set(params) - set(names))
+        if extra:
+            raise ModelFileError(f"{source}: unknown key structure.parameters.{extra[0]}; "
+                                 f"allowed: {', '.join(names)}")
+        x = [_number(params[n], f"structure.parameters.{n}", source) for n in names]
+        model = cls(JointModel(structure, np.array(x), x_ref))
+        # a parameter vector that gives no finite moments is not a model
+        with np.errstate(all="ignore"):
+            m, s = model.joint.moments(np.array([10.0 ** max(math.log10(model.joint.l0s), -9)]),
+                                       10.0 ** x_ref)
+        if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s)) and np.all(m > 0)):
+            raise ModelFileError(f"{source}: structure.parameters give no finite strength at "
+                                 f"the reference rate {10.0 ** x_ref:g}/s")
+        return model
+
+
+def _number(value, name: str, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelFileError(f"{source}: {name}={value!r} must be a number")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ModelFileError(f"{source}: {name} is beyond the double range") from None
+    if not math.isfinite(out):
+        raise ModelFileError(f"{source}: {name}={value!r} must be a finite number")
+    return out
+
+
+def fit_record(fit, **provenance) -> dict:
+    """The ``fit`` record of a model file written from a joint "chains" fit
+    (:class:`ratescale.stats.joint_fit.JointFit`): the calibrated sizes and rates
+    (``data.sizes_m``, ``data.rates_per_s``, read by ``calibrated_range``), the fit's summary
+    and the parameters' standard errors; ``provenance`` (``table=``, ``store=``) added."""
+    data = fit.data
+    summary = fit.summary()
+    return {"calibration": "joint", "structure": STRUCTURE_NAME,
+            "data": {"sizes_m": [float(v) for v in data.all_sizes],
+                     "rates_per_s": [float(v) for v in data.rates],
+                     "specimens": int(sum(int(np.sum(c)) for c in data.count))},
+            "objective": summary["objective"], "objective_value": float(summary["value"]),
+            "points": int(summary["points"]), "kappa": float(summary["kappa"]),
+            "l0s_m": float(summary["l0s_m"]),
+            "parameters": {n: {"value": v, "se": (s if math.isfinite(s) else None)}
+                           for n, (v, s) in fit.parameters().items()},
+            **{k: v for k, v in provenance.items() if v is not None}}
+
+
+def fit_markdown(fit, out_path) -> str:
+    """A short report of a joint "chains" fit for ``ratescale fit --structure chains``."""
+    rec = fit_record(fit)
+    lines = [f"# Joint calibration, structure {STRUCTURE_NAME}", "",
+             f"{rec['data']['specimens']} specimens, sizes "
+             f"{', '.join(f'{d * 1e6:g}' for d in rec['data']['sizes_m'])} um, rates "
+             f"{', '.join(f'{r:g}' for r in rec['data']['rates_per_s'])} /s; objective "
+             f"{rec['objective']} = {rec['objective_value']:.6g} over {rec['points']} points",
+             "", "| parameter | value | standard error |", "|---|---|---|"]
+    for n, p in rec["parameters"].items():
+        se = "–" if p["se"] is None else f"{p['se']:.4g}"
+        lines.append(f"| {n} | {p['value']:.6g} | {se} |")
+    lines += ["", f"l0s = {rec['l0s_m'] * 1e6:.4g} um, kappa = {rec['kappa']:.4g}; "
+                  f"model file {out_path}"]
+    return "\n".join(lines) + "\n"
