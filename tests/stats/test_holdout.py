@@ -29,19 +29,27 @@ def _run(args, capsys):
     return rc, out, err
 
 
-def test_cells_are_the_held_out_sizes_and_their_numbers_add_up(table_csv, capsys):
-    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", "--parameters",
-                         "mean", "--bootstrap", "0", "--json"], capsys)
+def _held_out_json(table_csv, capsys, *options) -> dict:
+    """``holdout --json`` trained on 50-200 um: its one test size (400 um) at both rates, 40
+    specimens each, and the relative mean error as defined, recomputed from the cell."""
+    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", *options,
+                         "--json"], capsys)
     assert rc == 0, err
     doc = json.loads(out)
     assert doc["test_sizes_m"] == [pytest.approx(400e-6)]
-    cells = doc["cells"]
-    assert sorted(c["rate_per_s"] for c in cells) == list(RATES)
-    for c in cells:
+    assert sorted(c["rate_per_s"] for c in doc["cells"]) == list(RATES)
+    for c in doc["cells"]:
         assert c["count"] == 40
-        # Definitions, recomputed from the cell's own fields (rounding only).
         assert c["mean_error"] == pytest.approx(c["predicted_mean_pa"] / c["mean_pa"] - 1,
-                                                rel=1e-12)
+                                                rel=1e-12)  # rounding only
+    return doc
+
+
+def test_cells_are_the_held_out_sizes_and_their_numbers_add_up(table_csv, capsys):
+    doc = _held_out_json(table_csv, capsys, "--parameters", "mean", "--bootstrap", "0")
+    cells = doc["cells"]
+    for c in cells:
+        # Definitions, recomputed from the cell's own fields (rounding only).
         assert c["mean_error_se"] == pytest.approx(
             (c["predicted_mean_pa"] - c["mean_pa"]) / c["mean_se_pa"], rel=1e-12)
         assert c["std_ratio"] == pytest.approx(c["predicted_std_pa"] / c["std_pa"], rel=1e-12)
@@ -92,18 +100,9 @@ def test_bad_requests_are_one_line(table_csv, args, expected, capsys, tmp_path):
 
 def test_chains_calibration_gives_the_same_table(table_csv, capsys):
     """``--calibration chains``: the joint calibration, judged by the same cells and summary."""
-    rc, out, err = _run(["holdout", table_csv, "--train", "50um,100um,200um", "--calibration",
-                         "chains", "--json"], capsys)
-    assert rc == 0, err
-    doc = json.loads(out)
+    doc = _held_out_json(table_csv, capsys, "--calibration", "chains")
     assert doc["parameters"] == "joint-chains"
-    assert doc["test_sizes_m"] == [pytest.approx(400e-6)]
-    cells = doc["cells"]
-    assert sorted(c["rate_per_s"] for c in cells) == list(RATES)
-    for c in cells:
-        assert c["count"] == 40
-        assert c["mean_error"] == pytest.approx(c["predicted_mean_pa"] / c["mean_pa"] - 1,
-                                                rel=1e-12)
+    for c in doc["cells"]:
         lo, hi = c["mean_interval_pa"]
         assert lo <= c["predicted_mean_pa"] <= hi
     assert doc["summary"]["cells"] == 2 and doc["summary"]["intervals_judged"] == 4

@@ -144,10 +144,7 @@ class ChainsModel:
         where = f"{source}: structure"
         if not isinstance(record, dict):
             raise ModelFileError(f"{where} must be an object, not {type(record).__name__}")
-        unknown = sorted(set(record) - set(_RECORD_KEYS))
-        if unknown:
-            raise ModelFileError(f"{where}: unknown key structure.{unknown[0]}; allowed: "
-                                 f"{', '.join(_RECORD_KEYS)}")
+        _only(record, _RECORD_KEYS, "structure", source)
         if record.get("name") != STRUCTURE_NAME:
             raise ModelFileError(f"{where}.name={record.get('name')!r} is not supported; "
                                  f"allowed: {STRUCTURE_NAME!r}")
@@ -158,10 +155,7 @@ class ChainsModel:
         settings = record["settings"]
         if not isinstance(settings, dict):
             raise ModelFileError(f"{where}.settings must be an object")
-        bad = sorted(set(settings) - set(_SETTINGS))
-        if bad:
-            raise ModelFileError(f"{where}: unknown key structure.settings.{bad[0]}; allowed: "
-                                 f"{', '.join(_SETTINGS)}")
+        _only(settings, _SETTINGS, "structure.settings", source)
         kw = {}
         for key, value in settings.items():
             kind = _SETTINGS[key]
@@ -191,10 +185,7 @@ class ChainsModel:
             if n not in params:
                 raise ModelFileError(f"{source}: missing key structure.parameters.{n} (the "
                                      f"settings need {', '.join(names)})")
-        extra = sorted(set(params) - set(names))
-        if extra:
-            raise ModelFileError(f"{source}: unknown key structure.parameters.{extra[0]}; "
-                                 f"allowed: {', '.join(names)}")
+        _only(params, names, "structure.parameters", source)
         x = [_number(params[n], f"structure.parameters.{n}", source) for n in names]
         model = cls(JointModel(structure, np.array(x), x_ref))
         # a parameter vector that gives no finite moments is not a model
@@ -205,6 +196,14 @@ class ChainsModel:
             raise ModelFileError(f"{source}: structure.parameters give no finite strength at "
                                  f"the reference rate {10.0 ** x_ref:g}/s")
         return model
+
+
+def _only(table: dict, allowed, prefix: str, source: str) -> None:
+    """ModelFileError naming the first key of ``table`` that is not ``allowed``."""
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ModelFileError(f"{source}: unknown key {prefix}.{unknown[0]}; allowed: "
+                             f"{', '.join(allowed)}")
 
 
 def _number(value, name: str, source: str) -> float:
