@@ -24,3 +24,51 @@ def one_error_line(rc, out, err, *fragments):
     for f in fragments:
         assert f in lines[0], lines[0]
     return lines[0]
+
+
+def run_in_read_only_directory(args_of):
+    """Run ``ratescale`` as a user who may not write in a directory: (CompletedProcess, that
+    directory). ``args_of(base, locked)`` gives the command's arguments; ``base`` is a folder
+    that user may read (for input files), ``locked`` one without write permission.
+
+    Root's writes pass every permission bit, so as root the command runs as ``nobody``
+    (``setpriv``); the test is skipped only where no unprivileged user can be had.
+    """
+    import os
+    import pathlib
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    import pytest
+
+    prefix = []
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        if setpriv is None:
+            pytest.skip("running as root without setpriv: no unprivileged user to run as")
+        prefix = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+    # In the system's temporary directory (searchable by everyone), so that `nobody` reaches
+    # it; pytest's tmp_path is private to its user.
+    base = pathlib.Path(tempfile.mkdtemp(prefix="ratescale-ro-"))
+    locked = base / "locked"
+    try:
+        base.chmod(0o755)
+        locked.mkdir()
+        caches = base / "caches"  # matplotlib and numba must not need root's home
+        caches.mkdir()
+        caches.chmod(0o777)
+        args = [str(a) for a in args_of(base, locked)]
+        locked.chmod(0o555)
+        env = dict(os.environ, HOME=str(caches), MPLCONFIGDIR=str(caches),
+                   NUMBA_CACHE_DIR=str(caches))
+        done = subprocess.run([*prefix, sys.executable, "-m", "ratescale.cli.main", *args],
+                              capture_output=True, text=True, timeout=120, env=env)
+        if "ratescale: error" not in done.stderr and done.returncode != 0:
+            pytest.skip("the interpreter cannot run as an unprivileged user here: "
+                        f"{done.stderr[-300:]}")
+        return done, locked, sorted(p.name for p in locked.iterdir())
+    finally:
+        locked.chmod(0o755) if locked.exists() else None
+        shutil.rmtree(base, ignore_errors=True)

@@ -8,16 +8,13 @@ regular file, and a directory it may not write in.
 
 from __future__ import annotations
 
-import os
 import pathlib
-import shutil
-import subprocess
-import sys
-import tempfile
 
 import pytest
 
 from ratescale.cli.main import main
+
+from cli_checks import run_in_read_only_directory  # tests/cli_checks.py, beside this file
 
 
 def _tree(root: pathlib.Path) -> dict:
@@ -108,47 +105,10 @@ def test_an_output_path_that_cannot_be_written(situation, command, tmp_path, cap
     assert _tree(tmp_path) == before
 
 
-def _unprivileged() -> list[str] | None:
-    """A command prefix that runs as an unprivileged user (root may write anywhere)."""
-    if os.geteuid() != 0:
-        return []
-    setpriv = shutil.which("setpriv")
-    if setpriv is None:
-        return None
-    return [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
-
-
 def test_read_only_directory():
-    """A directory without write permission, for a user who is not root (as root, the command
-    runs as `nobody`: root's writes pass every permission bit)."""
-    prefix = _unprivileged()
-    if prefix is None:
-        pytest.skip("running as root without setpriv: no unprivileged user to run as")
-    # In the system's temporary directory (searchable by everyone), so that `nobody` reaches
-    # it; pytest's tmp_path is private to its user.
-    base = pathlib.Path(tempfile.mkdtemp(prefix="ratescale-ro-"))
-    try:
-        _check_read_only(base, prefix)
-    finally:
-        (base / "locked").chmod(0o755) if (base / "locked").exists() else None
-        shutil.rmtree(base, ignore_errors=True)
-
-
-def _check_read_only(base: pathlib.Path, prefix: list[str]) -> None:
-    base.chmod(0o755)
-    locked = base / "locked"
-    locked.mkdir()
-    locked.chmod(0o555)
-    caches = base / "caches"  # matplotlib and numba must not need root's home
-    caches.mkdir()
-    caches.chmod(0o777)
-    env = dict(os.environ, HOME=str(caches), MPLCONFIGDIR=str(caches),
-               NUMBA_CACHE_DIR=str(caches))
-    cmd = [*prefix, sys.executable, "-m", "ratescale.cli.main", "mesh", "--size", "50um",
-           "--out", str(locked / "mesh")]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
-    if "ratescale: error" not in done.stderr and done.returncode != 0:
-        pytest.skip(f"the interpreter cannot run as an unprivileged user: {done.stderr[-300:]}")
+    """A directory without write permission (as root, run as `nobody`)."""
+    done, locked, left = run_in_read_only_directory(
+        lambda base, locked: ["mesh", "--size", "50um", "--out", locked / "mesh"])
     _assert_one_line(done.returncode, done.stdout, done.stderr, str(locked),
                      "no permission to write")
-    assert not (locked / "mesh").exists()
+    assert left == []

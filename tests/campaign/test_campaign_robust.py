@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import pathlib
+import sys
 
 import pytest
 
@@ -16,6 +17,9 @@ from ratescale.errors import ConvergenceError, InputError
 
 from campaign_fake import fake_task
 from campaign_helpers import campaign_toml
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from cli_checks import run_in_read_only_directory  # noqa: E402  (tests/cli_checks.py)
 
 #: A campaign file with ``{l_min}`` to fill in.
 CAMPAIGN = campaign_toml("robust", root_seed=3, realizations=2, l_min="{l_min}")
@@ -267,17 +271,17 @@ def test_store_of_the_campaign_file_under_a_file(tmp_path, marker, capsys):
     assert not marker.exists()
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
-                    reason="root may write in a read-only directory")
-def test_store_path_not_writable(tmp_path, campaign_file, marker, capsys):
-    locked = tmp_path / "ro"
-    locked.mkdir()
-    locked.chmod(0o555)
-    try:
-        rc, _, err = _run_to(locked / "st", campaign_file, capsys)
-        assert rc == 2 and "no permission" in one_line(err)
-        rc, _, err = _run_to(locked, campaign_file, capsys)
-        assert rc == 2 and "no permission" in one_line(err)
-    finally:
-        locked.chmod(0o755)
-    assert not marker.exists()
+@pytest.mark.parametrize("store", ["locked/st", "locked"])
+def test_store_path_not_writable(store):
+    """A store path in a directory without write permission (as root, run as `nobody`):
+    one line, exit 2, and nothing written there."""
+    def args(base, locked):
+        spec = base / "c.toml"
+        spec.write_text(CAMPAIGN.format(l_min="6um"))
+        spec.chmod(0o644)
+        return ["campaign", "run", spec, "--store", base / store, "--workers", "0",
+                "--no-progress"]
+
+    done, _, left = run_in_read_only_directory(args)
+    assert done.returncode == 2 and "no permission" in one_line(done.stderr)
+    assert left == []
