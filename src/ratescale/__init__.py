@@ -23,7 +23,7 @@ light. SI units everywhere inside (m, Pa, s, kg).
 from ratescale._version import __version__
 
 __all__ = ["Campaign", "__version__", "example_model", "fit", "holdout", "load_model",
-           "predict", "save_model", "simulate", "specimen"]
+           "predict", "read_strengths", "save_model", "simulate", "specimen"]
 
 
 def __getattr__(name: str):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import pathlib
 
 __all__ = ["Campaign", "example_model", "fit", "holdout", "load_model", "predict",
-           "save_model", "simulate", "specimen"]
+           "read_strengths", "save_model", "simulate", "specimen"]
 
 
 def specimen(size, *, seed=0, thickness: float = 10e-6, l_min: float = 6e-6, material=None,
@@ -59,26 +59,42 @@ def simulate(size, rate: float, *, seed=0, thickness: float = 10e-6, l_min: floa
                                 progress=progress, uniform_field=uniform_field)
 
 
-def _table(data):
-    """A StrengthTable from a table, a campaign store (directory or Store) or a CSV file."""
+def read_strengths(data):
+    r"""(StrengthTable, "store" or "table") of a campaign store's directory or a CSV table of
+    measured strengths (``docs/calibration.md``); InputError where ``data`` is neither.
+
+    >>> import pathlib, tempfile, ratescale as rs
+    >>> csv = pathlib.Path(tempfile.mkdtemp()) / "lab.csv"
+    >>> _ = csv.write_text("size_mm,rate_per_s,strength_MPa\n2,1e-3,312.5\n2,1e4,401.2\n")
+    >>> table, kind = rs.read_strengths(csv)
+    >>> len(table), kind
+    (2, 'table')
+    """
     from ratescale.errors import InputError
+
+    path = pathlib.Path(data)
+    if path.is_dir():
+        from ratescale.campaign.store import open_store
+        from ratescale.stats.strength_table import table_from_store
+
+        return table_from_store(open_store(path)), "store"
+    if path.is_file():
+        from ratescale.stats.strength_csv import read_strength_csv
+
+        return read_strength_csv(path), "table"
+    raise InputError(f"{str(data)!r} does not exist: give a campaign store (directory) or a "
+                     "CSV table of measured strengths (file)")
+
+
+def _table(data):
+    """A StrengthTable from a table, an open campaign Store or a path (:func:`read_strengths`)."""
     from ratescale.stats.strength_table import StrengthTable, table_from_store
 
     if isinstance(data, StrengthTable):
         return data
     if hasattr(data, "table") and hasattr(data, "manifest"):  # an open campaign Store
         return table_from_store(data)
-    path = pathlib.Path(data)
-    if path.is_dir():
-        from ratescale.campaign.store import open_store
-
-        return table_from_store(open_store(path))
-    if path.is_file():
-        from ratescale.stats.strength_csv import read_strength_csv
-
-        return read_strength_csv(path)
-    raise InputError(f"{str(path)!r} does not exist: give a campaign store (directory), a CSV "
-                     "table of measured strengths (file) or a StrengthTable")
+    return read_strengths(data)[0]
 
 
 def fit(data, *, options=None, seed: int = 0, progress=None):

@@ -10,6 +10,7 @@ full disk) is an :class:`OSError` that the CLI reports as one line naming the pa
 from __future__ import annotations
 
 import os
+import secrets
 import pathlib
 
 from ratescale.errors import InputError
@@ -65,16 +66,48 @@ def check_output_file(path, option: str = "--out", force: bool | None = None) ->
     return path
 
 
-def write_text_atomic(path, text: str) -> pathlib.Path:
-    """Write ``text`` to ``path`` through a temporary file beside it and a rename: a reader sees
-    the old file or the new one, never half of one; a failed write leaves nothing behind."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+def _fsync_dir(directory: pathlib.Path) -> None:
     try:
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: pathlib.Path, data: bytes, *, durable: bool = True) -> None:
+    """Write ``data`` to ``path`` so that readers see the old file, or all of the new one.
+
+    The temporary file lives in the same directory (``os.replace`` is atomic only within one
+    file system). ``durable``: fsync the file before the rename and the directory after it, so
+    that the new file also survives a power loss (a killed process needs neither: the page
+    cache outlives it).
+    """
+    path = pathlib.Path(path)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            if durable:
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    if durable:
+        _fsync_dir(path.parent)
+
+
+def write_text_atomic(path, text: str) -> pathlib.Path:
+    """Write ``text`` (UTF-8) to ``path`` with :func:`atomic_write_bytes`, creating its
+    directory: a reader sees the old file or the new one, never half of one; a failed write
+    leaves nothing behind."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, text.encode("utf-8"), durable=False)
     return path

@@ -6,6 +6,7 @@ import copy
 import itertools
 import json
 import math
+import os
 import pathlib
 import sys
 
@@ -298,10 +299,10 @@ def test_save_model_refuses_a_directory_and_leaves_nothing(tmp_path):
 
 
 def test_save_model_leaves_no_temporary_file_when_the_rename_fails(tmp_path, monkeypatch):
-    def refuse(self, target):
+    def refuse(source, target):
         raise OSError(13, "Permission denied", str(target))
 
-    monkeypatch.setattr(pathlib.Path, "replace", refuse)
+    monkeypatch.setattr(os, "replace", refuse)  # the rename of ratescale.paths
     with pytest.raises(OSError):
         save_model(example_model(), tmp_path / "m.json")
     assert list(tmp_path.iterdir()) == []

@@ -39,6 +39,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from ratescale._version import __version__
+from ratescale.paths import atomic_write_bytes
 from ratescale.campaign.frames import to_dataframe, to_dataset
 from ratescale.campaign.seeds import task_seed
 from ratescale.campaign.spec import CampaignSpec, spec_from_canonical
@@ -53,43 +54,6 @@ _FIELD_PREFIX = "field__"
 
 def _utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
-def _fsync_dir(directory: pathlib.Path) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: pathlib.Path, data: bytes, *, durable: bool = True) -> None:
-    """Write ``data`` to ``path`` so that readers see the old file, or all of the new one.
-
-    The temporary file lives in the same directory (``os.replace`` is atomic only within one
-    file system). ``durable``: fsync the file before the rename and the directory after it, so
-    that the new file also survives a power loss (a killed process needs neither: the page
-    cache outlives it).
-    """
-    path = pathlib.Path(path)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            if durable:
-                os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    if durable:
-        _fsync_dir(path.parent)
 
 
 def _json_bytes(content: dict) -> bytes:

@@ -31,20 +31,9 @@ def _report_paths(out: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
 
 def read_data(data_path: str):
     """(StrengthTable, fit-record key) of a campaign store directory or a CSV table file."""
-    from ratescale.errors import InputError
+    from ratescale.api import read_strengths
 
-    path = pathlib.Path(data_path)
-    if path.is_dir():
-        from ratescale.campaign.store import open_store
-        from ratescale.stats.strength_table import table_from_store
-
-        return table_from_store(open_store(path)), "store"
-    if path.is_file():
-        from ratescale.stats.strength_csv import read_strength_csv
-
-        return read_strength_csv(path), "table"
-    raise InputError(f"{data_path!r} does not exist: give a campaign store (directory) or a "
-                     "CSV table of measured strengths (file)")
+    return read_strengths(data_path)
 
 
 def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = True,
@@ -99,8 +88,6 @@ def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = 
     return result, out_path, md, js
 
 
-STRUCTURES = ("paper", "chains")
-
 
 def run_joint_fit(data_path: str, out: str = "model.json", min_realizations: int = 5,
                   skip_incomplete: bool = False, structure: str = "chains"):
@@ -120,8 +107,6 @@ def run_joint_fit(data_path: str, out: str = "model.json", min_realizations: int
     from ratescale.stats.joint_fit import joint_fit, presets
     from ratescale.stats.model_file import save_model
 
-    if structure not in STRUCTURES or structure == "paper":
-        raise InputError(f"--structure {structure!r}: allowed {', '.join(STRUCTURES)}")
     out_path = check_output_file(out, "--out")
     md, js = _report_paths(out_path)
     for report in (md, js):
@@ -199,8 +184,11 @@ def register(app: typer.Typer) -> None:
         if structure != "paper":
             from ratescale.errors import InputError
 
-            if structure not in STRUCTURES:
-                raise InputError(f"--structure {structure!r}: allowed {', '.join(STRUCTURES)}")
+            # the structures fit writes are those holdout --calibration judges
+            from ratescale.stats.holdout import CALIBRATIONS
+
+            if structure not in CALIBRATIONS:
+                raise InputError(f"--structure {structure!r}: allowed {', '.join(CALIBRATIONS)}")
             if parameters != "auto":
                 raise InputError(f"--parameters {parameters} is for --structure paper")
             text, out_path, md, js = run_joint_fit(data, out, min_realizations,

@@ -79,12 +79,13 @@ class SeparationBound:
         (δ_stop = stop_strain_factor·ε(max)·D), and σ_ring, the largest fabric stress the motion
         about static equilibrium can add (:meth:`ringing_stress`)."""
         omega = state.law_state.omega
-        bound, unit_response = self.static_response(omega, self.pulled)
+        w = self.network.stiffness_weights(omega)  # once for both parts
+        bound, unit_response = self.static_response(omega, self.pulled, w)
         delta_stop = self.options.stop_strain_factor * peak_strain * self._D
         static_stress = bound * delta_stop / self._area
         grip = float(np.mean(state.u[self.pulled]))
         ringing_stress = self.ringing_stress(state, unit_response, grip, self._grip_velocity,
-                                             omega)
+                                             omega, w)
         return static_stress, ringing_stress
 
     def static_stiffness_bound(self, omega: np.ndarray, pulled: np.ndarray) -> float:
@@ -92,8 +93,8 @@ class SeparationBound:
         (:meth:`static_response` without the response)."""
         return self.static_response(omega, pulled)[0]
 
-    def static_response(self, omega: np.ndarray,
-                        pulled: np.ndarray) -> tuple[float, np.ndarray]:
+    def static_response(self, omega: np.ndarray, pulled: np.ndarray,
+                        weights: np.ndarray | None = None) -> tuple[float, np.ndarray]:
         """Upper bound on the static stiffness F/δ [N/m] of the network, now and later, and
         ĝ (6n,), the static response to a unit displacement of ``pulled``.
 
@@ -104,10 +105,11 @@ class SeparationBound:
         network passes at most δ·gᵀS(ω)g at a displacement δ. Ground springs s·M on the free
         DOFs (``_STATIC_SHIFT``) make K_ff definite when fragments float free; they only
         stiffen it, so the value stays an upper bound. The secant floor
-        ``assemble.MIN_SECANT`` does the same.
+        ``assemble.MIN_SECANT`` does the same. ``weights``: ``stiffness_weights(omega)`` if
+        the caller has it already.
         """
         net = self.network
-        w = net.stiffness_weights(omega)
+        w = net.stiffness_weights(omega) if weights is None else weights
         self._factor = counted_factorize(
             self._factor, lambda: net.matrix(w, _STATIC_SHIFT / self._mass_over_k),
             self.options.backend, "double", self.counts)
@@ -123,7 +125,8 @@ class SeparationBound:
         return float(np.sum(stiffness(u)[pulled])), u
 
     def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,
-                       grip_velocity: float, omega: np.ndarray) -> float:
+                       grip_velocity: float, omega: np.ndarray,
+                       weights: np.ndarray | None = None) -> float:
         """The largest fabric stress σ_a = Σ_f w_f·t_f [Pa] (Eq. 24) that the motion about
         static equilibrium can produce while the damage stays ``omega``.
 
@@ -133,12 +136,14 @@ class SeparationBound:
         acceleration and u_d is a free vibration. The tractions are secant,
         t = (1 − ω) D e, so by Cauchy–Schwarz |σ_a| ≤ √(2 W_el S) ≤ √(2 E_d S) with
         S = Σ_f Σ_a w_fa² (1 − ω_f) D_a / (A_f l_f). Further damage only removes stiffness.
+        ``weights``: ``stiffness_weights(omega)`` if the caller has it already.
         """
         net = self.network
         u_d = state.u - grip_displacement * unit_response
         v_d = state.v - grip_velocity * unit_response
         e_d = net.B @ u_d
-        w = net.stiffness_weights(omega)  # A l (1 − ω) D per facet and direction
+        # A l (1 − ω) D per facet and direction
+        w = net.stiffness_weights(omega) if weights is None else weights
         energy = body_quadratic(net.mass_blocks, v_d) + 0.5 * float(e_d @ (w * e_d))
         s_omega = float(np.sum(self.w_sigma**2 * w.reshape(-1, 3)
                                / net.facet_weight[:, None]**2))

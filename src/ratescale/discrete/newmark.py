@@ -312,10 +312,11 @@ class Newmark:
 
     @functools.cached_property
     def _free_operators(self):
-        """B, Bᵀ and M restricted to the free DOFs (only the ``pcg`` iteration uses them)."""
+        """B, Bᵀ and M restricted to the free DOFs (only the ``pcg`` iteration uses them; M is
+        the stored factor's :attr:`StoredFactor.free_mass`, built once for both)."""
         net = self.network
         B = net.B[:, net.free].tocsr()
-        return B, B.T.tocsr(), net.M[net.free][:, net.free].tocsr()
+        return B, B.T.tocsr(), self.factor.free_mass
 
     def _direction(self, R: np.ndarray, dt: float, omega) -> np.ndarray:
         self.stats.solves += 1

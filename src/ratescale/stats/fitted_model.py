@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from ratescale.stats import fit_report
 from ratescale.stats.model_file import model_to_dict
+from ratescale.stats.parameter_space import RATE_NAMES, model_values
 from ratescale.stats.uncertainty import ParameterDraws
 from ratescale.stats.weakest_link import RateDependentWeakestLink, RateFunctions, StaticRVE
 
@@ -27,12 +28,9 @@ def model_from_fit(result, source: str = "auto") -> RateDependentWeakestLink:
     s = ps[0]
     static = StaticRVE(l0=float(s.l0), m=float(s.m), p_gr=float(s.p_gr), mu=float(s.mu),
                        delta=float(s.delta))
+    values = [model_values(p, s, static=False) for p in ps]
     rate_functions = RateFunctions(rate=[float(r) for r in result.rates],
-                                   l0=[float(p.l0) for p in ps],
-                                   f=[float(p.m / s.m) for p in ps],
-                                   g=[float(p.p_gr / s.p_gr) for p in ps],
-                                   p=[float(p.mu / s.mu) for p in ps],
-                                   q=[float(p.delta / s.delta) for p in ps])
+                                   **{k: [float(v[k]) for v in values] for k in RATE_NAMES})
     return RateDependentWeakestLink(static_rve=static, rate_functions=rate_functions,
                                     bundle_count=result.options.bundle_count, tail="power")
 

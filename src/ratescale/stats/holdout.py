@@ -141,7 +141,7 @@ class HeldOutCheck:
                 "summary": self.summary(), "cells": [c.to_dict() for c in self.cells]}
 
 
-def _matching(sizes: np.ndarray, wanted, what: str) -> np.ndarray:
+def rows_of_sizes(sizes: np.ndarray, wanted, what: str) -> np.ndarray:
     """Boolean mask of the rows whose size is one of ``wanted``; each wanted size must occur."""
     mask = np.zeros(sizes.shape, bool)
     have = np.unique(sizes)
@@ -163,7 +163,7 @@ def split_by_size(table, train_sizes, test_sizes=None):
     train = sorted({float(s) for s in train_sizes})
     if not train:
         raise InputError("the held-out check needs at least one training size")
-    train_mask = _matching(sizes, train, "training")
+    train_mask = rows_of_sizes(sizes, train, "training")
     if test_sizes is None:
         test = sorted({float(s) for s in np.unique(sizes[~train_mask])})
     else:
@@ -171,7 +171,7 @@ def split_by_size(table, train_sizes, test_sizes=None):
     if not test:
         raise InputError("the held-out check needs at least one test size: every size of the "
                          "data is a training size")
-    test_mask = _matching(sizes, test, "test")
+    test_mask = rows_of_sizes(sizes, test, "test")
     if (train_mask & test_mask).any():
         raise InputError("a size is both a training and a test size")
     rates = np.asarray(table.rate_per_s, float)

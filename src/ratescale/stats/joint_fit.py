@@ -56,6 +56,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from ratescale.errors import InputError
+from ratescale.stats.holdout import rows_of_sizes
 from ratescale.stats.joint_model import JointModel, Structure
 
 __all__ = ["JointOptions", "JointData", "JointFit", "joint_fit", "presets", "profile_l0s",
@@ -545,14 +546,6 @@ class ModelFormError:
         return float(self.mean_var[i] * s), float(self.std_var[i] * s)
 
 
-def _near(values: np.ndarray, wanted) -> np.ndarray:
-    """Rows whose size equals one of ``wanted`` to 1e-9 (relative)."""
-    mask = np.zeros(values.shape, bool)
-    for w in wanted:
-        mask |= np.abs(values - w) <= 1e-9 * abs(w)
-    return mask
-
-
 def model_form_error(table, options: JointOptions, train_sizes) -> ModelFormError:
     """Fit without the largest training size, compare there (see the module docstring)."""
     t0 = time.perf_counter()
@@ -561,8 +554,8 @@ def model_form_error(table, options: JointOptions, train_sizes) -> ModelFormErro
         raise InputError("the model-form error needs >= 3 training sizes (one is left out)")
     out_size, rest = train[-1], train[:-1]
     size = np.asarray(table.size_m, float)
-    inner = table.subset(_near(size, rest))
-    outer = JointData.from_table(table.subset(_near(size, [out_size])),
+    inner = table.subset(rows_of_sizes(size, rest, "training"))
+    outer = JointData.from_table(table.subset(rows_of_sizes(size, [out_size], "left-out")),
                                  options.min_realizations, min_sizes=1)
     fit = joint_fit(inner, options, covariance=True)
     cov = np.where(np.isfinite(fit.covariance), fit.covariance, 0.0)

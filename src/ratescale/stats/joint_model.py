@@ -244,7 +244,7 @@ class JointModel:
                                 np.minimum(sizes, l0s))
         chain_rp = lk.RateParameters(l0s, fp.m, fp.p_gr, fp.mu, fp.delta)
         sp = lk.specimen_parameters(side_c, chain_rp, l0s, s.bundle_count)
-        mu_c, s_c = sp_moments(sp)
+        mu_c, s_c = lk.specimen_moments(sp, _SIMPSON_POINTS)
         n_p = np.maximum((sizes / side_c) ** 2, 1.0)
         fld = (kc * mu_c) ** 2 * vfield(sizes)
         if s.chain_field:
@@ -280,12 +280,6 @@ def _column(sp: lk.SpecimenParameters, idx=None) -> lk.SpecimenParameters:
     return lk.SpecimenParameters(*(getattr(sp, f)[idx:idx + 1] for f in sp.__dataclass_fields__))
 
 
-def sp_moments(sp: lk.SpecimenParameters, points: int = _SIMPSON_POINTS):
-    """Mean and std (Pa) of the chain distributions ``sp`` (Eqs. 9, 10), Simpson's rule between
-    the 1e-13 and 1 - 1e-13 quantiles (as :func:`ratescale.stats.likelihood.moments`)."""
-    return lk.specimen_moments(sp, points)
-
-
 @dataclass(frozen=True)
 class CellDistribution:
     """Strength distributions at several sizes of one rate.
@@ -310,7 +304,7 @@ class CellDistribution:
 
     def moments(self) -> tuple[np.ndarray, np.ndarray]:
         if self.chain_mean is None:
-            return sp_moments(self.chain)
+            return lk.specimen_moments(self.chain, _SIMPSON_POINTS)
         var = (self.alpha * self.chain_std) ** 2 + self.beta ** 2
         return self.chain_mean.copy(), np.sqrt(var)
 

@@ -201,7 +201,7 @@ class _Chain:
 
 
 def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
-            propose=None, ftol: float = 1e-10, progress=None) -> _Chain:
+            propose=None, ftol: float = 1e-10, progress=None, rows=None) -> _Chain:
     """ML rate by rate (static set first).
 
     With ``identify``, non-identifiable slots (observed-information standard error above the
@@ -210,15 +210,17 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
     of rate ``i``: the widened bootstrap draws the fixed parameters there. ``ftol``: see
     :func:`_ml_rate` (the replicates stop at 1e-7: 1e-4 in a log-likelihood of ~1e3, a
     hundredth of a standard error in the parameters). ``progress(done, total)``, if given, is
-    called before the first rate and after each.
+    called before the first rate and after each. ``rows``: ``table``'s :class:`_Rows` per
+    rate, if already built (their cached cells are then shared across calls).
     """
+    per_rate = rows if rows is not None else [_Rows.of(table, r) for r in rates]
     xs, lls, fixed_all, ses = [], [], [], []
     if progress is not None:
         progress(0, len(rates))
     l0s = None
     base = None
     for i, rate in enumerate(rates):
-        rows = _Rows.of(table, rate)
+        rows = per_rate[i]
         static = i == 0
         lo, hi = _ml_bounds(rows, static, base)
         free = frees[i]
@@ -270,7 +272,7 @@ def _ml_all(table: StrengthTable, rates, starts, frees, opts, identify: bool,
 # --------------------------------------------------------------------------------------------
 # What the data do not determine: plausible ranges, and draws over them
 # --------------------------------------------------------------------------------------------
-def plausible_ranges(table: StrengthTable, rates, xs, frees, opts) -> list[dict]:
+def plausible_ranges(table: StrengthTable, rates, xs, frees, opts, rows=None) -> list[dict]:
     """Per rate, slot index -> (low, high) log range of each fixed slot.
 
     * a tail parameter (m, P_gr; at the static rate its prior, above it the value held from
@@ -279,11 +281,14 @@ def plausible_ranges(table: StrengthTable, rates, xs, frees, opts) -> list[dict]
     * an RVE set very large (every specimen smaller): [largest size, L_INF];
     * any other fixed slot: the fit's bounds at that rate (the plausibility bounds of
       :func:`ratescale.stats.parameter_space.log_bounds`).
+
+    ``rows``: ``table``'s :class:`_Rows` per rate, if already built.
     """
+    per_rate = rows if rows is not None else [_Rows.of(table, r) for r in rates]
     out = []
     base = None
     for i, rate in enumerate(rates):
-        rows = _Rows.of(table, rate)
+        rows = per_rate[i]
         static = i == 0
         lo, hi = _ml_bounds(rows, static, base)
         ranges = {}
@@ -344,33 +349,33 @@ class _Proposal:
 
 
 def _laplace_draws(table, rates, chain: _Chain, frees, ranges, opts, rng,
-                   progress=None) -> np.ndarray:
+                   progress=None, rows=None) -> np.ndarray:
     """Observed-information draws (count, R, 5) of the log parameters.
 
     The fixed slots take ``min(count, 20)`` settings drawn as in the bootstrap (plausible
     ranges, likelihood-ratio test, free slots refitted on the data); every draw adds to one
     setting's free slots a Gaussian with the inverse observed information at the estimate
     (per rate; the rates' free slots independent). ``progress(done, total)`` after each
-    setting.
+    setting. ``rows``: ``table``'s :class:`_Rows` per rate, if already built.
     """
+    per_rate = rows if rows is not None else [_Rows.of(table, r) for r in rates]
     count = opts.covariance_draws
     settings = [chain.xs]
     if any(ranges):
-        rows = [_Rows.of(table, r) for r in rates]
         settings = []
         for k in range(min(count, 20)):
             if progress is not None:
                 progress(k, min(count, 20))
             settings.append(_ml_all(table, rates, chain.xs, frees, opts, identify=False,
                                     propose=_Proposal(table, rates, chain, ranges, opts, rng,
-                                                      rows),
-                                    ftol=_REPLICATE_FTOL).xs)
+                                                      per_rate),
+                                    ftol=_REPLICATE_FTOL, rows=per_rate).xs)
         if progress is not None:
             progress(len(settings), len(settings))
     out = np.array(settings)[np.arange(count) % len(settings)]         # (count, R, 5)
     l0s = math.exp(chain.xs[0][0])
     for i, rate in enumerate(rates):
-        rows = _Rows.of(table, rate)
+        rows = per_rate[i]
         static = i == 0
         lo, hi = _ml_bounds(rows, static, None if static else from_log(chain.xs[0]))
         f_idx = np.flatnonzero(frees[i])
@@ -414,10 +419,14 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         free[4] = True
         free[0] = not ("l0" in rf.fixed and rf.params.l0 >= L_INF)
         frees.append(free)
+    # The table's rows per rate, built (and their cells sorted) once for the point fit, the
+    # plausible ranges, the proposals and the observed-information draws; the bootstrap
+    # subsets build their own.
+    rows = [_Rows.of(table, r) for r in rates]
     chain = _ml_all(table, rates, starts, frees, opts, identify=True,
-                    progress=report("maximum likelihood"))
+                    progress=report("maximum likelihood"), rows=rows)
     xs = chain.xs
-    ranges = (plausible_ranges(table, rates, xs, frees, opts) if opts.widen
+    ranges = (plausible_ranges(table, rates, xs, frees, opts, rows) if opts.widen
               else [{} for _ in rates])
     interval: dict = {}
     log_sd: dict = {}
@@ -427,7 +436,6 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         groups = _cell_rows(table)
         draws = []
         step = report("bootstrap")
-        rows = [_Rows.of(table, r) for r in rates] if any(ranges) else None
         for b in range(opts.bootstrap):
             if step is not None:
                 step(b, opts.bootstrap)
@@ -458,7 +466,7 @@ def fit_maximum_likelihood(table: StrengthTable, mean_fit: FitResult,
         method = "observed information"
         d = np.array([_model_log_values(x) for x in
                       _laplace_draws(table, rates, chain, frees, ranges, opts, rng,
-                                     report("observed information"))])
+                                     report("observed information"), rows)])
     varied = {parameter_key(i, k, rates): [float(v) for v in _range_values(i, k, r, xs)]
               for i, rr in enumerate(ranges) for k, r in rr.items()}
     return MLFit(rates=rates, params=tuple(from_log(x) for x in xs),

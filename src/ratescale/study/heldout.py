@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ratescale.study.markdown import format_rate, format_size
+from ratescale.study.markdown import format_rate, format_size, markdown_table
 
 #: (name, largest training size [m]); the test sizes are every larger size of the grid.
 CASES = (("train ≤ 400 µm → 800 µm", 400e-6), ("train ≤ 200 µm → 400 and 800 µm", 200e-6))
@@ -65,18 +65,16 @@ def _band(interval) -> str:
 
 
 def _table(check) -> list[str]:
-    lines = ["| rate | D | held-out mean ± SE | predicted [95 %] | error (SE) | held-out std "
-             "| predicted [95 %] | ratio | in the intervals (mean, std) |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for c in check.cells:
-        lines.append(
-            f"| {format_rate(c.rate_per_s)} | {format_size(c.size_m)} | "
-            f"{c.mean_pa / 1e6:.2f} ± {c.mean_se_pa / 1e6:.2f} | "
-            f"{c.predicted_mean_pa / 1e6:.2f} [{_band(c.mean_interval_pa)}] | "
-            f"{100 * c.mean_error:+.1f} % ({c.mean_error_se:+.0f}) | {c.std_pa / 1e6:.2f} | "
-            f"{c.predicted_std_pa / 1e6:.2f} [{_band(c.std_interval_pa)}] | {c.std_ratio:.2f} | "
-            f"{_mark(c.mean_covered)} {_mark(c.std_covered)} |")
-    return lines
+    rows = [[format_rate(c.rate_per_s), format_size(c.size_m),
+             f"{c.mean_pa / 1e6:.2f} ± {c.mean_se_pa / 1e6:.2f}",
+             f"{c.predicted_mean_pa / 1e6:.2f} [{_band(c.mean_interval_pa)}]",
+             f"{100 * c.mean_error:+.1f} % ({c.mean_error_se:+.0f})", f"{c.std_pa / 1e6:.2f}",
+             f"{c.predicted_std_pa / 1e6:.2f} [{_band(c.std_interval_pa)}]",
+             f"{c.std_ratio:.2f}", f"{_mark(c.mean_covered)} {_mark(c.std_covered)}"]
+            for c in check.cells]
+    return markdown_table(["rate", "D", "held-out mean ± SE", "predicted [95 %]", "error (SE)",
+                           "held-out std", "predicted [95 %]", "ratio",
+                           "in the intervals (mean, std)"], rows)
 
 
 def summary_sentence(check) -> str:

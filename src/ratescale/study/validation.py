@@ -54,12 +54,18 @@ class ValidationOutput:
     completeness: dict
 
 
+def _failure(err: Exception) -> str:
+    """``Type: message`` of an error, as one line (the message's whitespace folded)."""
+    return f"{type(err).__name__}: {' '.join(str(err).split()) or type(err).__name__}"
+
+
 def _fit(store):
     """The paper's mean-curve fit of the store's strengths (the shipped model), and a
     maximum-likelihood point fit over every realization (the project's default calibration,
     which uses the spread of the realizations as data) for claim 8's fitted std curves.
 
-    Returns (mean fit or None, ML fit or None, why the mean fit could not run or None). The
+    Returns (mean fit or None, ML fit or None, why the mean fit could not run or None, the
+    store's StrengthTable or None where it could not be read). The
     ML fit is a separate call, so that the shipped fit keeps its own notes and statements of
     what the data do not determine, and a failure of the ML stage costs only claim 8's extra
     curves. It is a point estimate: one bootstrap replicate and no widening, because only its
@@ -71,6 +77,7 @@ def _fit(store):
     from ratescale.stats.fit_options import FitOptions
     from ratescale.stats.strength_table import table_from_store
 
+    strengths = None
     try:
         strengths = table_from_store(store)
         with warnings.catch_warnings():
@@ -78,14 +85,13 @@ def _fit(store):
             mean_fit = fit_table(strengths, FitOptions(maximum_likelihood=False,
                                                                skip_incomplete=True))
     except InputError as err:
-        return None, None, str(err)
+        return None, None, str(err), strengths
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
         # Degenerate data the fit does not refuse itself (e.g. every realization of a rate
         # equally strong: no spread to fit), reported in the document as a fit that could not
         # run rather than a traceback.
-        reason = " ".join(str(err).split()) or type(err).__name__
-        return None, None, (f"the mean-curve fit failed on these strengths "
-                            f"({type(err).__name__}: {reason})")
+        return None, None, f"the mean-curve fit failed on these strengths ({_failure(err)})", \
+            strengths
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -94,7 +100,7 @@ def _fit(store):
                                                              skip_incomplete=True))
     except Exception:  # noqa: BLE001 -- the report goes on without the extra curves
         ml_fit = None
-    return mean_fit, ml_fit, None
+    return mean_fit, ml_fit, None, strengths
 
 
 def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
@@ -115,8 +121,7 @@ def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
                 except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
                     # Without a mean fit the report fits the store itself, and degenerate
                     # data can fail there too: the document goes on without its figures.
-                    reason = " ".join(str(err).split()) or type(err).__name__
-                    problem = f"{type(err).__name__}: {reason}"
+                    problem = _failure(err)
                     say(f"the report's figures could not be drawn ({problem})")
         for name in figures.REPORT_FIGURES:
             if (pathlib.Path(tmp) / name).is_file():
@@ -128,7 +133,7 @@ def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
     return drawn, problem
 
 
-def _out_of_sample(store, state, beyond, say, figures_dir, document) -> list[str]:
+def _out_of_sample(strengths, state, beyond, say, figures_dir, document) -> list[str]:
     """The document's held-out section (empty for a grid with thin cells: with fewer than
     THIN realizations a cell's std is too uncertain to judge a prediction by)."""
     import os
@@ -137,14 +142,15 @@ def _out_of_sample(store, state, beyond, say, figures_dir, document) -> list[str
     from ratescale.stats.strength_table import table_from_store
     from ratescale.study.statistics import THIN
 
-    if state["missing"] or state["thin"] or int(np.min(state["count"])) < THIN:
+    if (strengths is None or state["missing"] or state["thin"]
+            or int(np.min(state["count"])) < THIN):
         return []
     beyond_table = None
     if beyond is not None:
         beyond_table = table_from_store(open_store(beyond))
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
-        study = heldout.heldout_study(table_from_store(store), beyond_table, say)
+        study = heldout.heldout_study(strengths, beyond_table, say)
     shown = None if beyond is None else os.path.relpath(beyond)
     link = None
     if heldout.figure(study, figures_dir / heldout.FIGURE):
@@ -210,7 +216,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     for line in lacks:
         say(f"note: {line}")
     say("calibrating (mean-curve fit, then maximum likelihood)")
-    mean_fit, ml_fit, fit_problem = _fit(store)
+    mean_fit, ml_fit, fit_problem, strengths = _fit(store)
     grid = grid_of(table, spec.sizes, spec.rates)
     say("post-peak measures and mean curves of every cell")
     softening, mean_curves_csv = curve_measures(store, table, grid)
@@ -240,7 +246,7 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     if figures.crack_positions_figure(cracks, figures_dir / "crack_positions.png"):
         drawn.append("crack_positions.png")
 
-    heldout_lines = _out_of_sample(store, state, beyond, say, figures_dir, document)
+    heldout_lines = _out_of_sample(strengths, state, beyond, say, figures_dir, document)
     if heldout_lines:
         drawn.append(heldout.FIGURE)
 
