@@ -189,11 +189,12 @@ def test_fit_on_generated_tables(header, rows, capsys):
         table = pathlib.Path(tmp) / "lab.csv"
         table.write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
         out = pathlib.Path(tmp) / "out" / "model.json"
-        rc, _, _ = _check(["fit", table, "--out", out, "--no-ml", "--bootstrap", "0",
-                           "--parameters", "mean"], capsys)
-        if rc == 2:
-            assert not out.exists()
-            assert not any(p.name.endswith(".tmp") for p in pathlib.Path(tmp).rglob("*"))
+        for args in (["--structure", "paper", "--no-ml", "--bootstrap", "0", "--parameters",
+                      "mean"], []):          # the paper's fit, then the default (chains)
+            rc, _, _ = _check(["fit", table, "--out", out, *args], capsys)
+            if rc == 2:
+                assert not out.exists()
+                assert not any(p.name.endswith(".tmp") for p in pathlib.Path(tmp).rglob("*"))
 
 
 _PATHS = st.sampled_from(["{tmp}", "{tmp}/file", "{tmp}/file/sub.png", "{tmp}/dir",

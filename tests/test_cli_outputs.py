@@ -58,7 +58,8 @@ MODEL = pathlib.Path(__file__).parents[1] / "src" / "ratescale" / "data" / "aln_
 def _file_commands(target: pathlib.Path) -> dict:
     """The commands that write one file, with ``target`` as that file."""
     return {
-        "fit": ["fit", EXAMPLES / "synthetic_strengths.csv", "--no-ml", "--out", target],
+        "fit": ["fit", EXAMPLES / "synthetic_strengths.csv", "--structure", "paper", "--no-ml",
+                "--out", target],
         "export-fe": ["export-fe", "--model", MODEL, "--element-size", "1mm", "--rates", "1e4",
                       "--out", target],
         "validation --document": ["validation", "no-such-store", "--document", target,

@@ -3,7 +3,7 @@
 One specimen, a fit, a prediction, a held-out check, a campaign::
 
     rs.simulate(size=100e-6, rate=1e4, seed=7)          # -> Result (σ_N, curves, fields)
-    rs.fit("lab.csv")                                   # -> FitResult (a store works too)
+    rs.fit("lab.csv")                                   # -> ChainsFit (a store works too)
     rs.predict(model, size=1e-3, rate=1e4)              # -> dict: mean, std, quantiles, ...
     rs.holdout("lab.csv", train_sizes=[50e-6, 100e-6])  # -> HeldOutCheck
     rs.Campaign("campaigns/demo.toml").run(workers=2)   # -> RunReport
@@ -97,16 +97,22 @@ def _table(data):
     return read_strengths(data)[0]
 
 
-def fit(data, *, options=None, seed: int = 0, progress=None):
+def fit(data, *, structure: str = "chains", options=None, seed: int = 0, progress=None):
     """Calibrate the rate-dependent weakest-link model on ``data``: a campaign store (its
     directory or an open ``Store``), a CSV table of measured strengths
     (``docs/calibration.md``) or a :class:`~ratescale.stats.strength_table.StrengthTable`.
 
-    Returns the :class:`~ratescale.stats.fit_result.FitResult`: ``model("auto" | "mean" |
-    "ml")`` is the calibrated model, ``model_dict()`` its model file (with the uncertainty of
-    the fit where the maximum-likelihood fit ran), ``report_markdown()`` the fit report.
-    ``options``: :class:`ratescale.stats.fit_options.FitOptions`; ``seed`` drives the
-    bootstrap.
+    ``structure="chains"`` (the default, chosen by the held-out comparison,
+    ``docs/decisions/calibration.md``) is the joint calibration of every rate at once
+    (:func:`ratescale.stats.joint_fit.calibrate_joint`): a
+    :class:`~ratescale.stats.joint_fit.ChainsFit`, whose ``model()`` is the calibrated
+    :class:`~ratescale.stats.chains_model.ChainsModel` and ``model_dict()`` its model file
+    with the prediction intervals' record (parameter covariance and the model-form error
+    measured out of sample). ``structure="paper"`` is the paper's model fitted rate by rate
+    (:func:`ratescale.stats.calibrate.fit_table`): a
+    :class:`~ratescale.stats.fit_result.FitResult` (``model("auto" | "mean" | "ml")``, its
+    RVE parameters); ``options`` (:class:`ratescale.stats.fit_options.FitOptions`), ``seed``
+    (the bootstrap) and ``progress`` belong to it. Both have ``report_markdown()``.
 
     >>> import numpy as np, ratescale as rs
     >>> from ratescale.stats.strength_table import StrengthTable
@@ -115,18 +121,35 @@ def fit(data, *, options=None, seed: int = 0, progress=None):
     >>> sizes = np.repeat([50e-6, 100e-6, 200e-6], 20)
     >>> strengths = [truth.strength(size=d, rate=1.0).ppf(p) for d, p in zip(sizes, u)]
     >>> table = StrengthTable.from_arrays(sizes, np.ones(60), strengths)
-    >>> from ratescale.stats.fit_options import FitOptions
-    >>> result = rs.fit(table, options=FitOptions(maximum_likelihood=False))
-    >>> model = result.model()
+    >>> model = rs.fit(table).model()                      # the joint "chains" calibration
     >>> ratio = float(model.mean_std(100e-6, 1.0)[0] / truth.mean_std(100e-6, 1.0)[0])
     >>> 0.9 < ratio < 1.1   # 60 specimens: the mean within a few % of the truth
     True
+    >>> from ratescale.stats.fit_options import FitOptions
+    >>> paper = rs.fit(table, structure="paper", options=FitOptions(maximum_likelihood=False))
+    >>> paper_ratio = float(paper.model().mean_std(100e-6, 1.0)[0]
+    ...                     / truth.mean_std(100e-6, 1.0)[0])
+    >>> 0.9 < paper_ratio < 1.1, paper.model().static_rve.l0 > 0   # its RVE parameters
+    (True, True)
     """
     import numpy as np
 
-    from ratescale.stats.calibrate import fit_table
+    from ratescale.errors import InputError
+    from ratescale.stats.holdout import CALIBRATIONS
 
-    return fit_table(_table(data), options, rng=np.random.default_rng(seed), progress=progress)
+    if structure not in CALIBRATIONS:
+        raise InputError(f"structure={structure!r}: allowed {', '.join(CALIBRATIONS)}")
+    if structure == "paper":
+        from ratescale.stats.calibrate import fit_table
+
+        return fit_table(_table(data), options, rng=np.random.default_rng(seed),
+                         progress=progress)
+    if options is not None:
+        raise InputError(f"options are those of the paper's fit; give structure='paper' to "
+                         f"use them (the {structure} calibration has its own)")
+    from ratescale.stats.joint_fit import calibrate_joint
+
+    return calibrate_joint(_table(data), structure)
 
 
 def predict(model, size: float, rate: float, *, pf=(1e-6, 1e-3)) -> dict:
@@ -135,8 +158,9 @@ def predict(model, size: float, rate: float, *, pf=(1e-6, 1e-3)) -> dict:
     {P_f: stress}, the RVE parameters, ``intervals`` where the model file carries the fit's
     uncertainty, ``extrapolation`` where the point lies outside the calibrated sizes or rates).
 
-    ``model``: a model file's path, a :class:`~ratescale.stats.fit_result.FitResult` or a
-    :class:`~ratescale.stats.weakest_link.RateDependentWeakestLink` (then without intervals).
+    ``model``: a model file's path, the result of :func:`fit` (a ``ChainsFit`` or a
+    ``FitResult``: its model file, without writing it) or a model object (then without
+    intervals).
 
     >>> import ratescale as rs
     >>> p = rs.predict(rs.example_model(), size=1e-3, rate=1e4, pf=[1e-6])
@@ -148,7 +172,7 @@ def predict(model, size: float, rate: float, *, pf=(1e-6, 1e-3)) -> dict:
     from ratescale.stats.uncertainty import draws_of
 
     pfs = [float(p) for p in pf]
-    if hasattr(model, "model_dict"):      # a FitResult: its model file, without writing it
+    if hasattr(model, "model_dict"):      # a fit's result: its model file, without writing it
         doc, source = model.model_dict(), "fit"
     elif isinstance(model, (str, pathlib.Path)):
         doc, source = load_document(model), f"model file {str(model)!r}"
@@ -159,13 +183,13 @@ def predict(model, size: float, rate: float, *, pf=(1e-6, 1e-3)) -> dict:
 
 
 def holdout(data, train_sizes, test_sizes=None, *, options=None, parameters: str = "auto",
-            seed: int = 0, progress=None, calibration: str = "paper"):
+            seed: int = 0, progress=None, calibration: str = "chains"):
     """Fit on ``train_sizes`` (m), compare with the strengths at ``test_sizes`` (default:
     every other size of ``data``): the :class:`~ratescale.stats.holdout.HeldOutCheck` that
     ``ratescale holdout`` prints (``summary()``, ``cells``). ``data`` as for :func:`fit`.
-    ``calibration="chains"`` judges the joint calibration ``presets()["chains"]`` of
-    :mod:`ratescale.stats.joint_fit` instead of the paper's model (``options``,
-    ``parameters``, ``seed`` are the paper fit's).
+    ``calibration``: "chains" (the default of :func:`fit`; its intervals are those of its
+    model file plus the held-out cell's sampling error) or "paper" (``options``,
+    ``parameters``, ``seed`` are that fit's).
 
     >>> import numpy as np, ratescale as rs
     >>> from ratescale.stats.strength_table import StrengthTable
@@ -174,14 +198,14 @@ def holdout(data, train_sizes, test_sizes=None, *, options=None, parameters: str
     >>> sizes = np.repeat([50e-6, 100e-6, 200e-6, 400e-6], 30)
     >>> s = [truth.strength(size=d, rate=1.0).ppf(p) for d, p in zip(sizes, rng.uniform(size=120))]
     >>> check = rs.holdout(StrengthTable.from_arrays(sizes, np.ones(120), s),
-    ...                    train_sizes=[50e-6, 100e-6, 200e-6],
-    ...                    options=FitOptions(maximum_likelihood=False))
-    >>> [round(c.size_m * 1e6) for c in check.cells]
-    [400]
-    >>> joint = rs.holdout(StrengthTable.from_arrays(sizes, np.ones(120), s),
-    ...                    train_sizes=[50e-6, 100e-6, 200e-6], calibration="chains")
-    >>> joint.parameters, [round(c.size_m * 1e6) for c in joint.cells]
+    ...                    train_sizes=[50e-6, 100e-6, 200e-6])
+    >>> check.parameters, [round(c.size_m * 1e6) for c in check.cells]
     ('joint-chains', [400])
+    >>> paper = rs.holdout(StrengthTable.from_arrays(sizes, np.ones(120), s),
+    ...                    train_sizes=[50e-6, 100e-6, 200e-6], calibration="paper",
+    ...                    options=FitOptions(maximum_likelihood=False))
+    >>> [round(c.size_m * 1e6) for c in paper.cells]
+    [400]
     """
     import numpy as np
 

@@ -31,7 +31,8 @@ def fitted(tmp_path_factory):
     table = tmp / "lab.csv"
     table.write_text("\n".join(lines) + "\n")
     model = tmp / "model.json"
-    assert main(["fit", str(table), "--out", str(model), "--bootstrap", "4", "--no-widen"]) == 0
+    assert main(["fit", str(table), "--out", str(model), "--structure", "paper",
+                 "--bootstrap", "4", "--no-widen"]) == 0
     return tmp, table, model
 
 

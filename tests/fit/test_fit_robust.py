@@ -168,7 +168,7 @@ def test_all_censored_table_is_refused_in_one_line(tmp_path, capsys):
 def test_a_rate_without_a_broken_specimen_is_named(tmp_path, capsys):
     data = _csv(tmp_path / "lab.csv", censored_rates=(1e4,), censored_cells=((200, 1),))
     out = tmp_path / "m.json"
-    assert main(["fit", str(data), "--out", str(out), "--no-ml"]) == 0
+    assert main(["fit", str(data), "--out", str(out), "--structure", "paper", "--no-ml"]) == 0
     cap = capsys.readouterr()
     warnings = [line for line in cap.err.splitlines() if line.startswith("warning: ")]
     assert len(warnings) == 2, cap.err
@@ -203,12 +203,12 @@ def test_row_cap_says_what_to_do(tmp_path, capsys, monkeypatch):
     data = _csv(tmp_path / "lab.csv")
     monkeypatch.setattr(ml_fit, "MAX_ML_ROWS", 40)
     out = tmp_path / "m.json"
-    assert main(["fit", str(data), "--out", str(out)]) == 2
+    assert main(["fit", str(data), "--out", str(out), "--structure", "paper"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1, err
     assert "48 specimens" in err and "at most 40" in err and "--no-ml" in err
     assert not out.exists()
-    assert main(["fit", str(data), "--out", str(out), "--no-ml"]) == 0
+    assert main(["fit", str(data), "--out", str(out), "--structure", "paper", "--no-ml"]) == 0
     assert out.exists()
 
 
@@ -229,7 +229,8 @@ def test_cli_progress_lines_past_two_seconds(tmp_path, capsys, monkeypatch):
     data = _csv(tmp_path / "lab.csv")
     clock = itertools.count(0.0, 3.0)
     monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
-    assert main(["fit", str(data), "--out", str(tmp_path / "m.json"), "--bootstrap", "2",
+    assert main(["fit", str(data), "--out", str(tmp_path / "m.json"), "--structure", "paper",
+                 "--bootstrap", "2",
                  "--no-widen"]) == 0
     lines = capsys.readouterr().err.splitlines()
     got = [re.fullmatch(r"\[ *[\d.]+ s\] (.+) (\d+)/(\d+)", line) for line in lines]

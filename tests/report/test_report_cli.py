@@ -23,7 +23,8 @@ def store_path(tmp_path_factory):
 @pytest.fixture(scope="module")
 def model_path(store_path, tmp_path_factory):
     out = tmp_path_factory.mktemp("fit") / "model.json"
-    assert main(["fit", str(store_path), "--out", str(out), "--bootstrap", "3"]) == 0
+    assert main(["fit", str(store_path), "--out", str(out), "--structure", "paper",
+                 "--bootstrap", "3"]) == 0
     return out
 
 

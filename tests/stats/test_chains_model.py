@@ -64,11 +64,18 @@ def test_fit_save_load_predict_gives_the_in_memory_moments(fitted, capsys):
         rep = json.loads(out)
         assert rep["mean_pa"] == pytest.approx(float(m0[0]), rel=1e-12)
         assert rep["std_pa"] == pytest.approx(float(s0[0]), rel=1e-12)
-        assert rep["n"] is None and rep["intervals"] is None
+        assert rep["n"] is None
+        iv = rep["intervals"]
+        assert iv["method"] == "delta method + out-of-sample model-form error"
+        for key, band in (("mean_pa", iv["mean_pa"]), ("std_pa", iv["std_pa"])):
+            assert band[0] < rep[key] < band[1]
+        for key, band in iv["quantiles"].items():
+            assert band[0] < rep["quantiles"][key] < band[1]
     means, stds = model.mean_std(np.array([[100e-6], [800e-6]]), np.array([[1.0, 1e4]]))
     assert means[1, 1] == pytest.approx(float(fit.model.moments([800e-6], 1e4)[0][0]))
     # the document is unchanged by a load and a save
-    assert model_to_dict(model_from_dict(doc), fit=doc["fit"]) == doc
+    assert model_to_dict(model_from_dict(doc), fit=doc["fit"],
+                         uncertainty=doc["uncertainty"]) == doc
 
 
 def test_predict_prints_the_point_and_curves(fitted, capsys):
@@ -84,13 +91,43 @@ def test_predict_prints_the_point_and_curves(fitted, capsys):
     assert len(json.loads(out)["curves"]) == 2
 
 
-def test_export_fe_refuses_the_chains_model_in_one_line(fitted, capsys, tmp_path):
+def test_export_fe_tabulates_the_chains_distribution(fitted, capsys, tmp_path):
+    """The element table of a chains model is its specimen distribution at the element size:
+    each row's cdf is the model's cdf there, the stresses sit at P_f = Phi(z), and each
+    block's header row holds the model's mean and std."""
+    from scipy import special
+
     path, _ = fitted
-    rc, out, err = _run(["export-fe", "--model", path, "--element-size", "1mm", "--rates", "1",
-                         "--out", tmp_path / "t.csv"], capsys)
-    assert rc == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "export-fe tabulates the paper's model" in err, err
+    out = tmp_path / "t.csv"
+    rc, text, err = _run(["export-fe", "--model", path, "--element-size", "300um", "--rates",
+                          "1,1e4", "--points", "41", "--out", out], capsys)
+    assert rc == 0, err
+    assert "chains of" in text
+    rows = [line.split(",") for line in out.read_text().splitlines()
+            if line and not line.startswith("#")][1:]
+    table = np.array(rows, float)
+    model = load_model(path)
+    z = np.linspace(-6, 6, 41)
+    for rate in (1.0, 1e4):
+        block = table[table[:, 0] == rate]
+        assert block.shape == (42, 3) and block[0, 1] == 0 and block[0, 2] == 0
+        s = model.strength(size=300e-6, rate=rate)
+        # the model's own cdf at the tabulated stresses, to the CSV's rounding: the stress
+        # to 9 significant digits (half a unit of the 9th, relative to x, times the
+        # elasticity d ln F / d ln s), the cdf to 12
+        x, c = block[1:, 1], block[1:, 2]
+        rounding = 0.5 * 10.0 ** (np.floor(np.log10(x)) - 8) / x
+        elasticity = np.abs(s.cdf(x * (1 + 1e-6)) - s.cdf(x * (1 - 1e-6))) / (2e-6 * c)
+        assert np.all(np.abs(c / s.cdf(x) - 1) <= rounding * elasticity * 1.01 + 1e-11)
+        # the stresses invert the cdf at Phi(z): to the bisection's 1e-10 relative, which
+        # moves P_f by f(x) * 1e-10 x
+        assert block[1:, 2] == pytest.approx(special.ndtr(z), rel=1e-5)
+        assert np.all(np.diff(block[:, 1]) > 0)
+    header = [line for line in out.read_text().splitlines() if line.startswith("# rate ")]
+    first = json.loads(header[0][len("# rate "):])
+    assert first["mean_pa"] == pytest.approx(model.strength(size=300e-6, rate=1.0).mean(),
+                                             rel=1e-12)
+    assert {"chain_length_m", "chain_side_m", "chains", "links"} <= set(first)
 
 
 @pytest.mark.parametrize("edit, expected", [
@@ -119,8 +156,9 @@ def test_fit_structure_bad_requests_are_one_line(table_csv, capsys, tmp_path):
     for args, expected in ((["--structure", "weibull"], "--structure 'weibull'"),
                            (["--structure", "chains", "--parameters", "ml"],
                             "--parameters ml is for --structure paper"),
+                           (["--no-ml"], "--no-ml is for --structure paper"),
                            (["--structure", "chains", "--min-realizations", "31"],
-                            "fewer than --min-realizations 31")):
+                            "too few realizations for a standard error (need >= 31")):
         out = tmp_path / "m.json"
         rc, _, err = _run(["fit", table_csv, *args, "--out", out], capsys)
         assert rc == 2 and expected in err and len(err.strip().splitlines()) == 1, err

@@ -46,7 +46,8 @@ def _held_out_json(table_csv, capsys, *options) -> dict:
 
 
 def test_cells_are_the_held_out_sizes_and_their_numbers_add_up(table_csv, capsys):
-    doc = _held_out_json(table_csv, capsys, "--parameters", "mean", "--bootstrap", "0")
+    doc = _held_out_json(table_csv, capsys, "--calibration", "paper", "--parameters", "mean",
+                         "--bootstrap", "0")
     cells = doc["cells"]
     for c in cells:
         # Definitions, recomputed from the cell's own fields (rounding only).
@@ -90,8 +91,8 @@ def test_coverage_and_half_width():
 ])
 def test_bad_requests_are_one_line(table_csv, args, expected, capsys, tmp_path):
     out_file = tmp_path / "h.json"
-    rc, out, err = _run(["holdout", table_csv, *args, "--bootstrap", "0", "--out", out_file],
-                        capsys)
+    rc, out, err = _run(["holdout", table_csv, *args, "--calibration", "paper", "--bootstrap",
+                         "0", "--out", out_file], capsys)
     assert rc == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ratescale: error: ") and expected in err, err
@@ -99,8 +100,14 @@ def test_bad_requests_are_one_line(table_csv, args, expected, capsys, tmp_path):
 
 
 def test_chains_calibration_gives_the_same_table(table_csv, capsys):
-    """``--calibration chains``: the joint calibration, judged by the same cells and summary."""
+    """``--calibration chains`` (the default): the joint calibration, judged by the same cells
+    and summary, with intervals for the 5 % and 1 % quantiles too."""
     doc = _held_out_json(table_csv, capsys, "--calibration", "chains")
+    assert _held_out_json(table_csv, capsys)["cells"] == doc["cells"]      # the default
+    for c in doc["cells"]:
+        for key, (lo, hi) in c["quantile_intervals_pa"].items():
+            assert lo <= c["predicted_quantiles_pa"][key] <= hi
+            assert c["quantiles_covered"][key] == (lo <= c["quantiles_pa"][key] <= hi)
     assert doc["parameters"] == "joint-chains"
     for c in doc["cells"]:
         lo, hi = c["mean_interval_pa"]
@@ -118,6 +125,7 @@ def test_chains_calibration_gives_the_same_table(table_csv, capsys):
     (["--train", "50um,100um", "--calibration", "weibull"], "--calibration 'weibull'"),
     (["--train", "50um,100um", "--calibration", "chains", "--parameters", "ml"],
      "--parameters ml is for --calibration paper"),
+    (["--train", "50um,100um", "--bootstrap", "3"], "--bootstrap is for --calibration paper"),
     (["--train", "50um", "--calibration", "chains"], "at 1/s the training data have 1 size"),
 ])
 def test_bad_chains_requests_are_one_line(table_csv, args, expected, capsys):

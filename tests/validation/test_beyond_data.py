@@ -44,3 +44,41 @@ def test_the_beyond_sizes_lie_above_the_paper_grid(store):
     paper = load_spec(ROOT / "campaigns" / "paper.toml")
     assert min(store.spec.sizes) > max(paper.sizes)
     assert set(store.spec.rates) <= set(paper.rates)
+
+
+def test_the_grid_calibration_predicts_the_blind_cells_within_its_intervals(tmp_path):
+    """The blind check (docs/decisions/calibration.md): the default calibration fitted on the
+    whole paper grid, written as a model file and read back, against the 1.6 mm cells that
+    no choice of the model saw. Measured: mean errors -0.00 % (10^4/s) and +0.41 % (10^5/s),
+    std ratios 0.95 and 0.97, and the file's 95 % intervals with each cell's sampling error
+    (what ``ratescale holdout`` judges) contain the simulated mean and std at both rates. A
+    change that breaks one of these changes the decision record's numbers."""
+    import json
+    import math
+    import warnings
+
+    from scipy import stats
+
+    import ratescale as rs
+    from ratescale.stats.holdout import _cell_statistics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = rs.fit(ROOT / "validation" / "paper" / "store")
+    doc = result.model_dict()
+    path = tmp_path / "grid.json"
+    rs.save_model(result.model(), path, fit=doc["fit"], uncertainty=doc["uncertainty"])
+    beyond = rs.read_strengths(BEYOND)[0]
+    z = stats.norm.ppf(0.975)
+    for rate in (1e4, 1e5):
+        at = np.asarray(beyond.rate_per_s) == rate
+        n, mean, se, std, _ = _cell_statistics(np.asarray(beyond.strength_pa)[at],
+                                               np.asarray(beyond.censored)[at])
+        p = json.loads(json.dumps(rs.predict(path, 1.6e-3, rate)))
+        assert abs(p["mean_pa"] / mean - 1) < 0.01
+        assert 0.75 < p["std_pa"] / std < 1.33
+        for key, value, var in (("mean_pa", mean, (p["std_pa"] / p["mean_pa"]) ** 2 / n),
+                                ("std_pa", std, 1 / (2 * (n - 1)))):
+            centre = p[key]
+            half = math.sqrt(math.log(p["intervals"][key][1] / centre) ** 2 + z * z * var)
+            assert abs(math.log(value / centre)) <= half, (rate, key)

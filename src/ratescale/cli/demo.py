@@ -4,7 +4,8 @@ It is a composition of the other commands (nothing here computes anything):
 
 1. ``campaign run`` of a small campaign (default ``campaigns/demo.toml``), with progress;
 2. ``campaign summary`` — the table of mean, std, CoV and confidence intervals;
-3. ``fit`` — the rate-dependent weakest-link model calibrated on the campaign's means;
+3. ``fit`` — the rate-dependent weakest-link model calibrated on the campaign (the default,
+   joint chains calibration, with its prediction intervals);
 4. ``report`` — figures and ``index.html``;
 5. ``predict`` — size-effect curves of the calibrated model from 50 µm to 10 mm.
 
@@ -27,7 +28,10 @@ _RATES = "<rates of the model>"
 def _model_rates(model: pathlib.Path) -> str:
     from ratescale.stats.model_file import load_document
 
-    rates = load_document(model)["rate_functions"]["rate"]
+    doc = load_document(model)
+    # the paper's model: its table's rates; the chains structure: the fitted rates
+    rates = (doc["rate_functions"]["rate"] if "rate_functions" in doc
+             else doc["fit"]["data"]["rates_per_s"])
     return ",".join(f"{float(r):g}" for r in rates)
 
 

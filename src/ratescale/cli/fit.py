@@ -2,7 +2,9 @@
 
 ::
 
-    ratescale fit DATA [--out model.json] [--no-ml] [--bootstrap 20] [--skip-incomplete]
+    ratescale fit DATA [--out model.json] [--structure chains|paper] [--skip-incomplete]
+                       [--min-realizations 5]
+    ratescale fit DATA --structure paper [--no-ml] [--bootstrap 20] [--seed 0]
                        [--parameters auto|mean|ml] [--no-widen]
 
 DATA is a campaign store (a directory) or a CSV table of measured strengths (a file, format in
@@ -91,20 +93,14 @@ def run_fit(data_path: str, out: str = "model.json", maximum_likelihood: bool = 
 
 def run_joint_fit(data_path: str, out: str = "model.json", min_realizations: int = 5,
                   skip_incomplete: bool = False, structure: str = "chains"):
-    """``ratescale fit --structure chains``: the joint calibration ``presets()["chains"]``
-    (:mod:`ratescale.stats.joint_fit`) of every rate at once, written as a model file with a
-    ``structure`` record, and its report beside it. Returns (report text, model path, report
-    paths). Cells with fewer than ``min_realizations`` specimens are left out where
-    ``skip_incomplete``, else refused."""
-    import dataclasses
-    import warnings
-
-    import numpy as np
-
-    from ratescale.errors import InputError
+    """``ratescale fit`` (default structure ``chains``): the joint calibration
+    :func:`ratescale.stats.joint_fit.calibrate_joint` of every rate at once with its
+    model-form error, written as a model file with a ``structure`` record, the ``fit`` record
+    and the ``uncertainty`` record of its prediction intervals, and its report beside it.
+    Returns (ChainsFit, model path, report paths). Cells with fewer than
+    ``min_realizations`` specimens are left out where ``skip_incomplete``, else refused."""
     from ratescale.paths import check_output_file, write_text_atomic
-    from ratescale.stats.chains_model import ChainsModel, fit_markdown, fit_record
-    from ratescale.stats.joint_fit import joint_fit, presets
+    from ratescale.stats.joint_fit import calibrate_joint
     from ratescale.stats.model_file import save_model
 
     out_path = check_output_file(out, "--out")
@@ -112,26 +108,15 @@ def run_joint_fit(data_path: str, out: str = "model.json", min_realizations: int
     for report in (md, js):
         check_output_file(report, "the fit report")
     table, kind = read_data(data_path)
-    if not skip_incomplete:
-        sizes, rates = np.asarray(table.size_m, float), np.asarray(table.rate_per_s, float)
-        cells, counts = np.unique(np.stack([sizes, rates]), axis=1, return_counts=True)
-        thin = np.flatnonzero(counts < min_realizations)
-        if thin.size:
-            d, r = cells[:, thin[0]]
-            raise InputError(f"the cell D = {d * 1e6:g} um, {r:g}/s has {counts[thin[0]]} "
-                             f"specimens, fewer than --min-realizations {min_realizations}; "
-                             "give --skip-incomplete to leave such cells out")
-    options = dataclasses.replace(presets()[structure], min_realizations=min_realizations)
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        fit = joint_fit(table, options)
-    model = ChainsModel(fit.model)
-    record = fit_record(fit, **{kind: str(pathlib.Path(data_path).resolve())})
-    save_model(model, out_path, fit=record)
-    text = fit_markdown(fit, out_path)
+    result = calibrate_joint(table, structure, min_realizations,
+                             provenance={kind: str(pathlib.Path(data_path).resolve())},
+                             skip_incomplete=skip_incomplete)
+    doc = result.model_dict()
+    save_model(result.model(), out_path, fit=doc["fit"], uncertainty=doc["uncertainty"])
+    text = result.report_markdown(out_path)
     write_text_atomic(md, text)
-    write_text_atomic(js, json.dumps(record, indent=2) + "\n")
-    return text, out_path, md, js
+    write_text_atomic(js, json.dumps(doc["fit"], indent=2) + "\n")
+    return result, out_path, md, js
 
 
 def register(app: typer.Typer) -> None:
@@ -144,58 +129,76 @@ def register(app: typer.Typer) -> None:
                       "per specimen, columns size, rate, strength (units in the header, e.g. "
                       "size_mm, strength_MPa), optional censored, series, length, thickness."),
         out: str = typer.Option("model.json", "--out", "-o", help="Model file to write."),
-        no_ml: bool = typer.Option(False, "--no-ml",
-                                   help="Skip the maximum-likelihood fit over all specimens "
-                                        "(then the model has no uncertainty record)."),
-        bootstrap: int = typer.Option(20, "--bootstrap", min=0,
-                                      help="Bootstrap resamples for the ML and prediction "
-                                           "intervals; 0: from the observed information."),
+        no_ml: Optional[bool] = typer.Option(
+            None, "--no-ml", show_default=False,
+            help="--structure paper: skip the maximum-likelihood fit over all specimens (then "
+                 "the model has no uncertainty record)."),
+        bootstrap: Optional[int] = typer.Option(
+            None, "--bootstrap", min=0, show_default=False,
+            help="--structure paper: bootstrap resamples for the ML and prediction intervals "
+                 "(default 20); 0: from the observed information."),
         skip_incomplete: bool = typer.Option(
             False, "--skip-incomplete",
             help="Drop (size, rate) cells with too few specimens instead of stopping."),
         min_realizations: int = typer.Option(5, "--min-realizations", min=2,
                                              help="Fewest specimens per (size, rate) cell."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
-        parameters: str = typer.Option(
-            "auto", "--parameters",
-            help="Model parameters from the paper's mean-curve fit (mean), from the "
-                 "maximum-likelihood fit (ml), or auto: ml where specimens are censored."),
-        no_widen: bool = typer.Option(
-            False, "--no-widen",
-            help="Hold the parameters the data do not determine at their fixed values in the "
-                 "uncertainty draws (narrower intervals that ignore what the data cannot say)."),
+        seed: Optional[int] = typer.Option(None, "--seed", show_default=False,
+                                           help="--structure paper: seed of the bootstrap "
+                                                "(default 0)."),
+        parameters: Optional[str] = typer.Option(
+            None, "--parameters", show_default=False,
+            help="--structure paper: model parameters from the paper's mean-curve fit (mean), "
+                 "from the maximum-likelihood fit (ml), or auto (default): ml where specimens "
+                 "are censored."),
+        no_widen: Optional[bool] = typer.Option(
+            None, "--no-widen", show_default=False,
+            help="--structure paper: hold the parameters the data do not determine at their "
+                 "fixed values in the uncertainty draws (narrower intervals that ignore what "
+                 "the data cannot say)."),
         structure: str = typer.Option(
-            "paper", "--structure",
-            help="Model structure: paper (the paper's model, fitted rate by rate) or chains "
-                 "(the joint bundle-of-chains calibration of every rate at once; no ML fit, "
-                 "no uncertainty record)."),
+            "chains", "--structure",
+            help="Model structure: chains (default: the joint bundle-of-chains calibration of "
+                 "every rate at once, with prediction intervals that include the model-form "
+                 "error measured out of sample; chosen by the held-out comparison, "
+                 "docs/decisions/calibration.md) or paper (the paper's model, Eqs. 1-8, "
+                 "fitted rate by rate, with its RVE parameters)."),
     ) -> None:
         """Calibrate the rate-dependent weakest-link model on simulated or measured strengths.
 
-        Time on one core with the ML fit and the default 20 bootstrap resamples: about 13 s
-        for 3500 specimens in 5 sizes x 10 rates, 10 s per 10^5 specimens and a minute per
-        10^6 in 4 x 4 cells (progress on stderr past 2 s). Tables above 2 000 000 specimens
-        are refused with the ML fit: thin them per (size, rate) cell, or use --no-ml. A table
-        in which no specimen broke is refused.
+        Default (--structure chains): one joint fit of every rate, its model-form error
+        measured by refitting without the largest size, about 2 s for 3500 specimens in
+        5 sizes x 10 rates on one core. --structure paper, with the ML fit and the default
+        20 bootstrap resamples: about 13 s for 3500 specimens, 10 s per 10^5 specimens and a
+        minute per 10^6 in 4 x 4 cells (progress on stderr past 2 s); tables above 2 000 000
+        specimens are refused with its ML fit: thin them per (size, rate) cell, or use
+        --no-ml. A table in which no specimen broke is refused.
         """
         import sys
         import time
 
+        from ratescale.errors import InputError
+        from ratescale.stats.holdout import CALIBRATIONS
+
+        if structure not in CALIBRATIONS:
+            raise InputError(f"--structure {structure!r}: allowed {', '.join(CALIBRATIONS)}")
         if structure != "paper":
-            from ratescale.errors import InputError
-
-            # the structures fit writes are those holdout --calibration judges
-            from ratescale.stats.holdout import CALIBRATIONS
-
-            if structure not in CALIBRATIONS:
-                raise InputError(f"--structure {structure!r}: allowed {', '.join(CALIBRATIONS)}")
-            if parameters != "auto":
-                raise InputError(f"--parameters {parameters} is for --structure paper")
-            text, out_path, md, js = run_joint_fit(data, out, min_realizations,
-                                                   skip_incomplete, structure)
-            typer.echo(text)
+            given = [name for name, v in (("--no-ml", no_ml), ("--bootstrap", bootstrap),
+                                          ("--seed", seed), ("--parameters", parameters),
+                                          ("--no-widen", no_widen)) if v is not None]
+            if given:
+                shown_value = f" {parameters}" if given[0] == "--parameters" else ""
+                raise InputError(f"{given[0]}{shown_value} is for --structure paper (the "
+                                 f"{structure} structure has its own intervals); give "
+                                 "--structure paper to fit the paper's model")
+            result, out_path, md, js = run_joint_fit(data, out, min_realizations,
+                                                     skip_incomplete, structure)
+            typer.echo(result.report_markdown(out_path))
             typer.echo(f"model: {out_path}\nfit report: {md} and {js}")
             return
+        no_ml, no_widen = bool(no_ml), bool(no_widen)
+        bootstrap = 20 if bootstrap is None else bootstrap
+        seed = 0 if seed is None else seed
+        parameters = "auto" if parameters is None else parameters
         start = time.perf_counter()
         shown = {"bar": None, "tasks": {}, "line": 0.0}
 
@@ -340,9 +343,11 @@ def register(app: typer.Typer) -> None:
                          model_doc=doc, source=model)
         write_text_atomic(path, table.to_csv())
         for row in table.per_rate:
+            what = (f"n {row['n']:.4g}, n_b {row['n_b']:.4g}" if "n" in row else
+                    f"{row['chains']:.4g} chains of {row['links']:.4g} links (side "
+                    f"{row['chain_side_m'] * 1e6:.4g} um)")
             typer.echo(f"rate {row['rate_per_s']:g}/s: mean {row['mean_pa'] / 1e6:.4g} MPa, "
-                       f"std {row['std_pa'] / 1e6:.3g} MPa, n {row['n']:.4g}, "
-                       f"n_b {row['n_b']:.4g}")
+                       f"std {row['std_pa'] / 1e6:.3g} MPa, {what}")
         for note in table.notes:
             typer.echo(f"note: {note}")
         typer.echo(f"table: {path}" + (f" (created the directory {str(path.parent)!r})"

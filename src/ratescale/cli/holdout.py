@@ -3,16 +3,17 @@
 ::
 
     ratescale holdout DATA --train 50um,100um,200um,400um [--test 800um]
-                      [--parameters auto|mean|ml] [--bootstrap 20] [--seed 0] [--json]
-                      [--out FILE.json] [--calibration paper|chains]
+                      [--calibration chains|paper] [--json] [--out FILE.json]
+                      [--parameters auto|mean|ml] [--bootstrap 20] [--seed 0]   (paper)
 
 DATA is a campaign store or a CSV table of measured strengths, as for ``ratescale fit``. The
 model is calibrated on the training sizes as ``fit`` does; each held-out (rate, size) cell gets
 its measured and predicted mean, std and 5 % / 1 % quantiles, the mean error in % and in
 standard errors, the std ratio, and whether the 95 % intervals contain the held-out mean and
-std (:mod:`ratescale.stats.holdout`). ``--calibration chains`` judges the joint calibration
-``presets()["chains"]`` (:mod:`ratescale.stats.joint_fit`) instead of the paper's model, by the
-same table; ``--parameters``, ``--bootstrap`` and ``--seed`` belong to the paper's fit.
+std (:mod:`ratescale.stats.holdout`). The default calibration, ``chains``, is the one ``fit``
+makes by default (:func:`ratescale.stats.joint_fit.calibrate_joint`); ``--calibration paper``
+judges the paper's model by the same table, and ``--parameters``, ``--bootstrap`` and
+``--seed`` belong to that fit.
 """
 
 from __future__ import annotations
@@ -63,17 +64,23 @@ def holdout_cmd(
     train: str = typer.Option(..., "--train", help="Training sizes, e.g. 50um,100um,200um."),
     test: Optional[str] = typer.Option(None, "--test",
                                        help="Test sizes (default: every other size)."),
-    parameters: str = typer.Option("auto", "--parameters",
-                                   help="Model parameters: mean, ml or auto, as for `fit`."),
-    bootstrap: int = typer.Option(20, "--bootstrap", min=0,
-                                  help="Bootstrap resamples of the intervals, as for `fit`."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
+    parameters: Optional[str] = typer.Option(
+        None, "--parameters", show_default=False,
+        help="--calibration paper: model parameters mean, ml or auto (default), as for `fit`."),
+    bootstrap: Optional[int] = typer.Option(
+        None, "--bootstrap", min=0, show_default=False,
+        help="--calibration paper: bootstrap resamples of the intervals (default 20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", show_default=False,
+                                       help="--calibration paper: seed of the bootstrap "
+                                            "(default 0)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead."),
     out: Optional[str] = typer.Option(None, "--out", help="Also write the JSON to this file."),
-    calibration: str = typer.Option("paper", "--calibration",
-                                    help="Model judged: paper (the paper's model, as `fit`) "
-                                         "or chains (the joint bundle-of-chains "
-                                         "calibration)."),
+    calibration: str = typer.Option("chains", "--calibration",
+                                    help="Model judged: chains (default, as `fit`: the joint "
+                                         "bundle-of-chains calibration, its intervals those "
+                                         "its model file gives plus the held-out cell's "
+                                         "sampling error) or paper (the paper's model, as "
+                                         "`fit --structure paper`)."),
 ) -> None:
     """Fit on some sizes, predict the others: mean error, std ratio, quantiles and whether
     the 95 % intervals contain the held-out values, per rate."""
@@ -90,13 +97,20 @@ def holdout_cmd(
     from ratescale.stats.joint_fit import held_out_calibrated
     from ratescale.units import parse_size_list
 
-    if parameters not in ("auto", "mean", "ml"):
+    if parameters is not None and parameters not in ("auto", "mean", "ml"):
         raise InputError(f"--parameters {parameters!r}: allowed auto, mean, ml")
     if calibration not in CALIBRATIONS:
         raise InputError(f"--calibration {calibration!r}: allowed {', '.join(CALIBRATIONS)}")
-    if calibration != "paper" and parameters != "auto":
-        raise InputError(f"--parameters {parameters} is for --calibration paper; "
-                         f"--calibration {calibration} has its own parameters")
+    if calibration != "paper":
+        for name, value in (("--parameters", parameters), ("--bootstrap", bootstrap),
+                            ("--seed", seed)):
+            if value is not None:
+                shown = f" {value}" if name == "--parameters" else ""
+                raise InputError(f"{name}{shown} is for --calibration paper; --calibration "
+                                 f"{calibration} has its own parameters and intervals")
+    parameters = "auto" if parameters is None else parameters
+    bootstrap = 20 if bootstrap is None else bootstrap
+    seed = 0 if seed is None else seed
     out_path = check_output_file(out, "--out") if out is not None else None
     train_sizes = parse_size_list(train)
     test_sizes = parse_size_list(test) if test is not None else None

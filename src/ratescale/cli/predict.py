@@ -9,9 +9,11 @@ Size-effect curves (table, optional log–log figure, optional JSON)::
     ratescale predict --model model.json --sizes 50um:10mm --rates 1,1e4,1e5 --plot curves.png
 
 Without ``--model`` the bundled, illustrative AlN example model is used (and said so on
-stderr). A model written by ``ratescale fit`` with its maximum-likelihood fit carries the
-uncertainty of the fit; then the mean, std and design quantiles come with their confidence
-intervals (:mod:`ratescale.stats.uncertainty`) in the table, the JSON and the figure.
+stderr). A model written by ``ratescale fit`` carries the uncertainty of the fit (the default
+chains structure: its parameter covariance and the model-form error measured out of sample;
+``--structure paper`` with its maximum-likelihood fit: parameter draws); then the mean, std
+and design quantiles come with their 95 % intervals (:mod:`ratescale.stats.uncertainty`) in
+the table, the JSON and the figure.
 A prediction outside the sizes or rates the model was calibrated on (recorded by ``ratescale
 fit`` in the model file) says so and by how much: a ``note:`` line, ``extrapolation`` in the
 JSON (:func:`ratescale.stats.model_file.extrapolation`). A number the model cannot give in
@@ -160,8 +162,9 @@ def _print_point(rep: dict, source: str) -> None:
     for key, value in rep["quantiles"].items():
         lines.append(_with_interval(f"P_f = {key:<10} {value * mpa:.6g} MPa", q_iv.get(key)))
     if iv:
+        where = iv.get("about") or f"from {iv['draws']} {iv['method']} draws of the fit"
         lines.append(f"intervals        [low, high] in MPa: {iv['confidence']:.0%} confidence, "
-                     f"from {iv['draws']} {iv['method']} draws of the fit")
+                     f"{where}")
     if rep.get("intervals_note"):
         lines.append(f"note             {rep['intervals_note']}")
     if rep.get("extrapolation"):
@@ -195,7 +198,7 @@ def _print_curves_with_intervals(sizes, rates, means, stds, quant, iv, source: s
         return f"{v * 1e-6:10.5g} {b:>20}"
 
     typer.echo(f"model {source}; strength in MPa, [low, high] the {iv.confidence:.0%} "
-               f"interval from {iv.count} {iv.method} draws of the fit")
+               f"interval {iv.description}")
     typer.echo(f"{'rate [1/s]':>10} {'D [um]':>10} | {'mean':>10} {'':>20} | {'std':>10} "
                f"{'':>20} | {'P_f=' + format(pf, 'g'):>10} {'':>20}")
     for j, r in enumerate(rates):
@@ -334,7 +337,9 @@ def predict(
                "curves": curves}
         if iv is not None:
             doc["intervals"] = {"confidence": iv.confidence, "method": iv.method,
-                                "draws": iv.count, "note": iv.reason}
+                                "draws": iv.count or None, "note": iv.reason}
+            if iv.about:
+                doc["intervals"]["about"] = iv.about
         doc["calibrated_range"] = None if calibrated is None else calibrated.to_dict()
         doc["extrapolation"] = outside
         typer.echo(json.dumps(doc, allow_nan=False))

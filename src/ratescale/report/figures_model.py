@@ -71,8 +71,8 @@ def size_effect_figure(sizes_m, rates_per_s, mean_pa, std_pa, title: str | None 
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(title="strain rate", fontsize="small")
     if intervals is not None:
-        fig.supxlabel(f"bands: {intervals.confidence:.0%} confidence intervals from "
-                      f"{intervals.count} {intervals.method} draws of the fit", fontsize="small")
+        fig.supxlabel(f"bands: {intervals.confidence:.0%} intervals {intervals.description}",
+                      fontsize="small")
     if title:
         fig.suptitle(title, fontsize="medium")
     return fig

@@ -67,6 +67,9 @@ def _model_from(model, table):
         return doc, doc.get("fit"), notes
     if isinstance(model, dict):
         return model, model.get("fit"), notes
+    if hasattr(model, "model_dict"):     # the joint calibration's result (rs.fit's default)
+        doc = model.model_dict()
+        return doc, doc.get("fit"), notes
     if model is not None:
         raise InputError(f"model must be a FitResult, a model document or None, not "
                          f"{type(model).__name__}")
@@ -141,6 +144,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     entries: list[tuple[str, str | None, str]] = []     # (title, file or None, caption/reason)
 
     model_obj = model_from_dict(doc) if doc is not None else None
+    structure = doc is not None and "structure" in doc   # the joint chains calibration
     model_sizes = np.geomspace(sizes.min() / 1.5, sizes.max() * 1.5, 80)
     model_mean = model_std = None
     if model_obj is not None:
@@ -232,11 +236,18 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     figures.mean_size_effect(sizes, rates, summary.mean, summary.se, out / "fig7_mean_size_"
                              "effect.png", model_sizes, model_mean)
     entries.append(("Mean size effect (Fig. 7)", "fig7_mean_size_effect.png",
-                    "Simulated means (±2 standard errors) and the model's Eq. (9) curves."
+                    "Simulated means (±2 standard errors) and the model's "
+                    + ("curves (chains structure)." if structure else "Eq. (9) curves.")
                     + ("" if model_mean is not None else " No model available.")))
 
     # Figs. 8 and 9 -- fitted parameters against rate
-    if doc is not None:
+    if structure:
+        for title in ("RVE size against strain rate (Fig. 8)",
+                      "Static-RVE statistics against strain rate (Fig. 9)"):
+            entries.append((title, None, "the model has the chains structure, which has no "
+                                         "RVE size or RVE statistics per rate (its rate effect "
+                                         "is the chain length l_d, in the fit report)"))
+    elif doc is not None:
         rf = doc["rate_functions"]
         st = doc["static_rve"]
         r_tab = np.asarray(rf["rate"], float)
@@ -271,7 +282,7 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     # Fig. 10 -- std size effect, predicted, with the asymptotes
     weib = None
     high = {}
-    if doc is not None:
+    if doc is not None and not structure:
         from ratescale.stats import asymptotes
         from ratescale.stats.grafted import GraftedGaussWeibull
 
@@ -287,6 +298,9 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     figures.std_size_effect(sizes, rates, summary.std, out / "fig10_std_size_effect.png",
                             model_sizes, model_std, weib, high)
     entries.append(("Standard-deviation size effect (Fig. 10)", "fig10_std_size_effect.png",
+                    "Simulated std of σ_N and the model's curves of the chains structure "
+                    "(fitted to the means and stds jointly; no asymptotes of the paper's model)."
+                    if structure else
                     "Simulated std of σ_N and the model's Eq. (10) curves, predicted from the "
                     "mean fits (not fitted); dashed: Eq. (26) Weibull asymptote at the lowest "
                     "rate; dotted: Eq. (27) ∝ 1/D at rates where l₀ → ∞."))
@@ -310,7 +324,12 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
     # Text outputs
     fit_md = None
     if fit_report is not None:
-        fit_md = markdown_from_report(fit_report)
+        if structure:
+            from ratescale.stats.chains_model import record_markdown
+
+            fit_md = record_markdown(fit_report)
+        else:
+            fit_md = markdown_from_report(fit_report)
         (out / "fit_report.md").write_text(fit_md, encoding="utf-8")
         (out / "fit_report.json").write_text(json.dumps(fit_report, indent=2) + "\n",
                                              encoding="utf-8")

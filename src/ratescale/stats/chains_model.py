@@ -37,9 +37,12 @@ _NO_RVE = ("the chains structure has no RVE of the paper's model (n, n_b, m, P_g
 class ChainsStrength:
     """The strength distribution of one specimen (size, rate) of a :class:`ChainsModel`.
 
-    ``mean()``, ``std()``, ``ppf(p)``, ``cdf(s)``, ``sf(s)`` as the paper model's; the RVE
-    attributes (``n``, ``n_b``, ``n_f``, ``l0``, ``m``, ``p_gr``, ``log_p_gr``, ``mu``,
-    ``delta``) are None: the chains structure has none."""
+    ``mean()``, ``std()``, ``ppf(p)``, ``isf(q)``, ``cdf(s)``, ``sf(s)`` as the paper model's;
+    the RVE attributes (``n``, ``n_b``, ``n_f``, ``l0``, ``m``, ``p_gr``, ``log_p_gr``,
+    ``mu``, ``delta``) are None: the chains structure has none. Its own structure:
+    ``chain_length`` (l_d at the rate), ``chain_side`` (D_c), ``chains`` (n_p = A/D_c^2, at
+    least 1), ``links`` (static RVEs per chain, D_c^2/l0s^2) and ``fibre`` (the static RVE's
+    grafted parameters at the rate, :class:`ratescale.stats.likelihood.RateParameters`)."""
 
     n = n_b = n_f = l0 = m = p_gr = log_p_gr = mu = delta = None
 
@@ -48,6 +51,12 @@ class ChainsStrength:
         self._cell = model.cell(np.array([self.size]), self.rate)
         mean, std = self._cell.moments()
         self._mean, self._std = float(mean[0]), float(std[0])
+        self.fibre = model.fibre(self.rate)
+        self.chain_length = float(self.fibre.l0)
+        sp = self._cell.chain
+        self.links = float(np.asarray(sp.n).reshape(-1)[0])
+        self.chain_side = math.sqrt(self.links) * model.l0s
+        self.chains = max((self.size / self.chain_side) ** 2, 1.0)
 
     def mean(self) -> float:
         return self._mean
@@ -55,10 +64,18 @@ class ChainsStrength:
     def std(self) -> float:
         return self._std
 
-    def ppf(self, p):
-        p = np.asarray(p, float)
-        out = np.array([self._cell.quantile(0, float(v)) for v in p.ravel()]).reshape(p.shape)
+    def _from_log_sf(self, log_sf):
+        log_sf = np.asarray(log_sf, float)
+        out = self._cell.quantiles_from_log_sf(0, log_sf.ravel()).reshape(log_sf.shape)
         return float(out) if out.ndim == 0 else out
+
+    def ppf(self, p):
+        """The strength at failure probability ``p``."""
+        return self._from_log_sf(np.log1p(-np.asarray(p, float)))
+
+    def isf(self, q):
+        """The strength at survival probability ``q`` (accurate in the upper tail)."""
+        return self._from_log_sf(np.log(np.asarray(q, float)))
 
     def sf(self, s):
         s = np.asarray(s, float)
@@ -66,7 +83,10 @@ class ChainsStrength:
         return float(out) if out.ndim == 0 else out
 
     def cdf(self, s):
-        return 1.0 - self.sf(s)
+        """P_f(s) = -expm1(log sf): accurate in the lower tail."""
+        s = np.asarray(s, float)
+        out = -np.expm1(self._cell.log_sf(0, s.ravel())).reshape(s.shape)
+        return float(out) if out.ndim == 0 else out
 
 
 class ChainsModel:
@@ -113,6 +133,10 @@ class ChainsModel:
             means[at], stds[at] = m, s
         return means, stds
 
+    def mean(self, size: float, rate: float) -> float:
+        """The mean strength (Pa) of one specimen."""
+        return self.strength(size, rate).mean()
+
     def quantile(self, sizes, rates, p: float):
         """The strength (Pa) at failure probability ``p`` on the broadcast grid."""
         return self._grid(sizes, rates, lambda s: s.ppf(p))
@@ -123,7 +147,13 @@ class ChainsModel:
 
     @property
     def static_rve(self):
-        raise InputError(f"{_NO_RVE}; export-fe tabulates the paper's model only")
+        raise InputError(f"{_NO_RVE}: the chains structure's static RVE is the link of its "
+                         f"chains, l0s = {self.l0s * 1e6:.4g} um")
+
+    @property
+    def l0s(self) -> float:
+        """The static RVE size (the link of the chains), m."""
+        return self.joint.l0s
 
     # ------------------------------------------------------------------ the file record
     def to_record(self) -> dict:
@@ -218,28 +248,41 @@ def _number(value, name: str, source: str) -> float:
     return out
 
 
-def fit_record(fit, **provenance) -> dict:
+def fit_record(fit, model_form=None, **provenance) -> dict:
     """The ``fit`` record of a model file written from a joint "chains" fit
     (:class:`ratescale.stats.joint_fit.JointFit`): the calibrated sizes and rates
-    (``data.sizes_m``, ``data.rates_per_s``, read by ``calibrated_range``), the fit's summary
-    and the parameters' standard errors; ``provenance`` (``table=``, ``store=``) added."""
+    (``data.sizes_m``, ``data.rates_per_s``, read by ``calibrated_range``), the fit's summary,
+    the parameters' standard errors and, where measured, the model-form error's
+    leave-the-largest-size-out log errors (``model_form``); ``provenance`` (``table=``,
+    ``store=``) added."""
     data = fit.data
     summary = fit.summary()
-    return {"calibration": "joint", "structure": STRUCTURE_NAME,
-            "data": {"sizes_m": [float(v) for v in data.all_sizes],
-                     "rates_per_s": [float(v) for v in data.rates],
-                     "specimens": int(sum(int(np.sum(c)) for c in data.count))},
-            "objective": summary["objective"], "objective_value": float(summary["value"]),
-            "points": int(summary["points"]), "kappa": float(summary["kappa"]),
-            "l0s_m": float(summary["l0s_m"]),
-            "parameters": {n: {"value": v, "se": (s if math.isfinite(s) else None)}
-                           for n, (v, s) in fit.parameters().items()},
-            **{k: v for k, v in provenance.items() if v is not None}}
+    rec = {"calibration": "joint", "structure": STRUCTURE_NAME,
+           "data": {"sizes_m": [float(v) for v in data.all_sizes],
+                    "rates_per_s": [float(v) for v in data.rates],
+                    "specimens": int(sum(int(np.sum(c)) for c in data.count)),
+                    "censored": int(sum(int(c.size) for cc in data.censored for c in cc))},
+           "objective": summary["objective"], "objective_value": float(summary["value"]),
+           "points": int(summary["points"]), "kappa": float(summary["kappa"]),
+           "l0s_m": float(summary["l0s_m"]),
+           "parameters": {n: {"value": v, "se": (s if math.isfinite(s) else None)}
+                          for n, (v, s) in fit.parameters().items()},
+           "chain_length_m": {f"{float(r):g}": float(v) for r, v in
+                              zip(data.rates, fit.model.rate_functions(data.rates)["length"])},
+           "model_form": None}
+    if model_form is not None:
+        rec["model_form"] = {
+            "left_out_size_m": float(model_form.left_out_size),
+            "rates_per_s": [float(v) for v in model_form.rates],
+            "mean_error_percent": [100.0 * math.expm1(float(v))
+                                   for v in model_form.mean_log_error],
+            "std_ratio": [math.exp(float(v)) for v in model_form.std_log_error]}
+    rec.update({k: v for k, v in provenance.items() if v is not None})
+    return rec
 
 
-def fit_markdown(fit, out_path) -> str:
-    """A short report of a joint "chains" fit for ``ratescale fit --structure chains``."""
-    rec = fit_record(fit)
+def record_markdown(rec: dict, out_path=None) -> str:
+    """A short report of a joint "chains" fit (its ``fit`` record) for ``ratescale fit``."""
     lines = [f"# Joint calibration, structure {STRUCTURE_NAME}", "",
              f"{rec['data']['specimens']} specimens, sizes "
              f"{', '.join(f'{d * 1e6:g}' for d in rec['data']['sizes_m'])} um, rates "
@@ -249,6 +292,27 @@ def fit_markdown(fit, out_path) -> str:
     for n, p in rec["parameters"].items():
         se = "–" if p["se"] is None else f"{p['se']:.4g}"
         lines.append(f"| {n} | {p['value']:.6g} | {se} |")
-    lines += ["", f"l0s = {rec['l0s_m'] * 1e6:.4g} um, kappa = {rec['kappa']:.4g}; "
-                  f"model file {out_path}"]
+    lines += ["", f"l0s = {rec['l0s_m'] * 1e6:.4g} um, kappa = {rec['kappa']:.4g}; chain "
+                  "length l_d " + ", ".join(f"{v * 1e6:.4g} um at {r}/s"
+                                            for r, v in rec.get("chain_length_m", {}).items())]
+    mf = rec.get("model_form")
+    if mf:
+        lines += ["", f"## Model-form error (refit without {mf['left_out_size_m'] * 1e6:g} um, "
+                      "predicted there)", "", "| rate (1/s) | mean error % | std ratio |",
+                  "|---|---|---|"]
+        lines += [f"| {r:g} | {e:+.2f} | {q:.2f} |"
+                  for r, e, q in zip(mf["rates_per_s"], mf["mean_error_percent"],
+                                     mf["std_ratio"])]
+        lines += ["", "The prediction intervals (`ratescale predict`) add this error, pooled "
+                      "over neighbouring rates, beyond the largest calibrated size."]
+    else:
+        lines += ["", "No model-form error measured (it needs three calibrated sizes): the "
+                      "prediction intervals hold the parameter uncertainty only."]
+    if out_path is not None:
+        lines += ["", f"model file {out_path}"]
     return "\n".join(lines) + "\n"
+
+
+def fit_markdown(fit, out_path, model_form=None) -> str:
+    """:func:`record_markdown` of a :class:`~ratescale.stats.joint_fit.JointFit`."""
+    return record_markdown(fit_record(fit, model_form), out_path)

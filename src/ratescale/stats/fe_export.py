@@ -95,10 +95,6 @@ def fe_table(model, element_size: float, rates, points: int = 121, z_max: float 
     source : str
         Where the model came from, for the header.
     """
-    if not getattr(model, "has_rve", True):
-        raise InputError("export-fe tabulates the paper's model (its static RVE and grafted "
-                         f"element distribution); this model has the "
-                         f"{getattr(model, 'structure_name', 'other')!r} structure")
     if not (np.isfinite(element_size) and element_size > 0):
         raise InputError(f"element size {element_size!r} must be a positive length (m)")
     rates = np.atleast_1d(np.asarray(rates, dtype=float))
@@ -125,10 +121,18 @@ def fe_table(model, element_size: float, rates, points: int = 121, z_max: float 
         x = np.where(z < 0, s.ppf(q), s.isf(np.exp(log_sf)))
         x = np.maximum.accumulate(x)
         c = s.cdf(x)
-        row = {"rate_per_s": float(rate), "n": float(s.n), "n_b": float(s.n_b),
-               "m": float(s.m), "p_gr": float(s.p_gr), "mu_pa": float(s.mu),
-               "delta_pa": float(s.delta), "mean_pa": float(s.mean()),
-               "std_pa": float(s.std())}
+        if getattr(model, "has_rve", True):
+            row = {"rate_per_s": float(rate), "n": float(s.n), "n_b": float(s.n_b),
+                   "m": float(s.m), "p_gr": float(s.p_gr), "mu_pa": float(s.mu),
+                   "delta_pa": float(s.delta), "mean_pa": float(s.mean()),
+                   "std_pa": float(s.std())}
+        else:   # the chains structure: a bundle of chains of static RVEs (its own numbers)
+            row = {"rate_per_s": float(rate), "chain_length_m": float(s.chain_length),
+                   "chain_side_m": float(s.chain_side), "chains": float(s.chains),
+                   "links": float(s.links), "m": float(s.fibre.m),
+                   "p_gr": float(s.fibre.p_gr), "mu_pa": float(s.fibre.mu),
+                   "delta_pa": float(s.fibre.delta), "mean_pa": float(s.mean()),
+                   "std_pa": float(s.std())}
         bad = [k for k, v in row.items() if not np.isfinite(v)]
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(c))):
             bad.append("stress grid")
@@ -152,7 +156,7 @@ def fe_table(model, element_size: float, rates, points: int = 121, z_max: float 
     for row in per_rate:
         header.append("rate " + json.dumps(row))
     if model_doc is not None:
-        for key in ("static_rve", "rate_functions", "options"):
+        for key in ("static_rve", "rate_functions", "options", "structure"):
             if key in model_doc:
                 header.append(f"{key}: {json.dumps(model_doc[key])}")
     for n in dict.fromkeys(notes):
@@ -169,7 +173,7 @@ def _notes(model, element_size: float, rates, model_doc, source: str) -> list[st
     from ratescale.stats.model_file import calibrated_range, extrapolation
 
     out = []
-    l0s = model.static_rve.l0
+    l0s = model.static_rve.l0 if getattr(model, "has_rve", True) else model.l0s
     if element_size < l0s:
         out.append(f"element size {element_size * 1e6:.6g} um is below the static RVE size "
                    f"l0s = {l0s * 1e6:.6g} um: each row is the strength of one RVE, the same "

@@ -11,11 +11,12 @@ cell (rate, test size):
 * whether the 95 % intervals of the predicted mean and std (the fit's parameter uncertainty,
   :mod:`ratescale.stats.uncertainty`) contain the held-out mean and std, and their half-widths.
 
-With ``calibration="chains"``
-(:func:`ratescale.stats.joint_fit.held_out_calibrated`) the model is instead the joint
-calibration ``presets()["chains"]`` of :mod:`ratescale.stats.joint_fit` (every rate at once,
-bundle-of-chains structure), judged by the same cells; its intervals are that module's
-(parameter, sampling and, with three or more training sizes, model-form error).
+:func:`held_out_check` judges the paper's model (``calibration="paper"``); the default
+calibration, ``"chains"`` (:func:`ratescale.stats.joint_fit.held_out_calibrated`), is the
+joint calibration of :mod:`ratescale.stats.joint_fit` (every rate at once, bundle-of-chains
+structure), judged by the same cells; its intervals are those its model file gives
+(parameter and, with three or more training sizes, model-form error) plus the held-out
+cell's sampling error, with intervals for the 5 % and 1 % quantiles too.
 
 Numerics only: the CLI (``ratescale holdout``) prints and writes.
 """
@@ -33,8 +34,11 @@ from ratescale.errors import InputError
 #: Sizes closer than this (relative) are the same size.
 _SAME = 1e-9
 EMPIRICAL_PF = (0.05, 0.01)
-#: The calibrations the held-out check can judge: the paper's sequential fit, the joint one.
-CALIBRATIONS = ("paper", "chains")
+#: The calibrations the held-out check can judge: the joint one (the default of fit, predict
+#: and holdout since the held-out comparison, docs/decisions/calibration.md) and the paper's
+#: sequential fit.
+CALIBRATIONS = ("chains", "paper")
+DEFAULT_CALIBRATION = "chains"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +57,15 @@ class HeldOutCell:
     predicted_quantiles_pa: dict  # {pf: model quantile}
     mean_interval_pa: tuple | None  # (low, high) or None where the model gives none
     std_interval_pa: tuple | None
+    quantile_intervals_pa: dict | None = None  # {pf: (low, high)} where the model gives them
+
+    @property
+    def quantiles_covered(self) -> dict | None:
+        """{pf: whether the interval contains the empirical quantile}, None without."""
+        if not self.quantile_intervals_pa:
+            return None
+        return {p: _inside(self.quantiles_pa[p], iv)
+                for p, iv in self.quantile_intervals_pa.items() if p in self.quantiles_pa}
 
     @property
     def mean_error(self) -> float:
@@ -90,6 +103,12 @@ class HeldOutCell:
         out["quantiles_pa"] = {f"{p:g}": v for p, v in self.quantiles_pa.items()}
         out["predicted_quantiles_pa"] = {f"{p:g}": v
                                          for p, v in self.predicted_quantiles_pa.items()}
+        if self.quantile_intervals_pa is not None:
+            out["quantile_intervals_pa"] = {f"{p:g}": list(v)
+                                            for p, v in self.quantile_intervals_pa.items()}
+            out["quantiles_covered"] = {f"{p:g}": v for p, v in self.quantiles_covered.items()}
+        else:
+            out.pop("quantile_intervals_pa")
         for name in ("mean_error", "mean_error_se", "std_ratio", "mean_covered", "std_covered",
                      "mean_half_width", "std_half_width"):
             value = getattr(self, name)

@@ -58,10 +58,11 @@ from scipy import optimize, stats
 from ratescale.errors import InputError
 from ratescale.stats.holdout import rows_of_sizes
 from ratescale.stats.joint_model import JointModel, Structure
+from ratescale.stats.uncertainty import PARAM_LOG_VAR_CAP, JointUncertainty, ModelFormError
 
 __all__ = ["JointOptions", "JointData", "JointFit", "joint_fit", "presets", "profile_l0s",
            "ModelFormError", "model_form_error", "predict_with_intervals", "held_out_joint",
-           "held_out_calibrated"]
+           "held_out_calibrated", "ChainsFit", "calibrate_joint", "JOINT_STRUCTURES"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -521,31 +522,6 @@ def profile_l0s(fit: JointFit, factors=None, points: int = 13, span_se: float = 
 # --------------------------------------------------------------------------------------------
 # Model-form error and prediction intervals
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ModelFormError:
-    """Out-of-sample log-errors of the mean and std at a left-out size, per rate, and the
-    band variances (sampling variance removed) per unit of extrapolation distance."""
-
-    rates: np.ndarray
-    left_out_size: float
-    distance: float                  # doublings from the remaining largest size
-    mean_log_error: np.ndarray       # ln(pred/obs) per rate
-    std_log_error: np.ndarray
-    mean_var: np.ndarray             # band variance per rate (at the left-out distance)
-    std_var: np.ndarray
-    seconds: float
-
-    def at(self, rate: float, distance: float) -> tuple[float, float]:
-        """(variance of ln mean, of ln std) at ``rate`` and an extrapolation ``distance`` in
-        doublings beyond the largest training size."""
-        if distance <= 0 or self.distance <= 0:
-            return 0.0, 0.0
-        x = np.log10(self.rates)
-        i = int(np.argmin(np.abs(x - math.log10(rate))))
-        s = (distance / self.distance) ** 2
-        return float(self.mean_var[i] * s), float(self.std_var[i] * s)
-
-
 def model_form_error(table, options: JointOptions, train_sizes) -> ModelFormError:
     """Fit without the largest training size, compare there (see the module docstring)."""
     t0 = time.perf_counter()
@@ -558,15 +534,14 @@ def model_form_error(table, options: JointOptions, train_sizes) -> ModelFormErro
     outer = JointData.from_table(table.subset(rows_of_sizes(size, [out_size], "left-out")),
                                  options.min_realizations, min_sizes=1)
     fit = joint_fit(inner, options, covariance=True)
-    cov = np.where(np.isfinite(fit.covariance), fit.covariance, 0.0)
+    reduced = JointUncertainty.from_fit(fit)        # its parameter part only (no model form)
     rates = outer.rates
     em, es, vm, vs = [], [], [], []
     for i, r in enumerate(rates):
-        m, s = fit.model.moments(outer.sizes[i], float(r))
-        em.append(math.log(float(m[0]) / float(outer.mean[i][0])))
-        es.append(math.log(float(s[0]) / float(outer.std[i][0])))
-        g = _prediction_gradient(fit, float(outer.sizes[i][0]), float(r))
-        vp = np.maximum(np.einsum("ij,jk,ik->i", g, cov, g), 0.0)
+        c = reduced.cells(fit.model, outer.sizes[i][:1], float(r))
+        em.append(math.log(float(c.mean[0]) / float(outer.mean[i][0])))
+        es.append(math.log(float(c.std[0]) / float(outer.std[i][0])))
+        vp = c.budgets[0]["param"]
         # what the left-out cell's sampling and the reduced fit's own estimation error explain
         vm.append(float((outer.se(i)[0] / outer.mean[i][0]) ** 2) + float(vp[0]))
         vs.append(float(1.0 / (2.0 * (outer.count[i][0] - 1))) + float(vp[1]))
@@ -584,27 +559,6 @@ def model_form_error(table, options: JointOptions, train_sizes) -> ModelFormErro
                           seconds=time.perf_counter() - t0)
 
 
-def _prediction_gradient(fit: JointFit, size: float, rate: float):
-    """d ln mean / dx, d ln std / dx by central differences."""
-    x = fit.model.x
-    g = np.zeros((2, x.size))
-    free = np.diag(fit.covariance) > 0
-    for j in np.flatnonzero(free):
-        h = 1e-4 * max(1.0, abs(x[j]))
-        vals = []
-        for sgn in (1, -1):
-            xx = x.copy()
-            xx[j] += sgn * h
-            m, s = JointModel(fit.model.structure, xx, fit.model.x_ref).moments([size], rate)
-            vals.append((math.log(float(m[0])), math.log(float(s[0]))))
-        g[:, j] = [(vals[0][0] - vals[1][0]) / (2 * h), (vals[0][1] - vals[1][1]) / (2 * h)]
-    return g
-
-
-#: Largest parameter variance of a predicted log mean or log std (see predict_with_intervals).
-PARAM_LOG_VAR_CAP = 1.0
-
-
 @dataclass(frozen=True)
 class Prediction:
     """A prediction at one (size, rate) with its intervals and their variance budget (log)."""
@@ -617,59 +571,144 @@ class Prediction:
     mean_interval_pa: tuple
     std_interval_pa: tuple
     budget: dict
+    quantile_intervals_pa: dict = field(default_factory=dict)
 
 
-def predict_with_intervals(fit: JointFit, size: float, rate: float, count: int,
+def predict_with_intervals(fit: JointFit, size: float, rate: float, count: int | None,
                            mfe: ModelFormError | None = None, pfs=(0.05, 0.01)) -> Prediction:
-    """Mean, std, quantiles at (size, rate) and prediction intervals for the mean and std of a
-    cell of ``count`` specimens there (see the module docstring)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        cd = fit.model.cell([size], rate)
-        m, s = cd.moments()
-        mean, std = float(m[0]), float(s[0])
-        quantiles = {p: cd.quantile(0, p) for p in pfs}
-        g = _prediction_gradient(fit, size, rate)
-    cov = np.where(np.isfinite(fit.covariance), fit.covariance, 0.0)
-    # a direction the data leave flat (a floored eigenvalue) would give an unbounded variance:
-    # capped at PARAM_LOG_VAR_CAP (a factor e either way, the identifiability threshold of
-    # ratescale fit), and said so in the budget
-    var_raw = np.maximum(np.einsum("ij,jk,ik->i", g, cov, g), 0.0)
-    var_param = np.minimum(var_raw, PARAM_LOG_VAR_CAP)
-    var_samp = np.array([(std / mean) ** 2 / count, 1.0 / (2.0 * (count - 1))])
-    d_max = float(fit.data.all_sizes[-1])
-    distance = max(math.log2(size / d_max), 0.0)
-    var_model = np.array(mfe.at(rate, distance) if mfe is not None else (0.0, 0.0))
-    var = var_param + var_samp + var_model
-    z = stats.norm.ppf(0.5 + 0.5 * fit.options.confidence)
-    half = z * np.sqrt(var)
-    budget = {"param": var_param.tolist(), "param_capped": bool(np.any(var_raw > var_param)),
-              "sampling": var_samp.tolist(),
-              "model_form": var_model.tolist(), "distance_doublings": distance}
-    return Prediction(size_m=size, rate_per_s=rate, mean_pa=mean, std_pa=std,
-                      quantiles_pa=quantiles,
-                      mean_interval_pa=(mean * math.exp(-half[0]), mean * math.exp(half[0])),
-                      std_interval_pa=(std * math.exp(-half[1]), std * math.exp(half[1])),
-                      budget=budget)
+    """Mean, std, quantiles at (size, rate) and their intervals: for the statistics of a cell
+    of ``count`` specimens there (None: of the distribution itself), with the model-form
+    error ``mfe`` (:class:`ratescale.stats.uncertainty.JointUncertainty`, which a model file
+    keeps, computes them)."""
+    c = JointUncertainty.from_fit(fit, mfe).cells(fit.model, [size], rate, pfs,
+                                                   None if count is None else [count])
+    return _prediction(c, 0)
+
+
+def _prediction(c, i: int) -> Prediction:
+    pair = lambda a: (float(a[i, 0]), float(a[i, 1]))  # noqa: E731
+    return Prediction(size_m=float(c.sizes[i]), rate_per_s=c.rate, mean_pa=float(c.mean[i]),
+                      std_pa=float(c.std[i]),
+                      quantiles_pa={p: float(v[i]) for p, v in c.quantiles.items()},
+                      mean_interval_pa=pair(c.mean_interval),
+                      std_interval_pa=pair(c.std_interval), budget=c.budgets[i],
+                      quantile_intervals_pa={p: pair(v) for p, v in c.quantile_intervals.items()})
 
 
 # --------------------------------------------------------------------------------------------
 # Held-out check with the joint fit
 # --------------------------------------------------------------------------------------------
+#: The structures ``ratescale fit --structure`` and ``holdout --calibration`` offer besides the
+#: paper's model: the joint calibrations of :func:`presets` that a model file can hold.
+JOINT_STRUCTURES = ("chains",)
+
+
+@dataclass(frozen=True)
+class ChainsFit:
+    """A joint calibration with its model-form error: what ``ratescale fit`` (default
+    structure ``chains``) and ``rs.fit`` give. ``model()`` is the
+    :class:`~ratescale.stats.chains_model.ChainsModel`, ``model_dict()`` its model file with
+    the ``fit`` and ``uncertainty`` records (:class:`JointUncertainty`), ``report_markdown()``
+    the fit report."""
+
+    fit: JointFit
+    model_form: ModelFormError | None
+    provenance: dict = field(default_factory=dict)
+
+    @property
+    def uncertainty(self) -> JointUncertainty:
+        return JointUncertainty.from_fit(self.fit, self.model_form)
+
+    def model(self, source: str | None = None):
+        """The calibrated model (``source`` is accepted for the paper fit's signature)."""
+        from ratescale.stats.chains_model import ChainsModel
+
+        return ChainsModel(self.fit.model)
+
+    def report_dict(self) -> dict:
+        from ratescale.stats.chains_model import fit_record
+
+        return fit_record(self.fit, self.model_form, **self.provenance)
+
+    def model_dict(self, source: str | None = None) -> dict:
+        """The ``ratescale-model/1`` document (what ``ratescale fit`` writes)."""
+        from ratescale.stats.model_file import model_to_dict
+
+        return model_to_dict(self.model(), fit=self.report_dict(),
+                             uncertainty=self.uncertainty.to_dict())
+
+    def report_markdown(self, out_path=None) -> str:
+        from ratescale.stats.chains_model import record_markdown
+
+        return record_markdown(self.report_dict(), out_path)
+
+
+def calibrate_joint(table, structure: str = "chains", min_realizations: int = 5,
+                    model_form: bool = True, options: JointOptions | None = None,
+                    provenance: dict | None = None, skip_incomplete: bool = False) -> ChainsFit:
+    """The joint calibration ``presets()[structure]`` of ``table`` with its model-form error
+    (measured by leaving the largest size out; none with fewer than three sizes or where
+    ``model_form`` is False). Where specimens are censored (did not break) the objective is
+    the likelihood of every specimen ("ml": a censored strength is a lower bound, which cell
+    means and stds cannot say); otherwise the WLS of the cell means and stds. ``provenance``
+    (``{"table": path}`` or ``{"store": path}``) goes into the ``fit`` record. Cells with
+    fewer than ``min_realizations`` specimens are refused (the paper fit's message, naming
+    them) unless ``skip_incomplete``, which leaves them out."""
+    if options is None and structure not in JOINT_STRUCTURES:
+        raise InputError(f"structure {structure!r}: allowed {', '.join(JOINT_STRUCTURES)}")
+    opts = options or replace(presets()[structure], min_realizations=min_realizations)
+    censored = None
+    if not isinstance(table, JointData):
+        # the paper fit's checks and messages: one size only, thin cells (named, with
+        # --skip-incomplete), no rate with two complete sizes
+        from ratescale.stats.fit_options import FitOptions
+        from ratescale.stats.mean_curve_fit import _select_cells
+        from ratescale.stats.strength_table import summarise
+
+        _select_cells(summarise(table), FitOptions(min_realizations=opts.min_realizations,
+                                                   skip_incomplete=skip_incomplete))
+        censored = np.asarray(table.censored, bool)
+    if censored is not None and censored.all():
+        raise InputError("the data do not identify the strength distribution: no specimen "
+                         "broke (every one is censored)")
+    if options is None and censored is not None and censored.any():
+        opts = replace(opts, objective="ml")
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        fit = joint_fit(table, opts)
+        sizes = fit.data.all_sizes
+        mfe = (model_form_error(table, opts, sizes) if model_form and sizes.size >= 3
+               else None)
+    return ChainsFit(fit=fit, model_form=mfe, provenance=dict(provenance or {}))
+
+
 def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | None = None,
                    model_form: bool = True, label: str | None = None):
-    """Fit jointly on ``train_sizes`` (m), predict the cells at ``test_sizes`` with intervals;
-    a :class:`~ratescale.stats.holdout.HeldOutCheck` (``parameters`` = ``label``) and a dict
-    of extras (the fit, the model-form error, the run times)."""
-    from ratescale.stats.holdout import HeldOutCell, HeldOutCheck, _cell_statistics, split_by_size
+    """Fit jointly on ``train_sizes`` (m), write the model file (in memory: its JSON text),
+    read it back and predict the cells at ``test_sizes`` with the file's intervals for a cell
+    of the held-out count; a :class:`~ratescale.stats.holdout.HeldOutCheck` (``parameters``
+    = ``label``) and a dict of extras (the fit, the model-form error, the run times, the
+    document). The intervals judged are therefore exactly those ``ratescale predict`` makes
+    of the file (plus the held-out cell's own sampling error)."""
+    import json
 
-    opts = options or JointOptions()
+    from ratescale.stats.holdout import HeldOutCell, HeldOutCheck, _cell_statistics, split_by_size
+    from ratescale.stats.model_file import model_from_dict
+    from ratescale.stats.uncertainty import draws_of
+
+    opts = options or presets()["chains"]
     train, test, train_sizes, test_sizes = split_by_size(table, train_sizes, test_sizes)
-    fit = joint_fit(train, opts)
-    mfe = model_form_error(train, opts, train_sizes) if model_form else None
+    # options None: the default calibration (WLS, or ML where specimens are censored)
+    result = calibrate_joint(train, opts.structure.variant, model_form=model_form,
+                             options=options, skip_incomplete=True)
+    opts = result.fit.options
+    doc = json.loads(json.dumps(result.model_dict(), allow_nan=False))
+    model = model_from_dict(doc, source="held-out fit")
+    unc = draws_of(doc, "held-out fit")
     rates = np.asarray(test.rate_per_s, float)
     sizes = np.asarray(test.size_m, float)
     strength = np.asarray(test.strength_pa, float)
+    lo_r, hi_r = unc.data_rates
     cells, budgets = [], []
     for rate in np.unique(rates):
         for size in np.unique(sizes[rates == rate]):
@@ -678,32 +717,38 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
             if st is None:
                 continue
             n, mean, se, std, quantiles = st
-            p = predict_with_intervals(fit, float(size), float(rate), n, mfe, tuple(quantiles))
+            c = unc.cells(model.joint, [float(size)], float(rate), tuple(quantiles), [n])
+            p = _prediction(c, 0)
+            inside = lo_r * (1 - 1e-9) <= rate <= hi_r * (1 + 1e-9)
             budgets.append(p.budget)
             cells.append(HeldOutCell(rate_per_s=float(rate), size_m=float(size), count=n,
                                      mean_pa=mean, mean_se_pa=se, std_pa=std,
                                      quantiles_pa=quantiles, predicted_mean_pa=p.mean_pa,
                                      predicted_std_pa=p.std_pa,
                                      predicted_quantiles_pa=p.quantiles_pa,
-                                     mean_interval_pa=p.mean_interval_pa,
-                                     std_interval_pa=p.std_interval_pa))
+                                     mean_interval_pa=p.mean_interval_pa if inside else None,
+                                     std_interval_pa=p.std_interval_pa if inside else None,
+                                     quantile_intervals_pa=(p.quantile_intervals_pa
+                                                            if inside else None)))
     if not cells:
         raise InputError("no test cell has two broken specimens to compare with")
     label = label or f"joint-{opts.structure.variant}-{opts.objective}"
     check = HeldOutCheck(train_sizes_m=train_sizes, test_sizes_m=test_sizes, parameters=label,
                          cells=tuple(cells))
-    extras = {"fit": fit, "model_form": mfe, "budgets": budgets,
-              "fit_seconds": fit.seconds, "model_form_seconds": mfe.seconds if mfe else 0.0}
+    mfe = result.model_form
+    extras = {"fit": result.fit, "model_form": mfe, "budgets": budgets, "document": doc,
+              "fit_seconds": result.fit.seconds,
+              "model_form_seconds": mfe.seconds if mfe else 0.0}
     return check, extras
 
 
-def held_out_calibrated(table, train_sizes, test_sizes=None, calibration: str = "paper",
+def held_out_calibrated(table, train_sizes, test_sizes=None, calibration: str = "chains",
                         options=None, parameters: str = "auto",
                         rng: np.random.Generator | None = None, progress=None):
-    """The :class:`~ratescale.stats.holdout.HeldOutCheck` of ``calibration``: "paper" (the
-    default) is :func:`ratescale.stats.holdout.held_out_check`, "chains" the joint held-out
-    check of ``presets()["chains"]`` (``options``, ``parameters``, ``rng`` and ``progress``
-    belong to the paper's fit and are not used; the joint fit is deterministic)."""
+    """The :class:`~ratescale.stats.holdout.HeldOutCheck` of ``calibration``: "chains" (the
+    default) the joint held-out check of :func:`calibrate_joint` (``options``,
+    ``parameters``, ``rng`` and ``progress`` belong to the paper's fit and are not used; the
+    joint fit is deterministic), "paper" :func:`ratescale.stats.holdout.held_out_check`."""
     from ratescale.stats.holdout import CALIBRATIONS, held_out_check
 
     if calibration not in CALIBRATIONS:
@@ -713,6 +758,6 @@ def held_out_calibrated(table, train_sizes, test_sizes=None, calibration: str = 
                               progress)
     # the model-form error leaves the largest training size out: it needs three
     n_train = len({float(s) for s in train_sizes})
-    check, _ = held_out_joint(table, train_sizes, test_sizes, options=presets()[calibration],
-                              model_form=n_train >= 3, label=f"joint-{calibration}")
+    check, _ = held_out_joint(table, train_sizes, test_sizes, model_form=n_train >= 3,
+                              label=f"joint-{calibration}")
     return check

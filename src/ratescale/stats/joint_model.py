@@ -348,20 +348,26 @@ class CellDistribution:
 
     def quantile(self, j: int, pf: float) -> float:
         """The strength at failure probability ``pf`` of size j."""
+        return float(self.quantiles_from_log_sf(j, np.array([math.log1p(-pf)]))[0])
+
+    def quantiles_from_log_sf(self, j: int, log_sf: np.ndarray) -> np.ndarray:
+        """The strengths of size j at the survival log-probabilities ``log_sf`` (an array:
+        log1p(-P_f) for the lower tail, log(q) for the upper one, both without cancellation);
+        exact inversion of the chain where size j is one chain, else a bisection of
+        :meth:`log_sf` to 1e-10 relative, all targets at once."""
+        target = np.asarray(log_sf, float).ravel()
         spj = self._chain_j(j)
         if not self._mixed()[j]:
-            return float(lk.ppf_from_log_sf(np.log1p(-pf), spj)[0])
+            return np.asarray(lk.ppf_from_log_sf(target, spj), float).reshape(target.shape)
         mean, std = self.moments()
-        target = math.log1p(-pf)
-        lo, hi = float(mean[j] - 40 * std[j]), float(mean[j] + 40 * std[j])
-        lo = max(lo, 1e-9 * float(mean[j]))
+        lo = np.full(target.shape, max(float(mean[j] - 40 * std[j]), 1e-9 * float(mean[j])))
+        hi = np.full(target.shape, float(mean[j] + 40 * std[j]))
         for _ in range(100):
             mid = 0.5 * (lo + hi)
-            if float(self.log_sf(j, np.array([mid]))[0]) > target:
-                lo = mid
-            else:
-                hi = mid
-            if hi - lo < 1e-10 * mid:
+            above = self.log_sf(j, mid) > target
+            lo = np.where(above, mid, lo)
+            hi = np.where(above, hi, mid)
+            if np.all(hi - lo < 1e-10 * mid):
                 break
         return 0.5 * (lo + hi)
 

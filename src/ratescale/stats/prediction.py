@@ -57,9 +57,12 @@ def interval_record(iv, index=()) -> dict | None:
 
     if iv is None or not bool(np.asarray(iv.supported)[index]):
         return None
-    return {"confidence": iv.confidence, "method": iv.method, "draws": iv.count,
-            "mean_pa": interval_pair(iv.mean[index]), "std_pa": interval_pair(iv.std[index]),
-            "quantiles": {pf_key(p): interval_pair(b[index]) for p, b in iv.quantiles.items()}}
+    out = {"confidence": iv.confidence, "method": iv.method, "draws": iv.count or None,
+           "mean_pa": interval_pair(iv.mean[index]), "std_pa": interval_pair(iv.std[index]),
+           "quantiles": {pf_key(p): interval_pair(b[index]) for p, b in iv.quantiles.items()}}
+    if getattr(iv, "about", None):      # the joint calibration's intervals say what they hold
+        out["about"] = iv.about
+    return out
 
 
 def point_prediction(model, size: float, rate: float, pfs: list[float], draws=None,
@@ -85,7 +88,7 @@ def point_prediction(model, size: float, rate: float, pfs: list[float], draws=No
         warn(iv.reason)
     if draws is None and not getattr(model, "has_rve", True):
         note = (f"the {getattr(model, 'structure_name', 'joint')} structure's model file has no "
-                "uncertainty record: no intervals")
+                "uncertainty record (not written by ratescale fit): no intervals")
     elif draws is None:
         note = "the model file has no uncertainty record (not written by ratescale fit with " \
                "its maximum-likelihood fit): no intervals"
@@ -93,10 +96,14 @@ def point_prediction(model, size: float, rate: float, pfs: list[float], draws=No
         note = iv.reason
         lo, hi = draws.data_sizes
         if range_ratio(size, lo, hi) != 1.0:
+            holds = ("the parameters the data do not determine" if getattr(model, "has_rve", True)
+                     else "the model-form error measured out of sample, grown with the distance"
+                     if size > hi and getattr(draws, "model_form", None) is not None
+                     else "the parameter uncertainty only")
             note = ((note + "; ") if note else "") + (
                 f"D = {size * 1e6:.6g} um lies outside the tested sizes "
                 f"({lo * 1e6:.4g}-{hi * 1e6:.4g} um): the prediction extrapolates the model, "
-                "and the interval includes the parameters the data do not determine")
+                f"and the interval includes {holds}")
     outside = extrapolation(calibrated, [size], [rate])
     if outside is not None:
         outside = {"size_ratio": outside["size_ratio"][0],

@@ -7,8 +7,12 @@ The calibration is judged where it was not fitted (:mod:`ratescale.stats.holdout
 * beyond the grid: the model calibrated on the whole grid against the 1.6 mm specimens of
   ``campaigns/beyond.toml`` (``validation/beyond/store``), which no calibration saw.
 
-Each with the paper's mean-curve fit and the maximum-likelihood parameters, side by side; the
-document section and the numbers for ``claims.json``-like data come from :func:`heldout_study`.
+Each with the default calibration (the joint "chains" calibration of
+:func:`ratescale.stats.joint_fit.calibrate_joint`, judged through its model file's intervals)
+and the paper's model with the mean-curve fit and the maximum-likelihood parameters, side by
+side; the document section and the numbers for ``claims.json``-like data come from
+:func:`heldout_study`. The chains structure was chosen while looking at the 800 µm results of
+the first two cases, so only the 1.6 mm comparison is blind.
 """
 
 from __future__ import annotations
@@ -19,7 +23,11 @@ from ratescale.study.markdown import format_rate, format_size, markdown_table
 
 #: (name, largest training size [m]); the test sizes are every larger size of the grid.
 CASES = (("train ≤ 400 µm → 800 µm", 400e-6), ("train ≤ 200 µm → 400 and 800 µm", 200e-6))
-SOURCES = (("mean", "the paper's mean-curve fit"), ("ml", "maximum likelihood"))
+SOURCES = (("chains", "chains, joint fit (the default)"),
+           ("mean", "the paper's model, mean-curve fit"),
+           ("ml", "the paper's model, maximum likelihood"))
+#: The sources of the paper's fit (one fit, two parameter sets).
+PAPER_SOURCES = ("mean", "ml")
 
 
 def _concatenate(a, b):
@@ -36,23 +44,28 @@ def heldout_study(table, beyond=None, say=lambda message: None) -> dict:
     StrengthTable of sizes above the grid's) is given, ``"beyond"``."""
     from ratescale.stats.fit_options import FitOptions
     from ratescale.stats.holdout import held_out_checks
+    from ratescale.stats.joint_fit import held_out_calibrated
 
     sizes = np.unique(table.size_m)
-    sources = [s for s, _ in SOURCES]
+
+    def checks(data, train, test):
+        out = {"chains": held_out_calibrated(data, train, test, "chains")}
+        out.update(zip(PAPER_SOURCES, held_out_checks(data, train, test,
+                                                      FitOptions(skip_incomplete=True),
+                                                      PAPER_SOURCES)))
+        return out
+
     out = {}
     for name, largest in CASES:
         train = [float(d) for d in sizes if d <= largest * (1 + 1e-9)]
         if len(train) < 2 or len(train) == len(sizes):
             continue
         say(f"held out: {name}")
-        checks = held_out_checks(table, train, None, FitOptions(skip_incomplete=True), sources)
-        out[name] = dict(zip(sources, checks))
+        out[name] = checks(table, train, None)
     if beyond is not None and len(beyond):
         say("beyond the grid")
-        checks = held_out_checks(_concatenate(table, beyond), [float(d) for d in sizes],
-                                 sorted({float(d) for d in beyond.size_m}),
-                                 FitOptions(skip_incomplete=True), sources)
-        out["beyond"] = dict(zip(sources, checks))
+        out["beyond"] = checks(_concatenate(table, beyond), [float(d) for d in sizes],
+                               sorted({float(d) for d in beyond.size_m}))
     return out
 
 
@@ -103,8 +116,9 @@ FIGURE = "held_out.png"
 
 
 def figure(study: dict, path) -> bool:
-    """The first case's predictions against the held-out cells, both parameter sources
-    (:func:`ratescale.report.figures.held_out`); False where there is no such case."""
+    """The first case's predictions against the held-out cells, every calibration of
+    :data:`SOURCES` (:func:`ratescale.report.figures.held_out`); False where there is no such
+    case."""
     from ratescale.report import figures
 
     checks = study.get(CASES[0][0])
@@ -129,6 +143,28 @@ def figure(study: dict, path) -> bool:
     return True
 
 
+def beyond_lines(study: dict) -> list[str]:
+    """The blind comparison per rate, every calibration side by side: mean error (% and SE),
+    std ratio, whether the 95 % intervals contain the simulated mean and std."""
+    checks = study.get("beyond")
+    if not checks:
+        return []
+    rows = []
+    for source, label in SOURCES:
+        if source not in checks:
+            continue
+        for c in checks[source].cells:
+            rows.append([label, format_rate(c.rate_per_s), format_size(c.size_m),
+                         str(c.count), f"{100 * c.mean_error:+.2f} % ({c.mean_error_se:+.1f})",
+                         f"{c.std_ratio:.2f}", _mark(c.mean_covered), _mark(c.std_covered),
+                         "–" if c.mean_interval_pa is None
+                         else f"{100 * c.mean_half_width:.1f} %"])
+    return (["", "### The blind check: the grid's calibration at 1.6 mm, per rate", ""]
+            + markdown_table(["calibration", "rate", "D", "n", "mean error (SE)", "std ratio",
+                              "mean in interval", "std in interval",
+                              "half-width of the mean's interval"], rows))
+
+
 def section(study: dict, beyond_store: str | None, figure_link: str | None = None) -> list[str]:
     """The document's section: a summary table of every case and source, then the cells."""
     if not study:
@@ -136,12 +172,20 @@ def section(study: dict, beyond_store: str | None, figure_link: str | None = Non
     L = ["", "## Out of sample: held-out sizes and beyond the grid", "",
          "A calibration is judged where it was not fitted. The model is fitted on some sizes of "
          "the grid exactly as `ratescale fit` does and compared with the specimens of the "
-         "others (`ratescale holdout STORE --train SIZES`); the intervals are the fit's 95 % "
-         "intervals of the predicted mean and std (its parameter uncertainty, "
-         "`docs/calibration.md`), and \"in the intervals\" says whether they contain the "
-         "held-out mean and std.", "",
-         "| case | parameters | result |", "|---|---|---|"]
-    names = {"beyond": "grid (50–800 µm) → 1.6 mm, beyond the grid"}
+         "others (`ratescale holdout STORE --train SIZES [--calibration paper]`); \"in the "
+         "intervals\" says whether the 95 % intervals contain the held-out mean and std. The "
+         "default calibration (`chains`, the joint fit of every rate, "
+         "`docs/calibration.md`) is judged through its model file: the intervals are those "
+         "`ratescale predict` makes of the file (parameter covariance and the model-form "
+         "error measured by refitting without the largest training size, grown with the "
+         "distance of the extrapolation) plus the held-out cell's own sampling error. The "
+         "paper's model's intervals are its fit's parameter uncertainty (bootstrap draws).", "",
+         "The chains structure was chosen while looking at the 800 µm results of the two grid "
+         "cases, so those numbers are not blind; the 1.6 mm specimens beyond the grid were "
+         "simulated for this comparison and used in no choice: that comparison is the blind "
+         "one.", "",
+         "| case | calibration | result |", "|---|---|---|"]
+    names = {"beyond": "grid (50–800 µm) → 1.6 mm, beyond the grid (blind)"}
     for case, checks in study.items():
         for source, label in SOURCES:
             if source in checks:
@@ -168,6 +212,7 @@ def section(study: dict, beyond_store: str | None, figure_link: str | None = Non
             if source not in checks:
                 continue
             L += ["", f"### {names.get(case, case)}, {label}", ""] + _table(checks[source])
+    L += beyond_lines(study)
     if "beyond" in study and beyond_store:
         L += ["", f"The 1.6 mm specimens: `{beyond_store}` (`campaigns/beyond.toml`, 30 "
               "realizations per rate with their own root seed; no damage maps)."]
