@@ -30,6 +30,17 @@ FLAT_SLOPE = 0.01
 #: The size whose damage maps the paper shows (Fig. 6).
 FIG6_SIZE = 400e-6
 
+#: The random field's correlation length l_a (m) and point CoV where the store's campaign does
+#: not say (the defaults of :class:`ratescale.meso.fields.FieldSpec`, the paper's values).
+FIELD_CORRELATION_LENGTH = 24e-6
+FIELD_COV = 0.2
+#: Claim 8's D⁻¹ law (Eq. 27) is tested on the sizes at least this many correlation lengths
+#: across (D ≥ 4 l_a): below, the field mean over the specimen is not yet averaged out and its
+#: own std saturates (``ratescale.stats.field_average``).
+WELL_ABOVE_FIELD = 4.0
+#: Claim 6: "about constant" is l0 within this factor of l0s.
+L0_FACTOR = 2.0
+
 #: What the paper claims, numbered as in ``docs/validation.md``.
 STATEMENTS = {
     1: "50 µm, quasi-static: mean σ_N ≈ 120 MPa (the paper's calibration target).",
@@ -71,17 +82,25 @@ RULES = {
        "magnitude falls with rate (Spearman ρ < 0); partly when two of these hold",
     5: "reproduced when R² ≥ 0.9 at every rate whose means vary beyond their errors and ≥ 90 % "
        "of the cells lie within 2 SE of Eq. (9); partly when one holds",
-    6: "reproduced when l0 stays within a factor 2 of l0s up to 10⁴/s, is larger at 5×10⁴/s "
-       "than at 3×10⁴/s, and every rate ≥ 10⁵/s has l0 above the largest size; partly when "
-       "one or two hold",
+    6: "each of the three parts is a value against a 95 % interval of the calibration: (a) up "
+       f"to 10⁴/s, l0/l0s within a factor {L0_FACTOR:g} (its interval, with the errors of l0 "
+       f"and l0s combined, overlaps [1/{L0_FACTOR:g}, {L0_FACTOR:g}] and spans at most a factor "
+       f"{L0_FACTOR ** 2:g}: holds; lies outside: fails); (b) l0(5×10⁴/s)/l0(3×10⁴/s) above 1 "
+       "(interval above 1: holds; below 1: fails); (c) l0 above the largest size at every rate "
+       "≥ 10⁵/s (interval above it: holds; below it: fails). A part whose l0 is not identified "
+       "(held by the fit, or set very large: unbounded above, no interval) is not testable, "
+       "and one whose interval straddles its boundary is undecided: neither counts. Reproduced "
+       "when all three hold, partly when some hold, not reproduced when every decided part "
+       "fails, not testable when none is decided",
     7: "reproduced when f (= m/m0) rises and g (= P_gr/P_gr0) falls with rate where fitted "
        "(Spearman), the tail is held (not identifiable) above 7,500/s, and q ≤ 1 where fitted; "
        "a part the fit cannot measure (too few fitted rates) counts for neither; partly when "
        "some hold",
-    8: "reproduced when the std's size slope is negative at every rate (interval below 0), its "
-       "interval at ≥ 10⁵/s holds −1 (Eq. 27) with a half-width of at most "
-       f"{INFORMATIVE_HALF_WIDTH['std']}, and the model's std lies within 2 SE of the simulated "
-       "one in ≥ 90 % of the cells; partly when some hold",
+    8: "reproduced when the std's size slope over every size is negative at every rate "
+       "(interval below 0), at ≥ 10⁵/s the slope over the sizes well above the field's "
+       f"correlation length (D ≥ {WELL_ABOVE_FIELD:g} l_a) has an interval holding −1 (Eq. 27) "
+       f"with a half-width of at most {INFORMATIVE_HALF_WIDTH['std']}, and the model's std "
+       "lies within 2 SE of the simulated one in ≥ 90 % of the cells; partly when some hold",
     9: "reproduced when, at every size, the std at the highest rate is below that at the "
        "lowest (ratio interval below 1); partly when that holds at some sizes, or when every "
        "size's estimate is below 1 without its interval; else not",
@@ -97,7 +116,9 @@ class Claim:
 
     number: int
     statement: str
-    verdict: str            # "reproduced", "partly", "not reproduced", "not measurable yet"
+    verdict: str            # "reproduced", "partly", "not reproduced", "not testable" (the
+                            # data are there, the calibration does not identify what the
+                            # rule needs), "not measurable yet" (no data or no calibration)
     reason: str
     lines: tuple = ()       # Markdown lines of the measured numbers (tables, sentences)
     values: dict = field(default_factory=dict)   # the key numbers, for tests and JSON

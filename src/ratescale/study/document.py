@@ -50,7 +50,8 @@ def _one_line(text) -> str:
 
 
 _VERDICT_MARK = {"reproduced": "✅ reproduced", "partly": "◐ partly",
-                 "not reproduced": "❌ not reproduced", "not measurable yet": "… not measurable yet"}
+                 "not reproduced": "❌ not reproduced", "not testable": "⊘ not testable",
+                 "not measurable yet": "… not measurable yet"}
 
 _FIGURE_OF_CLAIM = {
     2: ["fig6_damage_maps.png", "fig6_damage_final.png", "localisation.png",
@@ -132,14 +133,195 @@ def _treatments(path=BOUNDARY_RESULTS) -> list[str]:
     return lines
 
 
+def crack_section(cracks, grid) -> list[str]:
+    """The crack-position subsection: per size, the histogram over the tenths of x₁/D at the
+    lowest rate and pooled over the rates, with two-sided tests against uniform positions,
+    and the outer-tenth count of every cell."""
+    L = [f"Main crack: the densest tenth of x₁/D among the facets with final ω > 0.9. Uniform "
+         f"positions put 20 % in the two outer tenths next to the loaded faces (x₁/D < {OUTER} "
+         f"or ≥ {1 - OUTER}) and 10 % in each tenth. Per size, the count per tenth (from the "
+         f"face at x₁ = 0), the outer tenths' count with the exact two-sided binomial test "
+         f"against 20 % (`scipy.stats.binomtest`), and Pearson's chi-square test of all ten "
+         f"tenths against uniform (9 degrees of freedom), at {format_rate(cracks['rate'])} and "
+         "pooled over every rate:", ""]
+    L += markdown_table(["size", "rate", "count per tenth", "outer tenths",
+                         "p (outer, two-sided)", "p (χ², 10 tenths)"], cracks["rows"])
+    notes = []
+    for d in cracks["sizes"]:
+        _, t = cracks["pooled"][d]
+        if np.isfinite(t["p_outer"]) and t["p_outer"] < 0.05:
+            notes.append(f"{format_size(d)}: {t['direction']} than uniform in the outer tenths "
+                         f"({t['outer']}/{t['n']}, p = {t['p_outer']:.2g})")
+    directions = {cracks["pooled"][d][1]["direction"] for d in cracks["sizes"]
+                  if cracks["pooled"][d][1]["p_outer"] < 0.05}
+    if notes:
+        L += ["", "Departures from uniform over all rates (p < 0.05): " + "; ".join(notes)
+              + (". A test pooled over the sizes would hide them: crowding at the grips at "
+                 "some sizes and avoiding them at others cancel out."
+                 if {"more", "fewer"} <= directions else ".")]
+    cells = cracks.get("cells") or []
+    if cells:
+        tests = sum(1 for row in cells for t in row if t["n"])
+        bonferroni = 0.05 / max(tests, 1)
+        rows = []
+        for i, r in enumerate(grid.rates):
+            out = [format_rate(r)]
+            for t in cells[i]:
+                if not t["n"]:
+                    out.append("–")
+                    continue
+                mark = ("**" if t["p_outer"] < bonferroni else
+                        "*" if t["p_outer"] < 0.05 else "")
+                out.append(f"{mark}{t['outer']}/{t['n']}{mark}")
+            rows.append(out)
+        L += ["", f"Outer-tenth count per cell (expected 20 %; * two-sided p < 0.05, ** below "
+                  f"the Bonferroni bound {bonferroni:.1g} of these {tests} tests):", ""]
+        L += markdown_table(["rate"] + [format_size(d) for d in grid.sizes], rows)
+    L += ["", "The grips hold every body whose cell touches a loaded face (`grip_bodies = "
+              "\"cells\"`, the default). Gripping only the nuclei on the face, as the spec "
+              "reads literally, leaves 6–7 % of the face on cells that do not move with it, a "
+              "boundary layer weaker than the bulk: on paired small samples it put 14 of 48 "
+              "first-layer cracks where 7.7 are expected (p = 0.014) and flattened the 50 → "
+              "100 µm size-effect slope from −0.170 to −0.118. That study, with σ_N under both "
+              "treatments side by side, is `docs/decisions/solver.md`, \"Boundary layer at "
+              "the grips\" (`python benchmarks/validate_boundary.py`). The smallest size's "
+              "cells enter the model's claims once more without it (\"Claims 5–8 by "
+              "calibration\")."]
+    return L
+
+
 def _img(figures_dir, document, name) -> str:
     rel = os.path.relpath(figures_dir / name, document.parent)
     return f"![{name}]({rel})"
 
 
+def _pm(v) -> str:
+    """"v (lo … hi) µm" of a (value, lo, hi[, why]) length, "–" for None."""
+    if v is None:
+        return "–"
+    value, lo, hi = v[:3]
+    if value >= 1.0:
+        return "very large (> all sizes)"
+    why = v[3] if len(v) > 3 else ""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return f"{value * 1e6:.0f} µm ({why or 'no interval'})"
+    return f"{value * 1e6:.0f} ({lo * 1e6:.0f} … {hi * 1e6:.0f}) µm"
+
+
+def calibration_section(measured, calibrations) -> list[str]:
+    """"Claims 5–8 by calibration": the verdicts of every calibration side by side, their key
+    numbers, and what moves without the smallest size (empty without other calibrations)."""
+    from ratescale.study.model_verdicts import calibration_summary
+
+    if len(calibrations) < 2:
+        return []
+    by = {c.number: c for c in measured}
+    L = ["", "## Claims 5–8 by calibration", "",
+         "The claims on the calibrated model are judged by one rule each (above); here the same "
+         "rules under other calibrations of the same realizations: the joint fit of every rate "
+         "at once (`ratescale.stats.joint_fit`, one parameter vector, smooth monotone rate "
+         "functions of log ε̇, weighted least squares of the cell means and stds, so its std "
+         "is fitted rather than predicted), with the paper's nesting (a chain of RVEs, each a "
+         "bundle of static RVEs, `presets()[\"paper\"]`) and with the nesting reversed (a "
+         "bundle of weakest-link chains whose length falls with rate, with the field-mean "
+         "variance, `presets()[\"chains\"]`, what `ratescale fit --structure chains` "
+         "writes), and the per-rate fit again without the smallest size's cells (a "
+         "sensitivity fit: the grips bias the smallest size, see \"Where the crack forms\" "
+         "below).", ""]
+    header = ["claim"] + [cal.label for cal in calibrations]
+    rows = []
+    for k in (5, 6, 7, 8):
+        c = by.get(k)
+        if c is None:
+            continue
+        others = c.values.get("calibrations", {})
+        rows.append([str(k), _VERDICT_MARK[c.verdict]] + [
+            _VERDICT_MARK[others[cal.key]["verdict"]] if cal.key in others else "–"
+            for cal in calibrations[1:]])
+    L += markdown_table(header, rows)
+    summaries = [(cal, calibration_summary(cal)) for cal in calibrations]
+    rows = []
+    for cal, sm in summaries:
+        extra = ""
+        if sm["chain_length_1e4"] is not None:
+            b, lo, hi = sm["b_d"]
+            extra = (f"chain length {sm['chain_length_1e4'] * 1e6:.0f} µm at 10⁴/s ∝ ε̇^−b_d, "
+                     f"b_d = {b:.2f} ({lo:.2f} … {hi:.2f}); κ = {sm['kappa']:.2f}")
+        rows.append([cal.label, _pm(sm["l0s"]), _pm(sm["l0_1e4"]), _pm(sm["l0_1e5"]),
+                     f"{sm['mean_within_2se']}/{sm['cells']}",
+                     f"{sm['std_within_2se']}/{sm['cells']}", extra or "–"])
+    L += ["", "Key numbers (95 % intervals: the per-rate fit's standard errors; the joint "
+              "fits' l0s its profile interval, the other lengths the delta method):", ""]
+    L += markdown_table(["calibration", "l0s", "l0 at 10⁴/s", "l0 at 10⁵/s",
+                         "means within 2 SE", "stds within 2 SE", "other"], rows)
+    # What the sensitivity fit moves
+    base = summaries[0][1]
+    for cal, sm in summaries[1:]:
+        if cal.min_size <= 0:
+            continue
+        changed = [f"claim {k}: {_VERDICT_MARK[by[k].verdict]} → "
+                   f"{_VERDICT_MARK[by[k].values['calibrations'][cal.key]['verdict']]}"
+                   for k in (5, 6, 7, 8) if k in by
+                   and cal.key in by[k].values.get("calibrations", {})
+                   and by[k].values["calibrations"][cal.key]["verdict"] != by[k].verdict]
+        L += ["", f"Without the cells below {format_size(cal.min_size)} "
+                  f"({sm['cells']} of {base['cells']} cells): l0s {_pm(base['l0s'])} → "
+                  f"{_pm(sm['l0s'])}; l0 at 10⁴/s {_pm(base['l0_1e4'])} → {_pm(sm['l0_1e4'])}; "
+                  f"l0 at 10⁵/s {_pm(base['l0_1e5'])} → {_pm(sm['l0_1e5'])}; the means within "
+                  f"2 SE {base['mean_within_2se']}/{base['cells']} → "
+                  f"{sm['mean_within_2se']}/{sm['cells']}, the stds "
+                  f"{base['std_within_2se']}/{base['cells']} → "
+                  f"{sm['std_within_2se']}/{sm['cells']}. "
+                  + ("Verdicts that change: " + "; ".join(changed) + "." if changed else
+                     "No verdict of claims 5–8 changes.")]
+    # Why the paper's statements do not hold, from the numbers
+    L += ["", "Where the paper's statements do not hold, and why (from the numbers above):", ""]
+    joint = [(cal, sm) for cal, sm in summaries[1:] if cal.joint is not None and sm["cells"]]
+    if joint and base["cells"]:
+        L += ["- **Eq. (9) and the std at once.** The per-rate fit, with its own parameters at "
+              f"every rate and the means only as data, puts {base['mean_within_2se']}/"
+              f"{base['cells']} cell means within 2 SE; one calibration of every rate that "
+              "must also meet the stds puts "
+              + "; ".join(f"{sm['mean_within_2se']}/{sm['cells']} means and "
+                          f"{sm['std_within_2se']}/{sm['cells']} stds ({cal.label})"
+                          for cal, sm in joint)
+              + " within 2 SE."]
+    l0s = [(cal.label, sm["l0s"]) for cal, sm in summaries if sm["l0s"] is not None]
+    parts = (by[6].values.get("parts") or []) if 6 in by else []
+    if len(l0s) >= 2:
+        untestable = [name for name, p in zip("abc", parts) if p == "not testable"]
+        L += ["- **l0s depends on the calibration.** The static RVE size comes out as "
+              + "; ".join(f"{_pm(v)} ({label})" for label, v in l0s)
+              + ". Claim 6 measures l0 against l0s, so its part (a) is only as firm as l0s"
+              + (f"; with the per-rate fit, part{'s' if len(untestable) > 1 else ''} "
+                 f"({', '.join(untestable)}) cannot be tested: it holds l0 where freeing it "
+                 "gains nothing and sets it very large where the size effect vanishes, and "
+                 "neither has an interval" if untestable else "")
+              + "."]
+    c8 = by.get(8)
+    ratio = None if c8 is None else c8.values.get("cov_over_field_mean_cov")
+    if ratio is not None and np.isfinite(ratio).any() and base["cells"]:
+        per_rate = calibrations[0].fit_report or {}
+        pred = [p["predicted_std_pa"] / p["std_pa"] for rr in per_rate.get("rates", [])
+                if rr["rate_per_s"] >= 1e5 for p in rr["points"] if p["std_pa"] > 0]
+        lo_r, hi_r = float(np.nanmin(ratio)), float(np.nanmax(ratio))
+        la = float(c8.values.get("correlation_length_m", math.nan))
+        L += ["- **The std at high rates follows the random field, not independent fibres.** "
+              f"At ≥ 10⁵/s the CoV of σ_N is {lo_r:.2f}–{hi_r:.2f} times the CoV of the field "
+              "mean over the specimen (claim 8's table)"
+              + (f", while the per-rate fit predicts {np.median(pred):.2f} of the simulated "
+                 f"std (median over those cells): its bundle of independent static RVEs "
+                 f"(l0s = {base['l0s'][0] * 1e6:.0f} µm"
+                 + (", not larger than the field's correlation length "
+                    f"{la * 1e6:g} µm" if base["l0s"][0] <= la else "")
+                 + ") averages out scatter that the field keeps" if pred else "")
+              + "."]
+    return L
+
+
 def document_text(store, table, grid, state, measured, fit_problem, drawn, cracks, cell_rows,
               figures_dir, document, data_dir, manifest, lacks=(), report_problem=None,
-              sections=()) -> str:
+              sections=(), calibrations=()) -> str:
     spec = store.spec
     count = state["count"]
     n_done = int(manifest["records"])
@@ -222,31 +404,13 @@ def document_text(store, table, grid, state, measured, fit_problem, drawn, crack
         if c.number == 5:
             L += ["", f"The full fit report (parameters, their standard errors and status, "
                       f"residuals per cell): `{rel_data}/fit_report.md`."]
+    L += calibration_section(measured, calibrations)
     # --- departures
     L += list(sections)
     L += ["", "## Where the project departs from the paper's set-up", "",
-          "### Where the crack forms at quasi-static rates", ""]
+          "### Where the crack forms", ""]
     if cracks.get("rows"):
-        k, n, p = cracks["total"]
-        L += [f"Main crack: the densest tenth of x₁/D among the facets with final ω > 0.9. At "
-              f"{format_rate(cracks['rate'])}, in the outer tenths next to the loaded faces "
-              f"(x₁/D < {OUTER} or > {1 - OUTER}), where uniform positions give 20 %:", ""]
-        L += markdown_table(["size", "outer tenths", "expected", "p (more than uniform)"],
-                       cracks["rows"])
-        L += ["", f"Overall {k}/{n} ({k / n:.0%}). The grips hold every body whose cell touches "
-                  "a loaded face (`grip_bodies = \"cells\"`, the default). Gripping only the "
-                  "nuclei on the face, as the spec reads literally, leaves 6–7 % of the face on "
-                  "cells that do not move with it, a boundary layer weaker than the bulk: on "
-                  "paired small samples it put 14 of 48 first-layer cracks where 7.7 are "
-                  "expected (p = 0.014) and flattened the 50 → 100 µm size-effect slope from "
-                  "−0.170 to −0.118. That study, with σ_N under both treatments side by side, is "
-                  "`docs/decisions/solver.md`, \"Boundary layer at the grips\" "
-                  "(`python benchmarks/validate_boundary.py`)."]
-        if cracks.get("by_rate"):
-            L += ["", "Over the whole grid, all sizes pooled per rate (uniform positions: 20 %):",
-                  ""]
-            L += markdown_table(["rate", "outer tenths", "share", "p (more than uniform)"],
-                                   cracks["by_rate"])
+        L += crack_section(cracks, grid)
         treatments = _treatments()
         if treatments:
             L += [""] + treatments

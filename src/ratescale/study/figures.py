@@ -1,10 +1,10 @@
 """The study's figures beyond the report's: Fig. 10 with the std curves of the
 maximum-likelihood fit (claim 8), the size-effect exponents against rate (claims 2, 4 and 8)
-and the main-crack positions at the lowest rate.
+and the histograms of the main-crack positions per size.
 
 The report's own figures (Figs. 5–10, the rate effect, the localisation measures) are drawn by
 :func:`ratescale.report.html.write_report`; the study keeps those named in
-:data:`REPORT_FIGURES`. Every figure here is drawn with :mod:`ratescale.report.figures`.
+:data:`REPORT_FIGURES`. Every figure here is drawn with :mod:`ratescale.report.figures` or its plotting helpers.
 """
 
 from __future__ import annotations
@@ -73,9 +73,48 @@ def size_exponents_figure(measured, rates, path) -> bool:
 
 
 def crack_positions_figure(cracks: dict, path) -> bool:
-    """The main-crack positions of :func:`ratescale.study.measures.crack_positions`; False
-    (nothing drawn) when no record has one."""
-    if not cracks["positions"]:
+    """The histograms of the main-crack positions of
+    :func:`ratescale.study.measures.crack_positions`, one column per size: at the lowest rate
+    (top) and pooled over every rate (bottom), each bin against the count uniform positions
+    give and its 95 % binomial range, the two outer tenths (next to the loaded faces) shaded
+    darker, with the two-sided p-value of their count; False (nothing drawn) when no record
+    has a crack position."""
+    from scipy.stats import binom
+
+    from ratescale.study.markdown import format_rate
+
+    sizes = cracks.get("sizes") or []
+    if not sizes:
         return False
-    figures.crack_positions(cracks["positions"], path)
+    plt = figures._plt()
+    fig, axes = plt.subplots(2, len(sizes), figsize=(2.3 * len(sizes) + 0.8, 5.4),
+                             constrained_layout=True, squeeze=False)
+    rows = (("lowest", f"at {format_rate(cracks['rate'])}"), ("pooled", "all rates pooled"))
+    for r, (key, label) in enumerate(rows):
+        for c, d in enumerate(sizes):
+            ax = axes[r, c]
+            counts, tests = cracks[key][d]
+            bins = counts.size
+            edges = np.linspace(0.0, 1.0, bins + 1)
+            centres = 0.5 * (edges[1:] + edges[:-1])
+            colours = ["C3" if k in (0, bins - 1) else "C0" for k in range(bins)]
+            ax.bar(centres, counts, width=0.9 / bins, color=colours)
+            n = tests["n"]
+            if n:
+                lo, hi = binom.ppf([0.025, 0.975], n, 1.0 / bins)
+                ax.axhspan(lo, hi, color="0.88", zorder=0)
+                ax.axhline(n / bins, color="0.35", ls="--", lw=0.9)
+            ax.set_xlim(0, 1)
+            ax.set_xticks([0, 0.5, 1])
+            ax.set_title(f"{d * 1e6:g} µm, {label}\nouter {tests['outer']}/{n}, "
+                         f"p = {tests['p_outer']:.2g}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            if c == 0:
+                ax.set_ylabel("realizations per tenth", fontsize=8)
+            if r == 1:
+                ax.set_xlabel("x₁ / D", fontsize=8)
+    fig.suptitle("Where the main crack forms, per size (loaded faces at 0 and 1; red: the outer "
+                 "tenths; dashed: uniform, grey: its 95 % range per bin; p: two-sided binomial "
+                 "test of the outer count against 20 %)", fontsize=8)
+    figures._save(fig, path)
     return True

@@ -9,7 +9,9 @@ without simulating anything
 * draws the report's figures (:func:`ratescale.report.html.write_report`) and three more
   (:mod:`ratescale.study.figures`: the size-effect exponents against rate, the main-crack
   positions, Fig. 10 with the maximum-likelihood curves);
-* measures every claim (:func:`ratescale.study.verdicts.measure_claims`);
+* measures every claim (:func:`ratescale.study.verdicts.measure_claims`), claims 5–8 also
+  under the joint calibrations (:mod:`ratescale.stats.joint_fit`: the paper's nesting and the
+  chains structure) and under the per-rate fit without the smallest size (a sensitivity fit);
 * writes the reference data beside the store (:mod:`ratescale.study.data_files`:
   ``cells.csv``, ``mean_curves.csv``, ``model.json``, ``fit_report.md``/``.json``,
   ``claims.json`` and ``manifest.json`` with the checksums of all of them) and the Markdown
@@ -101,6 +103,70 @@ def _fit(store):
     except Exception:  # noqa: BLE001 -- the report goes on without the extra curves
         ml_fit = None
     return mean_fit, ml_fit, None, strengths
+
+
+#: The joint calibrations whose claims 5–8 stand beside the per-rate fit's
+#: (``ratescale.stats.joint_fit.presets()`` names, labels).
+JOINT_CALIBRATIONS = (("paper", "joint fit, the paper's nesting"),
+                      ("chains", "joint fit, chains (the nesting reversed)"))
+
+
+def _calibrations(strengths, mean_fit, say) -> list:
+    """The calibrations of claims 5–8 (:class:`~ratescale.study.model_verdicts.Calibration`):
+    first the per-rate mean-curve fit (the verdicts above), then the joint fits of
+    :data:`JOINT_CALIBRATIONS` with the profile interval of l0s, and the per-rate fit again
+    without the smallest size's cells (a sensitivity fit: the grips bias the smallest size).
+    A calibration that cannot run on these strengths is left out."""
+    from ratescale.errors import InputError
+    from ratescale.stats.calibrate import fit_table
+    from ratescale.stats.fit_options import FitOptions
+    from ratescale.stats.joint_fit import joint_fit, presets, profile_l0s
+    from ratescale.study.markdown import format_size
+    from ratescale.study.model_verdicts import Calibration, joint_report
+
+    if strengths is None or mean_fit is None:
+        return []
+    out = [Calibration("per-rate", "per-rate mean-curve fit (the paper's method; above)",
+                       fit_report=mean_fit.report_dict(), model=mean_fit.model_dict())]
+    failures = (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError)
+    for name, label in JOINT_CALIBRATIONS:
+        say(f"joint calibration: {name}")
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                fit = joint_fit(strengths, presets()[name])
+                profile = profile_l0s(fit)
+        except failures as err:
+            say(f"the joint fit {name!r} could not run ({_failure(err)})")
+            continue
+        out.append(Calibration(f"joint-{name}", label, fit_report=joint_report(fit),
+                               joint=fit, profile=profile))
+    sizes = np.unique(np.asarray(strengths.size_m, float))
+    if sizes.size >= 3:
+        smallest = float(sizes[0])
+        keep = np.asarray(strengths.size_m, float) > smallest * (1 + 1e-9)
+        say(f"sensitivity fit without {format_size(smallest)}")
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                fit = fit_table(strengths.subset(keep),
+                                FitOptions(maximum_likelihood=False, skip_incomplete=True))
+        except failures as err:
+            say(f"the fit without {format_size(smallest)} could not run ({_failure(err)})")
+        else:
+            out.append(Calibration("per-rate-without-smallest",
+                                   f"per-rate mean-curve fit without {format_size(smallest)}",
+                                   fit_report=fit.report_dict(), model=fit.model_dict(),
+                                   min_size=float(sizes[1])))
+    return out
+
+
+def _field(spec) -> tuple[float, float]:
+    """The campaign's random field: (correlation length l_a [m], point CoV)."""
+    from ratescale.meso.fields import FieldSpec
+
+    field = FieldSpec.from_mapping(dict(spec.field))
+    return float(field.correlation_length), float(field.cov)
 
 
 def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
@@ -237,9 +303,13 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         figures.ml_std_figure(ml_fit, figures_dir / figures.ML_STD_FIGURE)
         drawn.append(figures.ML_STD_FIGURE)
 
+    calibrations = _calibrations(strengths, mean_fit, say)
+    correlation_length, field_cov = _field(spec)
     say("claims")
     measured = measure_claims(table, softening, fit_report, model, field_size=FIG6_SIZE,
-                              sizes=spec.sizes, rates=spec.rates)
+                              sizes=spec.sizes, rates=spec.rates,
+                              calibrations=calibrations[1:],
+                              correlation_length=correlation_length, field_cov=field_cov)
     if figures.size_exponents_figure(measured, grid.rates, figures_dir / "size_exponents.png"):
         drawn.append("size_exponents.png")
     cracks = crack_positions(table, grid)
@@ -258,7 +328,8 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     say("document")
     text = document_text(store, table, grid, state, measured, fit_problem, drawn, cracks,
                          rows[1], figures_dir, document, data_dir, manifest, lacks=lacks,
-                         report_problem=report_problem, sections=heldout_lines)
+                         report_problem=report_problem, sections=heldout_lines,
+                         calibrations=calibrations)
     document.write_text(text, encoding="utf-8")
     return ValidationOutput(document=document, figures=tuple(figures_dir / n for n in drawn),
                             data=tuple(data_dir / n for n in written + ["manifest.json"]),

@@ -19,13 +19,14 @@ import dataclasses
 import numpy as np
 
 from ratescale.campaign.summary import cell_statistics
-from ratescale.study.claims import (FLAT_SLOPE, INFORMATIVE_HALF_WIDTH, MATCH_TOLERANCE,
+from ratescale.study.claims import (FIELD_CORRELATION_LENGTH, FIELD_COV, FLAT_SLOPE,
+                                    INFORMATIVE_HALF_WIDTH, MATCH_TOLERANCE,
                                     ONE_CRACK_SLOPE, PAPER_STATIC_MEAN_PA, QUASI_STATIC_RATE,
                                     STATEMENTS, Claim, verdict_of)
 from ratescale.study.markdown import (ci_text, format_rate, format_size, markdown_table,
                                       slope_table)
-from ratescale.study.model_verdicts import (claim_eq9, claim_l0, claim_std_size_effect,
-                                            claim_tail)
+from ratescale.study.model_verdicts import (calibration_claims, claim_eq9, claim_l0,
+                                            claim_std_size_effect, claim_tail)
 from ratescale.study.statistics import (BOOTSTRAP_SEED, boot_indices, cell_values, grid_of,
                                         holds, interval, mean_of, median_of, nanmean_of,
                                         slope_interval, spearman, statistic, std_of)
@@ -33,7 +34,9 @@ from ratescale.study.statistics import (BOOTSTRAP_SEED, boot_indices, cell_value
 
 def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
                    model: dict | None, field_size: float | None = None, sizes=None,
-                   rates=None) -> list[Claim]:
+                   rates=None, calibrations=(),
+                   correlation_length: float = FIELD_CORRELATION_LENGTH,
+                   field_cov: float = FIELD_COV) -> list[Claim]:
     """Every claim of the paper (1–10), measured on ``table``.
 
     Parameters
@@ -69,13 +72,40 @@ def measure_claims(table: dict, softening: np.ndarray, fit_report: dict | None,
         claim_eq9(fit_report),
         claim_l0(fit_report, model, grid),
         claim_tail(fit_report, model),
-        claim_std_size_effect(grid, std, std_b, fit_report),
+        claim_std_size_effect(grid, std, std_b, fit_report, mean, correlation_length,
+                              field_cov),
         _claim_std_rate(grid, std, std_b),
         _claim_dif(grid, mean, mean_b),
     ]
+    if calibrations:
+        claims = _beside(claims, calibrations, [
+            calibration_claims(cal, grid, std, std_b, mean, correlation_length, field_cov)
+            for cal in calibrations])
     # Every claim's arrays are on this grid: (rates,) or (rates, sizes).
     return [dataclasses.replace(c, values={**c.values, "rates": grid.rates, "sizes": grid.sizes})
             for c in claims]
+
+
+def _beside(claims, calibrations, others) -> list[Claim]:
+    """Claims 5–8 with the other calibrations' verdicts appended: a table (calibration,
+    verdict, why) in the lines and ``values["calibrations"]``."""
+    out = list(claims)
+    for k in range(4, 8):
+        main = out[k]
+        rows = [[cal.label, alt[k - 4].verdict, alt[k - 4].reason]
+                for cal, alt in zip(calibrations, others)]
+        lines = list(main.lines) + ["", "The same rule under the other calibrations (section "
+                                        "“Claims 5–8 by calibration”):", ""]
+        lines += markdown_table(["calibration", "verdict", "why"], rows)
+        for cal, alt in zip(calibrations, others):
+            if alt[k - 4].lines and k in (5, 6):      # claims 6 and 7: their own tables
+                lines += ["", f"{cal.label}:", ""] + list(alt[k - 4].lines)
+        values = {**main.values, "calibrations": {
+            cal.key: {"label": cal.label, "verdict": alt[k - 4].verdict,
+                      "reason": alt[k - 4].reason}
+            for cal, alt in zip(calibrations, others)}}
+        out[k] = dataclasses.replace(main, lines=tuple(lines), values=values)
+    return out
 
 
 def _claim_static(table, grid, sigma) -> Claim:
