@@ -40,9 +40,10 @@ one gets its place here::
               | fit_result
               | identifiability mean_curve_fit ml_fit | calibrate | holdout | joint_fit
     meso:     _nuclei _polyhedra fields structure | geometry lattice
-    discrete: anderson kinematics localisation material options pardiso result sums
+    discrete: anderson kinematics localisation material memory options pardiso result sums
               | assemble law linsolve loading | network
-              | bounds explicit newmark observe stepping | handover stopping | simulate
+              | bounds explicit newmark observe stepping | quasistatic | handover stopping
+              | simulate
               | realization
     campaign: checks environment frames jobqueue seeds summary | slurm | spec | tasks | store
               | runner | __init__

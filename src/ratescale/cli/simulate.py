@@ -4,7 +4,7 @@
 
     ratescale simulate --size 100um --rate 1e4 --seed 7 [--material FILE] [--out DIR]
                        [--json] [--check-dt] [--uniform-field] [--threads 1]
-                       [--integrator auto|implicit|explicit]
+                       [--integrator auto|implicit|explicit|quasistatic]
 
 Prints σ_N, strain at peak, modulus, bodies, facets, steps, wall time (or one JSON object with
 ``--json``). ``--out DIR`` writes ``curve.csv``, ``stress_strain.png``, ``damage_midplane.png``,
@@ -39,7 +39,9 @@ def simulate_cmd(
     integrator: str = typer.Option(
         "auto", "--integrator",
         help="Time integration: auto (explicit central differences from ~640/s on; below, "
-             "implicit Newmark whose cut steps may go explicit), implicit or explicit."),
+             "implicit Newmark whose cut steps may go explicit), implicit, explicit, or "
+             "quasistatic (static equilibrium up to where the static path snaps or passes "
+             "its peak, then as auto; only where auto is implicit)."),
 ) -> None:
     """Simulate one specimen in uniaxial tension (discrete model, explicit or implicit
     dynamics)."""

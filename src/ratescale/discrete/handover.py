@@ -22,8 +22,10 @@ from ratescale.discrete.explicit import CentralDifference
 from ratescale.discrete.network import Network, State, StepOutcome
 from ratescale.discrete.newmark import Newmark, Statistics
 from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.quasistatic import QuasiStatic, factor_time_step
 from ratescale.discrete.stepping import check_explicit_stability
 from ratescale.discrete.sums import largest_increase
+from ratescale.errors import InputError
 
 
 class HandoverCost:
@@ -85,16 +87,21 @@ class Schemes:
         Whether the step control adapts Δt (no fixed ``dt``, not all explicit).
     """
 
-    def __init__(self, network: Network, dt0: float, options: SolverOptions):
+    def __init__(self, network: Network, dt0: float, options: SolverOptions,
+                 strain_rate: float | None = None):
         self.implicit = Newmark(network, options)
         self.options = options
         self.explicit, self.dt_crit, self.all_explicit = None, float("nan"), False
         if not (options.integrator == "implicit"
-                or (options.integrator == "auto" and options.dt is not None)):
+                or (options.integrator in ("auto", "quasistatic") and options.dt is not None)):
             self.explicit = CentralDifference(network)
             self.dt_crit = self.explicit.critical_time_step()
-            self.all_explicit = (options.integrator == "explicit" or dt0 <= (
-                options.explicit_step_ratio * options.explicit_safety * self.dt_crit))
+            explicit_pays = dt0 <= (options.explicit_step_ratio * options.explicit_safety
+                                    * self.dt_crit)
+            if options.integrator == "quasistatic" and explicit_pays:
+                raise InputError(quasistatic_refusal(strain_rate, dt0, self.dt_crit, options))
+            self.all_explicit = options.integrator == "explicit" or (
+                options.integrator == "auto" and explicit_pays)
         self.dt_explicit = (options.dt_scale * options.explicit_safety * self.dt_crit
                             if self.explicit is not None else float("nan"))
         if self.explicit is not None:
@@ -115,11 +122,36 @@ class Schemes:
         self._switching = self.explicit is not None and not self.all_explicit and self.adaptive
         self._sub_left, self._sub_dt, self._macro_start = 0, 0.0, None
         self.explicit_now = self.all_explicit
+        # The quasi-static path to the peak: forced, or chosen by "auto" up to
+        # ``quasistatic_rate_max``; it shares the implicit scheme's stored factor.
+        self.quasistatic = None
+        if self.adaptive and not self.all_explicit and (
+                options.integrator == "quasistatic"
+                or (options.integrator == "auto" and strain_rate is not None
+                    and strain_rate <= options.quasistatic_rate_max)):
+            self.quasistatic = QuasiStatic(network, factor_time_step(dt0, options), options,
+                                           newmark=self.implicit)
+        self.static_now = self.quasistatic is not None
+        self.static_steps = self.jumps = 0
+        #: Time of the last static state, where the dynamic schemes took over [s] (NaN: never).
+        self.handover_time = float("nan")
 
     def attempt(self, state: State, dt: float, level: int) -> tuple[StepOutcome, float]:
         """Attempt the step of ``dt`` (level ``level``) from ``state`` with the scheme whose turn
-        it is (:attr:`explicit_now` tells which): its outcome and the Δt it took (a sub-step's
-        within a macro step)."""
+        it is (:attr:`static_now` and :attr:`explicit_now` tell which): its outcome and the Δt
+        it took (a sub-step's within a macro step). A static step whose iteration stalls is
+        tried once more with patience (:meth:`QuasiStatic.jump`: a group of facets snapping to
+        a new equilibrium); if that fails too the run goes dynamic for good, and the dynamic
+        schemes take the same step at once."""
+        if self.static_now:
+            self.explicit_now = False
+            outcome = self.quasistatic.step(state, dt)
+            if outcome.state is None and self.options.quasistatic_iterations > 0:
+                outcome = self.quasistatic.jump(state, dt)
+                self.jumps += outcome.state is not None
+            if outcome.state is not None:
+                return outcome, dt
+            self.hand_over(state)
         if self._switching and self._sub_left == 0:
             substeps = int(np.ceil(dt / self.dt_explicit * (1 - 1e-12)))
             if (substeps <= self.options.handover_substeps
@@ -150,7 +182,23 @@ class Schemes:
 
     def accepted(self, level: int) -> None:
         """The attempted step was accepted at ``level``."""
+        if self.static_now:
+            self.static_steps += 1
+            return
         self._cost.accepted(self.explicit_now, level)
+
+    def observed(self, state: State, sigma: float, peak_sigma: float) -> None:
+        """After an accepted step to ``state`` with σ_a = ``sigma`` (largest so far
+        ``peak_sigma``): a static path whose σ_a has fallen below its maximum has passed a
+        peak, and the dynamic schemes go on from here."""
+        if self.static_now and sigma < peak_sigma:
+            self.hand_over(state)
+
+    def hand_over(self, state: State) -> None:
+        """From ``state`` on the run is dynamic, for good (as under ``"auto"`` without the
+        static path)."""
+        self.static_now = False
+        self.handover_time = state.t
 
     @property
     def explicit_steps(self) -> int:
@@ -164,7 +212,22 @@ class Schemes:
 
     @property
     def kind(self) -> str:
-        """``"explicit"``, ``"implicit"`` or ``"mixed"``: which schemes took steps."""
+        """``"explicit"``, ``"implicit"`` or ``"mixed"``: which schemes took steps, prefixed
+        ``"quasistatic+"`` when the static path took the first ones."""
         if self.all_explicit:
             return "explicit"
-        return "implicit" if self.explicit_steps == 0 else "mixed"
+        dynamic = "implicit" if self.explicit_steps == 0 else "mixed"
+        return f"quasistatic+{dynamic}" if self.static_steps else dynamic
+
+
+def quasistatic_refusal(strain_rate: float | None, dt0: float, dt_crit: float,
+                        options: SolverOptions) -> str:
+    """Why ``integrator="quasistatic"`` does not apply: at this rate the base step spans at
+    most ``explicit_step_ratio`` explicit steps, so inertia shapes the response to the peak
+    and ``"auto"`` runs it explicitly."""
+    rate = f"{strain_rate:g}/s" if strain_rate is not None else "this rate"
+    spans = dt0 / (options.explicit_safety * dt_crit)
+    return (f"integrator 'quasistatic' does not apply at {rate}: a base step spans only "
+            f"{spans:.3g} explicit steps (quasi-static needs more than "
+            f"{options.explicit_step_ratio:g}), so inertia matters before the peak; use "
+            "'auto' (explicit here) or 'explicit'")

@@ -244,11 +244,9 @@ class Newmark:
         anderson = Anderson(opts.anderson_depth)
         for it in range(opts.max_iterations + 1):
             strain, traction, trial, f_int = net.forces(u, state.law_state)
-            a = c * (u - u_tilde)
-            a[net.prescribed] = 0.0
-            Ma = net.M @ a
-            R = Ma[f] + f_int[f]
-            ref = max(np.linalg.norm(f_int), np.linalg.norm(Ma), 1e-300)
+            a, Ma = self._inertia(u, u_tilde, c)
+            R = f_int[f] if Ma is None else Ma[f] + f_int[f]
+            ref = max(np.linalg.norm(f_int), 0.0 if Ma is None else np.linalg.norm(Ma), 1e-300)
             residual = float(np.linalg.norm(R) / ref)
             if not np.isfinite(residual) or residual > 1e6:
                 stats.iterations += it
@@ -261,23 +259,24 @@ class Newmark:
                 stats.stalls += 1
                 self._check_progress(history, state, dt)
                 return StepOutcome(None, it, residual, "stalled")
-            if it == opts.refactor_iterations and not self.factor.current(state.t, dt):
+            factor_dt = self._factor_dt(dt)
+            if it == opts.refactor_iterations and not self.factor.current(state.t, factor_dt):
                 # Slow contraction: rebuild the preconditioner at the current secant and Δt,
                 # unless it was already built at this step's committed damage and Δt (by this
                 # step's start or by the previous step's rebuild): rebuilding then buys little.
-                self.factor.build(dt, trial.omega)
+                self.factor.build(factor_dt, trial.omega)
                 self.factor.fresh_at = state.t + dt
                 anderson = Anderson(opts.anderson_depth)
             if residual <= opts.tolerance and (
                     it == 0 or self._energy_converged(R, last_step, energy0,
                                                       ref * float(np.linalg.norm(u[f] - state.u[f])))):
                 stats.iterations += it
-                v = v_tilde + GAMMA * dt * a
+                v = self._velocity(state, u, v_tilde, a, dt)
                 v[net.prescribed] = net.prescribed_velocity
                 new = State(state.t + dt, u, v, a, trial, strain, traction, f_int,
                             u - state.u, dt)
                 return StepOutcome(new, it, residual)
-            du = self._direction(R, dt, trial.omega)
+            du = self._direction(R, factor_dt, trial.omega)
             if energy0 is None:
                 energy0 = max(abs(float(du @ R)), 1e-300)
             new_free = anderson.update(u[f], du)
@@ -286,6 +285,25 @@ class Newmark:
         stats.iterations += opts.max_iterations
         self._check_progress(history, state, dt)
         return StepOutcome(None, opts.max_iterations, residual, "too many iterations")
+
+    # The parts of the iteration a scheme without inertia (``ratescale.discrete.quasistatic``)
+    # replaces: the inertial forces, the velocity of a converged step, and the Δt the stored
+    # factor is built for.
+    def _inertia(self, u: np.ndarray, u_tilde: np.ndarray, c: float):
+        """a_{n+1} = c (u − ũ) (zero on the prescribed DOFs, which move at constant
+        velocity) and M a_{n+1}."""
+        a = c * (u - u_tilde)
+        a[self.network.prescribed] = 0.0
+        return a, self.network.M @ a
+
+    def _velocity(self, state: State, u: np.ndarray, v_tilde: np.ndarray, a: np.ndarray,
+                  dt: float) -> np.ndarray:
+        """v_{n+1} = ṽ + γΔt a_{n+1}."""
+        return v_tilde + GAMMA * dt * a
+
+    def _factor_dt(self, dt: float) -> float:
+        """The Δt whose K_eff the stored factor holds for a step of ``dt``: ``dt`` itself."""
+        return dt
 
     def _energy_converged(self, R: np.ndarray, last_step: np.ndarray, energy0: float,
                           work_scale: float) -> bool:

@@ -30,7 +30,9 @@ _ENERGY = ("step", "first")
 _START = ("extrapolate", "predictor")
 _GRIPS = ("clamped", "free", "fixed")
 _GRIP_BODIES = ("nuclei", "cells")
-INTEGRATORS = ("auto", "implicit", "explicit")
+INTEGRATORS = ("auto", "implicit", "explicit", "quasistatic")
+#: Options that came after the paper grid's store, with the values that reproduce its runs.
+_ADDED_OFF = {"quasistatic_rate_max": 0.0, "quasistatic_iterations": 200}
 
 
 @dataclass(frozen=True)
@@ -138,12 +140,24 @@ class SolverOptions:
         (Δt of a few ns) are taken by the explicit scheme under ``integrator="auto"``
         (docs/decisions/solver.md, "Tried and not kept": block Jacobi).
     integrator : str
-        Time integration: ``"auto"`` (default), ``"implicit"`` or ``"explicit"``
+        Time integration: ``"auto"`` (default), ``"implicit"``, ``"explicit"`` or ``"quasistatic"``
         (:mod:`ratescale.discrete.explicit`). ``"auto"`` runs the whole specimen explicitly when
         Δt0 ≤ ``explicit_step_ratio`` · Δt_explicit (every rate from ~640/s on for AlN), and
         otherwise implicit steps, each taken as explicit sub-steps instead when these cost less
         than the iterations the implicit steps of its level have been taking
         (``handover_iteration_cost``; docs/decisions/solver.md, "Explicit or implicit").
+        ``"quasistatic"`` (:mod:`ratescale.discrete.quasistatic`) takes the first steps as
+        static equilibrium without inertia, sharing the implicit scheme's stored factor, and
+        the run from the first step whose static iteration fails twice, or whose σ_a falls
+        below its maximum, as ``"auto"`` does; refused where ``"auto"`` runs explicitly
+        (inertia shapes the response there). σ_N within 0.5 % of ``"auto"`` at 1/s, no faster
+        (``docs/decisions/solver.md``, "A quasi-static path to the peak").
+    quasistatic_rate_max : float
+        ``"auto"`` takes the static path too at rates up to this one [1/s]; 0 (default):
+        never, as it buys no time (``docs/solver.md``, "Quasi-static path to the peak").
+    quasistatic_iterations : int
+        Iterations of the second, patient try of a static step that stalled (factor rebuilt at
+        the step's damage, no stall stop): 200; 0 hands over at the first stall.
     explicit_safety : float
         The explicit step Δt_explicit is this fraction of Δt_crit = 2/ω_max of the intact
         network (< 1 for stability).
@@ -212,6 +226,8 @@ class SolverOptions:
     factor_precision: str = "auto"
     iteration: str = "modified_newton"
     integrator: str = "auto"
+    quasistatic_rate_max: float = 0.0
+    quasistatic_iterations: int = 200
     explicit_safety: float = 0.9
     explicit_step_ratio: float = 8.0
     handover_substeps: int = 1024
@@ -239,6 +255,13 @@ class SolverOptions:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise InputError(f"solver option {name}={value!r} must be an integer >= 1")
+        if not (isinstance(self.quasistatic_rate_max, (int, float))
+                and 0 <= self.quasistatic_rate_max < float("inf")):
+            raise InputError(f"solver option quasistatic_rate_max={self.quasistatic_rate_max!r} "
+                             "must be a finite rate >= 0 (1/s)")
+        if not (isinstance(self.quasistatic_iterations, int) and self.quasistatic_iterations >= 0):
+            raise InputError(f"solver option quasistatic_iterations="
+                             f"{self.quasistatic_iterations!r} must be an integer >= 0 (0: no second try)")
         if not (isinstance(self.blas_threads, int) and self.blas_threads >= 0):
             raise InputError(
                 f"solver option blas_threads={self.blas_threads!r} must be an integer >= 0")
@@ -281,5 +304,11 @@ class SolverOptions:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """The options as a JSON-ready dict."""
-        return dataclasses.asdict(self)
+        """The options as a JSON-ready dict; options added after stores were written are left
+        out where they hold the value that reproduces the older runs (the quasi-static path
+        off), so those stores keep their digest (``ratescale.campaign.spec``)."""
+        data = dataclasses.asdict(self)
+        for name, off in _ADDED_OFF.items():
+            if data[name] == off:
+                del data[name]
+        return data

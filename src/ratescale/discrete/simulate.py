@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from ratescale.discrete import stepping
+from ratescale.discrete import memory, stepping
 from ratescale.discrete.bounds import SeparationBound
 from ratescale.discrete.handover import Schemes
 from ratescale.discrete.loading import Grips, gripped_bodies, initial_velocity, loading
@@ -108,7 +108,8 @@ def _start(meso: Mesostructure, law, strain_rate: float, options: SolverOptions)
     grips = Grips.build(meso, strain_rate, options)
     network = Network(meso, law, grips.dofs, grips.velocity)
     state = network.initial_state(initial_velocity(meso, strain_rate, options))
-    schemes = Schemes(network, base_time_step(strain_rate, options), options)
+    schemes = Schemes(network, base_time_step(strain_rate, options), options, strain_rate)
+    memory.check_fits(meso.n_bodies, factorizes=not schemes.all_explicit)
     observed = Observations(network, grips, state)
     bound = SeparationBound(network, grips.pulled, observed.w_sigma, strain_rate, options)
     stop = Stopping(options, bound, state, observed.sigma, observed.strain)
@@ -172,6 +173,7 @@ def _simulate(meso: Mesostructure, law, strain_rate: float,
                 f"energy balance off by {observed.energy_error:.3g}"))
         sigma, strain = observed.sigma, observed.strain
         stop.observe(state, sigma, strain)
+        schemes.observed(state, sigma, stop.peak_sigma)
         if progress is not None:
             progress(stop.progress(sigma, strain),
                      f"step {steps} ε={strain:.3g} σ={sigma / 1e6:.4g} MPa")
@@ -194,6 +196,8 @@ def _result(run: _Run, state: State, steps: int, reason: str, wall_s: float) -> 
         dt_min_s=control.dt_min, backend=schemes.implicit.backend,
         iteration=run.options.iteration, stop_reason=reason, integrator=schemes.kind,
         explicit_steps=schemes.explicit_steps, dt_crit_s=schemes.dt_crit,
+        quasistatic_steps=schemes.static_steps, handover_time_s=schemes.handover_time,
+        quasistatic_jumps=schemes.jumps,
         **run.observed.energies(), wall_s=wall_s,
         separation_static_stress_pa=stop.static_stress if separated else float("nan"),
         separation_ringing_stress_pa=stop.ringing_stress if separated else float("nan"),
