@@ -272,9 +272,10 @@ def register(app: typer.Typer) -> None:
                                  "mean_curves.csv, model.json, fit report, claims.json, "
                                  "manifest.json); default: the store's parent."),
         beyond: Optional[str] = typer.Option(
-            "validation/beyond/store", "--beyond",
-            help="Store of sizes beyond the grid (compared with the model calibrated on the "
-                 "grid in the out-of-sample section); skipped where it does not exist."),
+            "validation/beyond/store,validation/beyond/low_rate_store", "--beyond",
+            help="Stores of sizes beyond the grid, comma-separated (compared with the model "
+                 "calibrated on the grid in the out-of-sample section); each skipped where it "
+                 "does not exist."),
     ) -> None:
         """The paper's claims measured on a campaign store: document, figures, reference data.
 
@@ -293,7 +294,8 @@ def register(app: typer.Typer) -> None:
         if data is not None:
             check_output_dir(data, "--data")
         start = time.perf_counter()
-        beyond_store = beyond if beyond and pathlib.Path(beyond).is_dir() else None
+        beyond_store = [path for path in (beyond or "").split(",")
+                        if path and pathlib.Path(path).is_dir()]
         out = write_validation(
             store, document, figures, data,
             progress=lambda m: typer.echo(f"[{time.perf_counter() - start:5.1f} s] {m}",

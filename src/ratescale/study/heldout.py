@@ -30,7 +30,8 @@ SOURCES = (("chains", "chains, joint fit (the default)"),
 PAPER_SOURCES = ("mean", "ml")
 
 
-def _concatenate(a, b):
+def concatenate(a, b):
+    """The specimens of two StrengthTables in one."""
     from ratescale.stats.strength_table import StrengthTable
 
     return StrengthTable.from_arrays(np.concatenate([a.size_m, b.size_m]),
@@ -64,7 +65,7 @@ def heldout_study(table, beyond=None, say=lambda message: None) -> dict:
         out[name] = checks(table, train, None)
     if beyond is not None and len(beyond):
         say("beyond the grid")
-        out["beyond"] = checks(_concatenate(table, beyond), [float(d) for d in sizes],
+        out["beyond"] = checks(concatenate(table, beyond), [float(d) for d in sizes],
                                sorted({float(d) for d in beyond.size_m}))
     return out
 
@@ -165,8 +166,9 @@ def beyond_lines(study: dict) -> list[str]:
                               "half-width of the mean's interval"], rows))
 
 
-def section(study: dict, beyond_store: str | None, figure_link: str | None = None) -> list[str]:
-    """The document's section: a summary table of every case and source, then the cells."""
+def section(study: dict, beyond_stores=(), figure_link: str | None = None) -> list[str]:
+    """The document's section: a summary table of every case and source, then the cells;
+    ``beyond_stores``: (path, specimens) of the stores beyond the grid."""
     if not study:
         return []
     L = ["", "## Out of sample: held-out sizes and beyond the grid", "",
@@ -213,7 +215,11 @@ def section(study: dict, beyond_store: str | None, figure_link: str | None = Non
                 continue
             L += ["", f"### {names.get(case, case)}, {label}", ""] + _table(checks[source])
     L += beyond_lines(study)
-    if "beyond" in study and beyond_store:
-        L += ["", f"The 1.6 mm specimens: `{beyond_store}` (`campaigns/beyond.toml`, 30 "
-              "realizations per rate with their own root seed; no damage maps)."]
+    if "beyond" in study and beyond_stores:
+        listed = "; ".join(f"`{path}` ({count} specimens)" for path, count in beyond_stores)
+        L += ["", f"The specimens beyond the grid: {listed} (`campaigns/beyond.toml`: 1.6 mm at "
+              "10⁴ and 10⁵/s, 30 realizations each; `campaigns/beyond_low_rate.toml`: 1.6 mm at "
+              "1/s, 16 realizations when complete; each with its own root seed, no damage "
+              "maps). A cell with fewer realizations than its campaign names is a campaign "
+              "still running: its n says how many are in."]
     return L

@@ -211,13 +211,17 @@ def _out_of_sample(strengths, state, beyond, say, figures_dir, document) -> list
     if (strengths is None or state["missing"] or state["thin"]
             or int(np.min(state["count"])) < THIN):
         return []
-    beyond_table = None
-    if beyond is not None:
-        beyond_table = table_from_store(open_store(beyond))
+    stores = [beyond] if isinstance(beyond, (str, os.PathLike)) else list(beyond or [])
+    beyond_table, shown = None, []
+    for path in stores:
+        table = table_from_store(open_store(path))
+        if not len(table):
+            continue
+        beyond_table = table if beyond_table is None else heldout.concatenate(beyond_table, table)
+        shown.append((os.path.relpath(path), len(table)))
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         study = heldout.heldout_study(strengths, beyond_table, say)
-    shown = None if beyond is None else os.path.relpath(beyond)
     link = None
     if heldout.figure(study, figures_dir / heldout.FIGURE):
         rel = os.path.relpath(figures_dir / heldout.FIGURE, document.parent)
@@ -257,8 +261,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
         Where the reference data files go; default the store's parent directory.
     progress : callable, optional
         ``progress(message)`` for each stage.
-    beyond : path, optional
-        A store of sizes beyond the grid's (``validation/beyond/store``) for the out-of-sample
+    beyond : path or list of paths, optional
+        Stores of sizes beyond the grid's (``validation/beyond/store``,
+        ``validation/beyond/low_rate_store``; their specimens pooled) for the out-of-sample
         section (:mod:`ratescale.study.heldout`), which runs when every cell of the grid holds
         :data:`~ratescale.study.statistics.THIN` realizations.
     """
