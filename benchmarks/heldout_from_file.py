@@ -42,7 +42,7 @@ from _common import save  # noqa: E402
 
 import ratescale as rs  # noqa: E402
 from ratescale.stats.holdout import _cell_statistics, split_by_size  # noqa: E402
-from ratescale.study.heldout import _concatenate  # noqa: E402
+from ratescale.study.heldout import concatenate as _concatenate  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 UM = 1e-6
