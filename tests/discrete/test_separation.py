@@ -97,22 +97,35 @@ def test_fully_damaged_cut_carries_nothing(specimen):
     assert broken < 1e-4 * intact
 
 
-def test_bound_has_its_own_factor(specimen):
+def test_bound_has_its_own_factor_and_frees_the_steps_meanwhile(specimen, monkeypatch):
+    """The check factorises K(ω) + s·M in double precision for itself, after freeing the
+    implicit scheme's factor (the two never take memory together); the next step rebuilds
+    that factor from the same matrix, not counted as a new factorisation, and converges
+    exactly as the first step did: same iterations, the same displacements to the last bit
+    (the same pattern gives the same ordering, the same values the same factor)."""
+    from ratescale.discrete import bounds
+
     meso, law, static, dofs, pulled = specimen
     implicit = Newmark(static.network, SolverOptions())  # sharing the network and its pattern
     state = static.network.initial_state()
     first = implicit.step(state, 2e-6)
     assert first.state is not None
-    step_factor = implicit.factor.factor
     count, own = implicit.stats.factorizations, static.counts.factorizations
+    precisions = []
+    real = bounds.counted_factorize
+
+    def recording(factor, assemble_matrix, backend, precision, counts):
+        precisions.append(precision)
+        return real(factor, assemble_matrix, backend, precision, counts)
+
+    monkeypatch.setattr(bounds, "counted_factorize", recording)
+    monkeypatch.setattr(static, "release_others", implicit.factor.release)
     static.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
-    assert static.counts.factorizations == own + 1
+    assert static.counts.factorizations == own + 1 and precisions == ["double"]
+    assert implicit.factor.factor is None  # freed during the check
     assert implicit.stats.factorizations == count
-    assert static._factor is not step_factor and static._factor.precision == "double"
-    # The step factor of K_eff is untouched: the next step of the same Δt reuses it and
-    # converges as the first one did.
     again = implicit.step(state, 2e-6)
-    assert implicit.stats.factorizations == count
+    assert implicit.stats.factorizations == count and implicit.stats.rebuilds == 1
     assert again.state is not None and again.iterations == first.iterations
     np.testing.assert_array_equal(again.state.u, first.state.u)
 

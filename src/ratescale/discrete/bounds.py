@@ -30,8 +30,10 @@ class SeparationBound:
 
     The static matrix K(ω) + s·M has its own factor, always in double precision (the bound must
     be exact, and the ground springs are 1e-8 of the stiffness, below single precision's
-    rounding), beside the factor of the implicit scheme, which stays valid; its
-    factorisations and solves are counted in ``counts``.
+    rounding), built for each check and freed after it; ``release_others`` (set by the run:
+    the implicit scheme's :meth:`~ratescale.discrete.newmark.StoredFactor.release`) frees the
+    other factor first, so that the two never take memory together. Its factorisations and
+    solves are counted in ``counts``.
 
     Parameters
     ----------
@@ -55,7 +57,8 @@ class SeparationBound:
         D, L, b = (float(x) for x in network.meso.size)
         self._D, self._area, self._grip_velocity = D, L * b, strain_rate * D
         self.counts = FactorCounts()
-        self._factor = None
+        #: Called before each check's factorisation (frees the implicit scheme's factor).
+        self.release_others = None
 
     @functools.cached_property
     def _mass_over_k(self) -> float:
@@ -110,8 +113,10 @@ class SeparationBound:
         """
         net = self.network
         w = net.stiffness_weights(omega) if weights is None else weights
-        self._factor = counted_factorize(
-            self._factor, lambda: net.matrix(w, _STATIC_SHIFT / self._mass_over_k),
+        if self.release_others is not None:
+            self.release_others()
+        factor = counted_factorize(
+            None, lambda: net.matrix(w, _STATIC_SHIFT / self._mass_over_k),
             self.options.backend, "double", self.counts)
         g = np.zeros(net.n_dof)
         g[pulled] = 1.0
@@ -120,8 +125,9 @@ class SeparationBound:
             return net.BT @ (w * (net.B @ x))
 
         u = g.copy()
-        u[net.free] = -self._factor.solve(stiffness(g)[net.free])
+        u[net.free] = -factor.solve(stiffness(g)[net.free])
         self.counts.solves += 1
+        del factor  # its memory goes at once: checks are rare, and it was built for this one
         return float(np.sum(stiffness(u)[pulled])), u
 
     def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,

@@ -27,6 +27,7 @@ The network's operators, forces and state are :mod:`ratescale.discrete.network`'
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete.anderson import Anderson
-from ratescale.discrete.linsolve import FactorCounts, counted_factorize
+from ratescale.discrete.linsolve import FactorCounts, counted_factorize, factorize
 from ratescale.discrete.network import Network, State, StepOutcome
 from ratescale.discrete.options import SolverOptions
 
@@ -58,6 +59,9 @@ class Statistics(FactorCounts):
     iterations: int = 0
     cg_iterations: int = 0
     stalls: int = 0
+    #: Rebuilds of a factor released while another needed the memory (not in
+    #: ``factorizations``: the same matrix factorised again, :meth:`StoredFactor.release`).
+    rebuilds: int = 0
 
 
 class StoredFactor:
@@ -79,10 +83,36 @@ class StoredFactor:
         # Set by a factor-path attempt that made no progress at all with a factor built at
         # older damage: the next attempt rebuilds it first.
         self.outdated = False
+        # The Δt and damage of the last build, kept to rebuild the same factor after a
+        # release (:meth:`release`), and the backend and precision it ended up with.
+        self._built = None
+        self._released = None
 
     @property
     def backend(self) -> str:
-        return self.factor.backend if self.factor is not None else "none"
+        if self.factor is not None:
+            return self.factor.backend
+        return self._released[0] if self._released is not None else "none"
+
+    def release(self) -> None:
+        """Free the factor's memory while another factor needs it (the separation check's
+        double-precision factor: the two together set a quasi-static run's peak memory). The
+        next use factorises the same matrix again first (same Δt and damage, the same ordering
+        from the same pattern), so the run goes on exactly as if it had been kept."""
+        if self.factor is not None and self._built is not None:
+            self._released = (self.factor.backend, self.factor.precision)
+            self.factor = None
+
+    def _restore(self) -> None:
+        if self._released is None:
+            return
+        backend, precision = self._released
+        dt, omega = self._built
+        start = time.perf_counter()
+        self.factor = factorize(self.effective(dt, omega), backend, precision)
+        self.stats.factor_seconds += time.perf_counter() - start
+        self.stats.rebuilds += 1
+        self._released = None
 
     def effective(self, dt: float, omega) -> sp.csc_matrix:
         """K_eff = c·M + K(ω) on the free DOFs, c = 1/(βΔt²)."""
@@ -92,6 +122,7 @@ class StoredFactor:
     def prepare(self, state: State, dt: float) -> None:
         """Rebuild the factor at the damage of ``state`` before a step of ``dt`` from it when
         there is none, it is outdated, or it does not fit ``dt``."""
+        self._restore()
         if self.factor is None or self.outdated or not self.fits(dt):
             self.build(dt, state.law_state.omega)
             self.fresh_at = state.t
@@ -99,10 +130,14 @@ class StoredFactor:
 
     def build(self, dt: float, omega) -> None:
         """(Re)build the factor of K_eff at step ``dt`` with damage ``omega``."""
+        # After a release: a new factor with the backend and precision the released one had.
+        backend, precision = self._released or (self.options.backend,
+                                                self.options.factor_precision)
+        self._released = None
         self.factor = counted_factorize(self.factor, lambda: self.effective(dt, omega),
-                                        self.options.backend, self.options.factor_precision,
-                                        self.stats)
+                                        backend, precision, self.stats)
         self.dt = dt
+        self._built = (dt, np.array(omega, copy=True))
         self._update_lowest_mode()
 
     def fits(self, dt: float) -> bool:
@@ -131,6 +166,7 @@ class StoredFactor:
         return self.dt == dt and self.built_at(t, dt)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
+        self._restore()
         return self.factor.solve(b)
 
     @functools.cached_property

@@ -112,6 +112,7 @@ def _start(meso: Mesostructure, law, strain_rate: float, options: SolverOptions)
     memory.check_fits(meso.n_bodies, factorizes=not schemes.all_explicit)
     observed = Observations(network, grips, state)
     bound = SeparationBound(network, grips.pulled, observed.w_sigma, strain_rate, options)
+    bound.release_others = schemes.implicit.factor.release
     stop = Stopping(options, bound, state, observed.sigma, observed.strain)
     control = StepControl(schemes.dt0, schemes.adaptive, options)
     return _Run(meso, strain_rate, options, state, schemes, control, observed, stop)
@@ -190,7 +191,7 @@ def _result(run: _Run, state: State, steps: int, reason: str, wall_s: float) -> 
         n_bodies=meso.n_bodies, n_facets=meso.n_facets, size_m=[float(x) for x in meso.size],
         strain_rate_per_s=float(run.strain_rate), steps=steps, iterations=stats.iterations,
         solves=stats.solves + bound.solves, cg_iterations=stats.cg_iterations,
-        factorizations=stats.factorizations + bound.factorizations,
+        factorizations=stats.factorizations + bound.factorizations, factor_rebuilds=stats.rebuilds,
         factor_s=stats.factor_seconds + bound.factor_seconds, stalls=stats.stalls,
         cuts=control.cuts, rejections=control.rejections, dt0_s=control.dt0,
         dt_min_s=control.dt_min, backend=schemes.implicit.backend,
