@@ -82,3 +82,22 @@ def test_the_grid_calibration_predicts_the_blind_cells_within_its_intervals(tmp_
             centre = p[key]
             half = math.sqrt(math.log(p["intervals"][key][1] / centre) ** 2 + z * z * var)
             assert abs(math.log(value / centre)) <= half, (rate, key)
+
+
+LOW_RATE = ROOT / "validation" / "beyond" / "low_rate_store"
+
+
+def test_the_low_rate_store_is_its_campaign_files_so_far():
+    """validation/beyond/low_rate_store is what ``ratescale campaign run
+    campaigns/beyond_low_rate.toml`` writes (1.6 mm at 1/s, 16 realizations when complete; a
+    run resumes it): the campaign file's digest, every record present passes its checksums and
+    is done (none failed), at most the campaign's count, in its one cell."""
+    store = open_store(LOW_RATE)
+    spec = load_spec(ROOT / "campaigns" / "beyond_low_rate.toml")
+    assert store.digest == spec.digest
+    states = store.states(arrays=True)
+    assert len(states) == spec.realizations
+    # "absent": not run yet (the campaign resumes there); nothing failed or corrupt.
+    assert "done" in states.values() and set(states.values()) <= {"done", "absent"}, states
+    paper = load_spec(ROOT / "campaigns" / "paper.toml")
+    assert min(spec.sizes) > max(paper.sizes) and set(spec.rates) <= set(paper.rates)
