@@ -165,9 +165,10 @@ def damage_maps(maps: list, path, max_columns: int = 5, when: str = "at peak") -
     return _save(fig, path)
 
 
-def mean_size_effect(sizes, rates, mean, se, path, model_sizes=None, model_mean=None
-                     ) -> pathlib.Path:
-    """Fig. 7: simulated mean strength vs size per rate (+- 2 SE) and the fitted model.
+def mean_size_effect(sizes, rates, mean, se, path, model_sizes=None, model_mean=None,
+                     model_label: str = "fitted model (Eq. 9)") -> pathlib.Path:
+    """Fig. 7: simulated mean strength vs size per rate (+- 2 SE) and the fitted model
+    (``model_label`` names it in the title).
 
     Parameters
     ----------
@@ -189,7 +190,7 @@ def mean_size_effect(sizes, rates, mean, se, path, model_sizes=None, model_mean=
     _log_ticks_y(ax)
     ax.grid(alpha=0.3, which="major")
     ax.legend(fontsize=8, title="strain rate", title_fontsize=8, ncol=2)
-    ax.set_title("Mean size effect: simulations (±2 SE) and fitted model (Eq. 9) (Fig. 7)",
+    ax.set_title(f"Mean size effect: simulations (±2 SE) and {model_label} (Fig. 7)",
                  fontsize=10)
     return _save(fig, path)
 

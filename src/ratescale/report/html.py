@@ -234,7 +234,8 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
 
     # Fig. 7 -- mean size effect with the fitted model
     figures.mean_size_effect(sizes, rates, summary.mean, summary.se, out / "fig7_mean_size_"
-                             "effect.png", model_sizes, model_mean)
+                             "effect.png", model_sizes, model_mean,
+                             "the chains model" if structure else "fitted model (Eq. 9)")
     entries.append(("Mean size effect (Fig. 7)", "fig7_mean_size_effect.png",
                     "Simulated means (±2 standard errors) and the model's "
                     + ("curves (chains structure)." if structure else "Eq. (9) curves.")
@@ -296,7 +297,9 @@ def write_report(store, model=None, out_dir="report") -> pathlib.Path:
                 high[r] = asymptotes.high_rate_std(model_sizes, l0s=st["l0"],
                                                    delta0=st["delta"], q=rf["q"][k[0]])
     figures.std_size_effect(sizes, rates, summary.std, out / "fig10_std_size_effect.png",
-                            model_sizes, model_std, weib, high)
+                            model_sizes, model_std, weib, high,
+                            title=("Std size effect: simulations and the chains model, fitted "
+                                   "to means and stds (Fig. 10)") if structure else None)
     entries.append(("Standard-deviation size effect (Fig. 10)", "fig10_std_size_effect.png",
                     "Simulated std of σ_N and the model's curves of the chains structure "
                     "(fitted to the means and stds jointly; no asymptotes of the paper's model)."
