@@ -216,7 +216,8 @@ def section(study: dict, beyond_stores=(), figure_link: str | None = None) -> li
             L += ["", f"### {names.get(case, case)}, {label}", ""] + _table(checks[source])
     L += beyond_lines(study)
     if "beyond" in study and beyond_stores:
-        listed = "; ".join(f"`{path}` ({count} specimens)" for path, count in beyond_stores)
+        listed = "; ".join(f"`{path}` ({count} specimen{'s' if count != 1 else ''})"
+                           for path, count in beyond_stores)
         L += ["", f"The specimens beyond the grid: {listed} (`campaigns/beyond.toml`: 1.6 mm at "
               "10⁴ and 10⁵/s, 30 realizations each; `campaigns/beyond_low_rate.toml`: 1.6 mm at "
               "1/s, 16 realizations when complete; each with its own root seed, no damage "
