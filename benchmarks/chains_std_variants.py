@@ -1,11 +1,15 @@
-"""Why the chains model under-predicts the 800 um std at low rates, and three variants of it.
+"""Why the chains model under-predicted the 800 um std at low rates, and three variants of it.
 
-The default calibration (``chains``: a plastic bundle of weakest-link chains of side l_d(rate),
-plus the field mean over the specimen, ``src/ratescale/stats/joint_model.py``) predicts, held
-out (train 50-400 um), the 800 um std at 0.68 of the simulated one at 1e3/s, 0.78 at
-2.5e3/s and 0.83 at 1/s. Three variants, each motivated by the mechanics, each judged ONLY by
-the held-out numbers of ``benchmarks/heldout_from_file.py`` (rs.fit on the training sizes,
-model file written and read back, rs.predict at the test sizes):
+The chains calibration with the field mean over the whole specimen (``specimen``:
+``Structure("chains", field_average="specimen")``: a plastic
+bundle of weakest-link chains of side l_d(rate), plus the field mean over the specimen,
+``src/ratescale/stats/joint_model.py``) predicts, held out (train 50-400 um), the 800 um std
+at 0.68 of the simulated one at 1e3/s, 0.78 at 2.5e3/s and 0.83 at 1/s. Three variants, each
+motivated by the mechanics, each judged ONLY by the held-out numbers of
+``benchmarks/heldout_from_file.py`` (rs.fit on the training sizes, model file written and
+read back, rs.predict at the test sizes). ``crack-band`` met the targets of issue 29 and is
+now the default chains structure (``field_average="crack_band"``); ``specimen`` is kept here
+as the comparison:
 
 * ``kappa-rate``: the field-average coefficient rate-dependent, monotone in log rate with one
   extra parameter, ln kappa(x) = ln kappa + s_kappa (x - 4), |s_kappa| <= 1 per decade.
@@ -15,14 +19,16 @@ model file written and read back, rs.predict at the test sizes):
   of the n_p chains independent, and never less than the mean over the whole specimen:
   Var_field = (kappa cov_h mu_c)^2 max(v(D/l_a)^2, v(D_c/l_a) v(w/l_a) / n_p). No extra
   parameter; its std falls as D^-1/2 where the specimen is one chain (the weakest-link regime
-  of the low rates) and as D^-1 where it is many small chains (the high rates).
+  of the low rates) and as D^-1 where it is many small chains (the high rates). Now the
+  package's default: ``Structure("chains")``, no patch.
 * ``tail-m0``: the weakest-link (Weibull) tail modulus m0 fitted instead of held at its prior
   30 (one extra parameter; ``Structure(tail="m0")``, an existing option): where a specimen is
   one long chain its large-size scatter is the tail's.
 
-The variants are installed by patching ``JointModel.cell`` / ``Structure.names`` /
-``Structure.bounds`` / ``joint_fit.presets`` in this process only (the package is unchanged);
-the model file round trip uses the same patched classes.
+``specimen``, ``crack-band`` and ``tail-m0`` are Structure settings (written into and read
+from the model file); ``kappa-rate`` is installed by patching ``JointModel.cell`` /
+``Structure.names`` / ``Structure.bounds`` in this process only, on top of ``specimen``; each
+variant's structure replaces ``joint_fit.presets()["chains"]`` (what ``rs.fit`` uses) here.
 
 Cases: A train 50-400 -> 800 um; B train 50-200 -> 400, 800 um; blind: the whole grid ->
 1.6 mm (``validation/beyond/store``, 30 per rate at 1e4 and 1e5/s). NOTE: the 800 um cells
@@ -60,12 +66,17 @@ import ratescale as rs  # noqa: E402
 from ratescale.stats import joint_fit as jf  # noqa: E402
 from ratescale.stats import joint_model as jm  # noqa: E402
 from ratescale.stats import likelihood as lk  # noqa: E402
-from ratescale.stats.field_average import side_variance, square_variance  # noqa: E402
+from ratescale.stats.field_average import square_variance  # noqa: E402
 from ratescale.study.heldout import concatenate as _concatenate  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 UM = 1e-6
-VARIANTS = ("chains", "kappa-rate", "crack-band", "tail-m0")
+VARIANTS = ("specimen", "kappa-rate", "crack-band", "tail-m0")
+#: The chains structure of each variant (kappa-rate: plus the patched cell and names).
+STRUCTURES = {"specimen": jm.Structure("chains", field_average="specimen"),
+              "kappa-rate": jm.Structure("chains", field_average="specimen"),
+              "crack-band": jm.Structure("chains"),
+              "tail-m0": jm.Structure("chains", tail="m0", field_average="specimen")}
 #: (size m, rate 1/s) predicted by each variant calibrated on the whole grid, written before
 #: any specimen there is compared: the low-rate 1.6 mm cells would test the variants blind.
 PREREGISTERED = ((1.6e-3, 1.0), (1.6e-3, 1e3))
@@ -75,7 +86,7 @@ TARGETS = {"A": {"worst_mean_error": 0.015, "std_ratio": (0.75, 1.33), "covered"
 
 _ORIG = {"cell": jm.JointModel.cell, "names": jm.Structure.names,
          "bounds": jm.Structure.bounds, "presets": jf.presets}
-_STATE = {"variant": "chains"}
+_STATE = {"variant": "crack-band"}
 
 
 def _kappa_at(model, rate):
@@ -86,10 +97,10 @@ def _kappa_at(model, rate):
 
 
 def _cell(self, sizes, rate):
-    """JointModel.cell of the chains structure (chain_field=True, transition r) with the
-    variant's field part; other structures unchanged."""
+    """JointModel.cell of the chains structure (chain_field=True, transition r, field over
+    the specimen) with the rate-dependent kappa of ``kappa-rate``; otherwise the package's."""
     s = self.structure
-    if s.variant != "chains" or _STATE["variant"] in ("chains", "tail-m0"):
+    if s.variant != "chains" or _STATE["variant"] != "kappa-rate":
         return _ORIG["cell"](self, sizes, rate)
     sizes = np.atleast_1d(np.asarray(sizes, float))
     fp = self.fibre(rate)
@@ -102,14 +113,7 @@ def _cell(self, sizes, rate):
     mu_c, s_c = lk.specimen_moments(sp, jm._SIMPSON_POINTS)
     n_p = np.maximum((sizes / side_c) ** 2, 1.0)
     kc = _kappa_at(self, rate) * s.field_cov
-    v_area = square_variance(sizes, la)
-    if _STATE["variant"] == "crack-band":
-        w = np.minimum(l0s, side_c)
-        v_band = side_variance(side_c / la) * side_variance(w / la) / n_p
-        v = np.maximum(v_area, v_band)
-    else:
-        v = v_area
-    fld = (kc * mu_c) ** 2 * v
+    fld = (kc * mu_c) ** 2 * square_variance(sizes, la)
     ind = s_c ** 2 / n_p
     a = n_p ** (-1.0 / 6.0)
     alpha = np.sqrt(ind) * a / s_c
@@ -127,7 +131,7 @@ def _names(self):
 
 def _bounds(self, x_ref, x_max, d_min, d_max, level):
     if _STATE["variant"] == "kappa-rate" and self.variant == "chains":
-        _STATE["variant"] = "chains"          # the original table without s_kappa
+        _STATE["variant"] = "specimen"        # the original table without s_kappa
         try:
             lo, hi = _ORIG["bounds"](self, x_ref, x_max, d_min, d_max, level)
         finally:
@@ -138,8 +142,7 @@ def _bounds(self, x_ref, x_max, d_min, d_max, level):
 
 def _presets():
     out = _ORIG["presets"]()
-    if _STATE["variant"] == "tail-m0":
-        out["chains"] = replace(out["chains"], structure=jm.Structure("chains", tail="m0"))
+    out["chains"] = replace(out["chains"], structure=STRUCTURES[_STATE["variant"]])
     return out
 
 
@@ -248,7 +251,7 @@ def main():
                   f"{x['mean_pa'] / 1e6:.2f} MPa [{x['mean_interval_pa'][0] / 1e6:.2f}, "
                   f"{x['mean_interval_pa'][1] / 1e6:.2f}], std {x['std_pa'] / 1e6:.2f} MPa "
                   f"[{x['std_interval_pa'][0] / 1e6:.2f}, {x['std_interval_pa'][1] / 1e6:.2f}]")
-    install("chains")
+    install("crack-band")
     date = datetime.datetime.now(datetime.timezone.utc).date().isoformat()
     print(f"\nwritten {save(f'chains_std_variants_{date}', res)}")
 

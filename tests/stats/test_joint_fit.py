@@ -192,7 +192,12 @@ def test_chains_std_falls_as_the_field_mean_far_above_the_chain_length():
 
 
 # ---------------------------------------------------------------- the joint fit
-TRUTH = _model("chains")
+# The fit-machinery tests below generate from, and fit, the chains structure with the field
+# mean over the whole specimen (field_average="specimen", the default they were written for):
+# with the crack-band field part l0s is less well identified by
+# this small table (160 specimens per rate, 50-400 um; profile 95 % interval 9.5-26 um at seed
+# 7, estimate 13.7 um against 25) -- see test_crack_band_fit_contains_the_generating_l0s.
+TRUTH = _model("chains", field_average="specimen")
 RATES = (1.0, 3e3, 3e4, 2e5)
 SIZES = (50e-6, 100e-6, 200e-6, 400e-6)
 
@@ -215,6 +220,8 @@ FAST = dict(max_starts=2, max_nfev=60)
 
 
 def _fit(table, objective="wls", variant="chains", **kw):
+    if variant == "chains":
+        kw.setdefault("field_average", "specimen")
     st = Structure(variant, **kw)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -281,7 +288,7 @@ def test_every_preset_fits_and_predicts_finite_numbers(table, name):
 
 
 def test_model_form_error_and_held_out_check(table):
-    opts = JointOptions(Structure("chains"), **FAST)
+    opts = JointOptions(Structure("chains", field_average="specimen"), **FAST)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         mfe = model_form_error(table, opts, SIZES)

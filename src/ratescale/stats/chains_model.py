@@ -28,7 +28,10 @@ STRUCTURE_NAME = "chains"
 _SETTINGS = {"tail": str, "prior_m0": float, "prior_p_gr0": float, "kappa": (float, None),
              "correlation_length": float, "field_cov": float, "hinge_width": float,
              "bundle_count": str, "transition": (float, None), "chain_field": bool,
-             "max_ld_slope": float, "core_functions": list}
+             "max_ld_slope": float, "core_functions": list, "field_average": str}
+#: Settings a record written before they existed may lack, and what their absence means (not
+#: the Structure default where that changed): the field part over the whole specimen.
+_ABSENT = {"field_average": "specimen"}
 _RECORD_KEYS = ("name", "x_ref", "parameters", "settings")
 _NO_RVE = ("the chains structure has no RVE of the paper's model (n, n_b, m, P_gr, mu_G, "
            "delta_G)")
@@ -186,7 +189,7 @@ class ChainsModel:
         if not isinstance(settings, dict):
             raise ModelFileError(f"{where}.settings must be an object")
         _only(settings, _SETTINGS, "structure.settings", source)
-        kw = {}
+        kw = {k: v for k, v in _ABSENT.items() if k not in settings}
         for key, value in settings.items():
             kind = _SETTINGS[key]
             name = f"structure.settings.{key}"

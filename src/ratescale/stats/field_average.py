@@ -33,6 +33,21 @@ deviation cov_h * sqrt(Var hbar_R) (:func:`field_mean_cov`). The EOLE truncation
 generator removes about 1 % of the point variance (``fields.point_variance_error``); it is not
 included here.
 
+The field part of a specimen made of n_p weakest-link chains of side D_c
+(:func:`crack_band_variance`, the "crack_band" field of the chains structure): a chain fails
+where one crack forms, and that crack averages the field over its band, one link wide, not
+over the chain's area. The variance of the field mean over a D_c x w band (w = min(l0s, D_c))
+is v(D_c/l_a) v(w/l_a); the n_p chains' bands are independent, so their average has
+v(D_c/l_a) v(w/l_a) / n_p; and the specimen's strength cannot average the field over more than
+the specimen, so the variance is never below that of the whole-specimen mean:
+
+    V_band(D; D_c, w) = max(v(D/l_a)^2, v(D_c/l_a) v(w/l_a) / n_p),   n_p = max((D/D_c)^2, 1).
+
+One chain (D_c = D): v(D/l_a) v(w/l_a) >= v(D/l_a)^2 (v decreases, w <= D), the band's
+variance; with D >> l_a, w fixed, it falls as D^-1 (std as D^-1/2, a weakest-link-like size
+effect of the scatter). Many chains at fixed D_c, w: the band term falls as 1/n_p, i.e. D^-2,
+the same law as the whole-specimen term (pi l_a^2 / D^2), which bounds it from below.
+
 SI units (m). No I/O.
 """
 
@@ -44,7 +59,7 @@ import numpy as np
 from scipy import integrate, special
 
 __all__ = ["side_variance", "rectangle_variance", "square_variance", "field_mean_cov",
-           "rectangle_variance_numeric"]
+           "crack_band_variance", "rectangle_variance_numeric"]
 
 #: Below this t = L/l_a the series of v(t) is used (cancellation in the closed form).
 _SERIES_T = 1e-2
@@ -76,6 +91,23 @@ def rectangle_variance(a, b, correlation_length: float) -> np.ndarray:
 def square_variance(side, correlation_length: float) -> np.ndarray:
     """Var of the field mean over a square of the given side (m): v(side / l_a)^2."""
     return side_variance(np.asarray(side, float) / float(correlation_length)) ** 2
+
+
+def crack_band_variance(size, chain_side, band_width, correlation_length: float) -> np.ndarray:
+    """Var of the field part of a specimen of side ``size`` made of chains of side
+    ``chain_side`` whose cracks average the field over ``chain_side`` x ``band_width`` bands,
+    independent between the n_p = max((size/chain_side)^2, 1) chains, never below the
+    whole-specimen mean's (module docstring): max(v(D/l)^2, v(D_c/l) v(w/l) / n_p). Unit
+    point variance; arrays broadcast; m."""
+    la = float(correlation_length)
+    if not la > 0:
+        raise ValueError("correlation_length must be positive")
+    size, side_c, width = np.broadcast_arrays(np.asarray(size, float),
+                                              np.asarray(chain_side, float),
+                                              np.asarray(band_width, float))
+    n_p = np.maximum((size / side_c) ** 2, 1.0)
+    band = side_variance(side_c / la) * side_variance(width / la) / n_p
+    return np.maximum(side_variance(size / la) ** 2, band)
 
 
 def field_mean_cov(side, correlation_length: float = 24e-6, cov: float = 0.2) -> np.ndarray:

@@ -184,8 +184,11 @@ def presets() -> dict:
     """The named variants the held-out benchmark compares (name -> JointOptions).
 
     ``chains`` is the recommended default (see ``benchmarks/heldout_variants.py``): the
-    bundle-of-chains structure with the field-mean part, one rate function (the chain length
-    l_d, a power law of the rate) and the static set, kappa fitted, WLS of means and stds.
+    bundle-of-chains structure with the field part over the cracks' bands
+    (``field_average="crack_band"``, ``benchmarks/chains_std_variants.py``), one rate function
+    (the chain length l_d, a power law of the rate) and the static set, kappa fitted, WLS of
+    means and stds. ``chains-specimen`` is the same with the field part over the whole
+    specimen, for comparison.
     """
     pq = ("p", "q")
     return {
@@ -199,6 +202,7 @@ def presets() -> dict:
                                  objective="ml"),
         "chains-pq": JointOptions(Structure("chains", core_functions=pq, kappa=1.0)),
         "chains": JointOptions(Structure("chains")),
+        "chains-specimen": JointOptions(Structure("chains", field_average="specimen")),
         "chains-ml": JointOptions(Structure("chains"), objective="ml"),
         "chains-means": JointOptions(Structure("chains", kappa=1.0), std_weight=0.0),
         "chains-tail": JointOptions(Structure("chains", tail="static")),

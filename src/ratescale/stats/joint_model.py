@@ -39,11 +39,18 @@ Structures (``variant``):
     chain cannot shrink faster than the time to failure, ~ sigma_N/(E rate)). Well below l_d a
     specimen is the paper's static chain with the rate's fibre; far above it the mean is that
     of a chain of side l_d and the scatter averages out. Variance (``chain_field``, default):
-    Var = Var_c / n_p + (kappa cov_h mu_c)^2 V(A): the chains' own scatter, independent
-    between chains, plus the field-mean part over the whole specimen, which does not average
-    out (for every size, so the small specimens get the field's scatter too);
-    ``chain_field=False``: the field part is taken out of the chain's variance and added back
-    over A only where n_p > 1. The distribution is the chain's, scaled to the independent part
+    Var = Var_c / n_p + (kappa cov_h mu_c)^2 V_f: the chains' own scatter, independent
+    between chains, plus the field part, which does not average out (for every size, so the
+    small specimens get the field's scatter too). ``field_average`` says what V_f is:
+    ``"crack_band"`` (the default): where a chain fails one crack forms, and it averages the
+    field over its band, D_c x w with w = min(l0s, D_c) (one link wide), the n_p chains' bands
+    independent, never less than the mean over the whole specimen,
+    V_f = max(v(D/l_a)^2, v(D_c/l_a) v(w/l_a) / n_p)
+    (:func:`ratescale.stats.field_average.crack_band_variance`; no extra parameter: its std
+    falls as D^-1/2 where the specimen is one chain, the low rates, and as D^-1 where it is
+    many small ones, the high rates); ``"specimen"``: V_f = V(A) = v(D/l_a)^2, the field mean
+    over the whole specimen (what a model file without the key means). ``chain_field=False``: the field part is taken out of the chain's
+    variance (over the chain's square) and V_f added back only where n_p > 1. The distribution is the chain's, scaled to the independent part
     and convolved with a Gaussian for the rest, S = mu_c + alpha (C - mu_c) + beta G,
     alpha = s_ind n_p^(-1/6) / s_c (which keeps the skewness of a mean of n_p chains,
     gamma_c / sqrt(n_p)), beta^2 = s_ind^2 (1 - n_p^(-1/3)) + field part, s_ind^2 = Var_c/n_p.
@@ -64,9 +71,13 @@ import numpy as np
 from scipy import special
 
 from ratescale.stats import likelihood as lk
-from ratescale.stats.field_average import square_variance
+from ratescale.stats.field_average import crack_band_variance, square_variance
 
 VARIANTS = ("paper", "field", "chains")
+#: What the field part of a "chains" specimen averages (its ``field_average``): "crack_band"
+#: the bands of the chains' cracks (default), "specimen" the whole specimen (a model file
+#: without the key).
+FIELD_AVERAGES = ("crack_band", "specimen")
 #: Tail treatments: "fixed" (m0, P_gr0 at the priors, f = g = 1), "m0" (m0 fitted, P_gr0 at
 #: its prior), "static" (m0, P_gr0 fitted, f = g = 1), "rate" (also f, g as hinges).
 TAILS = ("fixed", "m0", "static", "rate")
@@ -103,6 +114,8 @@ class Structure:
     transition: float | None = 2.0      # chains: None = hard clip(D, l0s, l_d); r = smooth min
     chain_field: bool = True            # chains: the field-mean part added to every specimen
     max_ld_slope: float = 1.0           # chains: b_d <= this (l_d falls at most as 1/rate)
+    field_average: str = "crack_band"   # chains: the field part over the cracks' bands
+                                        # ("crack_band") or the whole specimen ("specimen")
     core_functions: tuple | None = None  # core rate functions that vary (others 1); None:
                                          # none for "chains", ("p", "q") for the others
 
@@ -111,6 +124,8 @@ class Structure:
             raise ValueError(f"variant={self.variant!r}: allowed {VARIANTS}")
         if self.tail not in TAILS:
             raise ValueError(f"tail={self.tail!r}: allowed {TAILS}")
+        if self.field_average not in FIELD_AVERAGES:
+            raise ValueError(f"field_average={self.field_average!r}: allowed {FIELD_AVERAGES}")
         if self.core_functions is None:
             object.__setattr__(self, "core_functions",
                                () if self.variant == "chains" else ("p", "q"))
@@ -246,7 +261,12 @@ class JointModel:
         sp = lk.specimen_parameters(side_c, chain_rp, l0s, s.bundle_count)
         mu_c, s_c = lk.specimen_moments(sp, _SIMPSON_POINTS)
         n_p = np.maximum((sizes / side_c) ** 2, 1.0)
-        fld = (kc * mu_c) ** 2 * vfield(sizes)
+        if s.field_average == "crack_band":
+            v_f = crack_band_variance(sizes, side_c, np.minimum(l0s, side_c),
+                                      s.correlation_length)
+        else:
+            v_f = vfield(sizes)
+        fld = (kc * mu_c) ** 2 * v_f
         if s.chain_field:
             # the chains' own scatter, conditional on the specimen's field mean, averages
             # over the n_p chains; the field mean's part does not
