@@ -228,16 +228,17 @@ def _fit(table, objective="wls", variant="chains", **kw):
         return joint_fit(table, JointOptions(st, objective=objective, **FAST))
 
 
+@pytest.mark.parametrize("field_average", ["specimen", "crack_band"])
 @pytest.mark.parametrize("objective", ["wls", "ml"])
-def test_fit_does_not_depend_on_row_or_rate_order(table, objective):
-    ref = _fit(table, objective)
+def test_fit_does_not_depend_on_row_or_rate_order(table, objective, field_average):
+    ref = _fit(table, objective, field_average=field_average)
     perm = np.random.default_rng(1).permutation(len(table))
     shuffled = table.subset(perm)
     # the rates in reverse order, and each rate's rows reversed
     order = np.concatenate([np.flatnonzero(table.rate_per_s == r)[::-1] for r in RATES[::-1]])
     reordered = table.subset(order)
     for other in (shuffled, reordered):
-        got = _fit(other, objective)
+        got = _fit(other, objective, field_average=field_average)
         assert np.allclose(got.model.x, ref.model.x, rtol=0, atol=1e-9)
         assert got.objective == pytest.approx(ref.objective, rel=1e-12)
 
