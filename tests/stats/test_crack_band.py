@@ -26,6 +26,8 @@ from ratescale.stats.field_average import (
     square_variance,
 )
 from ratescale.stats.joint_fit import presets
+
+from joint_tables import sample_table
 from ratescale.stats.joint_model import JointModel, Structure
 from ratescale.stats.model_file import model_from_dict, model_to_dict
 
@@ -191,21 +193,10 @@ def test_crack_band_fit_contains_the_generating_l0s():
 
     from ratescale.stats.joint_fit import JointData, JointOptions, _objective_value, joint_fit
     from ratescale.stats.joint_fit import profile_l0s
-    from ratescale.stats.strength_table import StrengthTable
 
     truth = _model()
-    rng = np.random.default_rng(7)
-    size, rate, strength = [], [], []
-    sizes = (50e-6, 100e-6, 200e-6, 400e-6)
     rates = (1.0, 3e3, 3e4, 2e5)
-    for r in rates:
-        cd = truth.cell(np.array(sizes), r)
-        for j, d in enumerate(sizes):
-            x = cd.sample(j, 40, rng)
-            size += [d] * x.size
-            rate += [r] * x.size
-            strength += list(x)
-    table = StrengthTable.from_arrays(size, rate, strength)
+    table = sample_table(truth, (50e-6, 100e-6, 200e-6, 400e-6), rates)
     opts = JointOptions(Structure("chains"), max_starts=2, max_nfev=60)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")

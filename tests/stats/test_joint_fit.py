@@ -39,6 +39,8 @@ from ratescale.stats.joint_model import JointModel, Structure, hinge
 
 from ratescale.stats.strength_table import StrengthTable
 
+from joint_tables import sample_table
+
 LA = 24e-6
 
 
@@ -204,16 +206,7 @@ SIZES = (50e-6, 100e-6, 200e-6, 400e-6)
 
 @pytest.fixture(scope="module")
 def table():
-    rng = np.random.default_rng(7)
-    size, rate, strength = [], [], []
-    for r in RATES:
-        cd = TRUTH.cell(np.array(SIZES), r)
-        for j, d in enumerate(SIZES):
-            x = cd.sample(j, 40, rng)
-            size += [d] * x.size
-            rate += [r] * x.size
-            strength += list(x)
-    return StrengthTable.from_arrays(size, rate, strength)
+    return sample_table(TRUTH, SIZES, RATES)
 
 
 FAST = dict(max_starts=2, max_nfev=60)
