@@ -31,8 +31,12 @@ def run_in_read_only_directory(args_of):
     directory). ``args_of(base, locked)`` gives the command's arguments; ``base`` is a folder
     that user may read (for input files), ``locked`` one without write permission.
 
-    Root's writes pass every permission bit, so as root the command runs as ``nobody``
-    (``setpriv``); the test is skipped only where no unprivileged user can be had.
+    Root's writes pass every permission bit, so as root the command runs as ``nobody`` (uid and
+    gid 65534, no supplementary groups): through ``setpriv`` where the system has it, else
+    through ``subprocess``'s own ``user``/``group``. It is skipped only where that user cannot
+    start this interpreter with ratescale at all (checked first: a virtual environment or
+    Python under a directory only root may enter, such as a 0700 ``/root``, without
+    ``setpriv``): no unprivileged run exists there, and as root no permission bit is checked.
     """
     import os
     import pathlib
@@ -43,12 +47,22 @@ def run_in_read_only_directory(args_of):
 
     import pytest
 
-    prefix = []
+    prefix, drop = [], {}
     if os.geteuid() == 0:
         setpriv = shutil.which("setpriv")
-        if setpriv is None:
-            pytest.skip("running as root without setpriv: no unprivileged user to run as")
-        prefix = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+        if setpriv is not None:
+            prefix = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+        else:
+            drop = dict(user=65534, group=65534, extra_groups=[])
+        try:
+            probe = subprocess.run([*prefix, sys.executable, "-c", "import ratescale"],
+                                   capture_output=True, text=True, timeout=120, **drop)
+            why = probe.stderr[-200:] if probe.returncode else None
+        except OSError as err:
+            why = str(err)
+        if why is not None:
+            pytest.skip(f"user nobody (uid 65534) cannot start {sys.executable} with "
+                        f"ratescale, so no unprivileged run exists here: {why}")
     # In the system's temporary directory (searchable by everyone), so that `nobody` reaches
     # it; pytest's tmp_path is private to its user.
     base = pathlib.Path(tempfile.mkdtemp(prefix="ratescale-ro-"))
@@ -64,10 +78,7 @@ def run_in_read_only_directory(args_of):
         env = dict(os.environ, HOME=str(caches), MPLCONFIGDIR=str(caches),
                    NUMBA_CACHE_DIR=str(caches))
         done = subprocess.run([*prefix, sys.executable, "-m", "ratescale.cli.main", *args],
-                              capture_output=True, text=True, timeout=120, env=env)
-        if "ratescale: error" not in done.stderr and done.returncode != 0:
-            pytest.skip("the interpreter cannot run as an unprivileged user here: "
-                        f"{done.stderr[-300:]}")
+                              capture_output=True, text=True, timeout=120, env=env, **drop)
         return done, locked, sorted(p.name for p in locked.iterdir())
     finally:
         locked.chmod(0o755) if locked.exists() else None
