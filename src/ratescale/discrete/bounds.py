@@ -9,6 +9,7 @@ Loewner order.
 from __future__ import annotations
 
 import functools
+from typing import Callable
 
 import numpy as np
 
@@ -46,10 +47,13 @@ class SeparationBound:
     strain_rate : float
         ε̇ [1/s]: the grip velocity is ε̇·D.
     options : SolverOptions
+    release_others : callable, optional
+        Frees the other factor before each check's own.
     """
 
     def __init__(self, network: Network, pulled: np.ndarray, w_sigma: np.ndarray,
-                 strain_rate: float, options: SolverOptions):
+                 strain_rate: float, options: SolverOptions,
+                 release_others: Callable[[], None] | None = None):
         self.network = network
         self.pulled = pulled
         self.w_sigma = w_sigma
@@ -58,7 +62,7 @@ class SeparationBound:
         self._D, self._area, self._grip_velocity = D, L * b, strain_rate * D
         self.counts = FactorCounts()
         #: Called before each check's factorisation (frees the implicit scheme's factor).
-        self.release_others = None
+        self.release_others = release_others
 
     @functools.cached_property
     def _mass_over_k(self) -> float:

@@ -236,11 +236,14 @@ class Newmark:
         The iteration's settings (tolerance, iterations, factor reuse, Anderson depth, back-end).
     """
 
-    def __init__(self, network: Network, options: SolverOptions = SolverOptions()):
+    def __init__(self, network: Network, options: SolverOptions = SolverOptions(),
+                 factor: StoredFactor | None = None):
         self.network = network
         self.options = options
-        self.stats = Statistics()
-        self.factor = StoredFactor(network, options, self.stats)
+        # ``factor``: another scheme's stored factor, shared with its counters.
+        self.factor = factor if factor is not None else StoredFactor(network, options,
+                                                                     Statistics())
+        self.stats = self.factor.stats
 
     @property
     def backend(self) -> str:

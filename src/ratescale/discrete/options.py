@@ -31,8 +31,8 @@ _START = ("extrapolate", "predictor")
 _GRIPS = ("clamped", "free", "fixed")
 _GRIP_BODIES = ("nuclei", "cells")
 INTEGRATORS = ("auto", "implicit", "explicit", "quasistatic")
-#: Options that came after the paper grid's store, with the values that reproduce its runs.
-_ADDED_OFF = {"quasistatic_rate_max": 0.0, "quasistatic_iterations": 200}
+#: Options that came after the paper grid's store; their defaults reproduce its runs.
+_ADDED_AFTER_STORES = ("quasistatic_rate_max", "quasistatic_iterations")
 
 
 @dataclass(frozen=True)
@@ -305,10 +305,11 @@ class SolverOptions:
 
     def to_dict(self) -> dict:
         """The options as a JSON-ready dict; options added after stores were written are left
-        out where they hold the value that reproduces the older runs (the quasi-static path
+        out where they hold their defaults, which reproduce the older runs (the quasi-static path
         off), so those stores keep their digest (``ratescale.campaign.spec``)."""
         data = dataclasses.asdict(self)
-        for name, off in _ADDED_OFF.items():
-            if data[name] == off:
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for name in _ADDED_AFTER_STORES:
+            if data[name] == defaults[name]:
                 del data[name]
         return data

@@ -60,10 +60,8 @@ class QuasiStatic(Newmark):
 
     def __init__(self, network: Network, factor_dt: float,
                  options: SolverOptions = SolverOptions(), newmark: Newmark | None = None):
-        super().__init__(network, options)
+        super().__init__(network, options, None if newmark is None else newmark.factor)
         self.factor_time_step = float(factor_dt)
-        if newmark is not None:
-            self.stats, self.factor = newmark.stats, newmark.factor
         # The patient iteration of a jump (:meth:`jump`).
         self._jump_options = options.replace(max_iterations=max(options.quasistatic_iterations, 1),
                                              stall_window=0)

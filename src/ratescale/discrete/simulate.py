@@ -111,8 +111,8 @@ def _start(meso: Mesostructure, law, strain_rate: float, options: SolverOptions)
     schemes = Schemes(network, base_time_step(strain_rate, options), options, strain_rate)
     memory.check_fits(meso.n_bodies, factorizes=not schemes.all_explicit)
     observed = Observations(network, grips, state)
-    bound = SeparationBound(network, grips.pulled, observed.w_sigma, strain_rate, options)
-    bound.release_others = schemes.implicit.factor.release
+    bound = SeparationBound(network, grips.pulled, observed.w_sigma, strain_rate, options,
+                            release_others=schemes.implicit.factor.release)
     stop = Stopping(options, bound, state, observed.sigma, observed.strain)
     control = StepControl(schemes.dt0, schemes.adaptive, options)
     return _Run(meso, strain_rate, options, state, schemes, control, observed, stop)

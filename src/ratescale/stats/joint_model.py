@@ -332,14 +332,18 @@ class CellDistribution:
     def _chain_j(self, j):
         return _column(self.chain, j)
 
+    def _mixture_j(self, j: int):
+        """(μ_C, σ_C, α, β) of size j, the chain's moments and the mixture's weights."""
+        return (float(self.chain_mean[j]), float(self.chain_std[j]), float(self.alpha[j]),
+                float(self.beta[j]))
+
     def log_pdf(self, j: int, s: np.ndarray) -> np.ndarray:
         """log density (1/Pa) of size j at strengths ``s``."""
         s = np.asarray(s, float)
         spj = self._chain_j(j)
         if not self._mixed()[j]:
             return lk.log_pdf(s, spj)
-        mu, sc, a, b = (float(self.chain_mean[j]), float(self.chain_std[j]),
-                        float(self.alpha[j]), float(self.beta[j]))
+        mu, sc, a, b = self._mixture_j(j)
         if a * sc >= b:
             # integrate over G: f_S(s) = E_G[f_C(mu + (s - mu - b G)/a) / a]
             c = mu + (s[:, None] - mu - b * _GH_NODES[None, :]) / a
@@ -357,8 +361,7 @@ class CellDistribution:
         spj = self._chain_j(j)
         if not self._mixed()[j]:
             return lk.log_sf(s, spj)
-        mu, sc, a, b = (float(self.chain_mean[j]), float(self.chain_std[j]),
-                        float(self.alpha[j]), float(self.beta[j]))
+        mu, sc, a, b = self._mixture_j(j)
         if a * sc >= b:
             c = mu + (s[:, None] - mu - b * _GH_NODES[None, :]) / a
             return special.logsumexp(lk.log_sf(c, spj), b=_GH_WEIGHTS[None, :], axis=1)
@@ -396,7 +399,7 @@ class CellDistribution:
         c = lk.ppf_from_log_sf(-rng.standard_exponential(count), self._chain_j(j))
         if not self._mixed()[j]:
             return c
-        mu, a, b = float(self.chain_mean[j]), float(self.alpha[j]), float(self.beta[j])
+        mu, _, a, b = self._mixture_j(j)
         return mu + a * (c - mu) + b * rng.standard_normal(count)
 
     def log_likelihood(self, broken: list, censored: list) -> float:
