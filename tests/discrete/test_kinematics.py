@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from ratescale.discrete import assemble, kinematics as kin
 from ratescale.discrete.linsolve import factorize
@@ -230,3 +231,35 @@ def test_effective_pattern_incremental_assembly_equals_a_fresh_one(meso):
     assert np.array_equal(updated.indices, fresh.indices)
     np.testing.assert_allclose(updated.data, fresh.data, rtol=1e-12,
                                atol=1e-12 * np.abs(fresh.data).max())
+
+
+def test_effective_pattern_is_the_body_graph_times_the_free_dofs(meso):
+    # Every facet block couples all twelve DOFs of its two bodies and every mass block the six
+    # of one, so the pattern is the body adjacency (self included) expanded to 6×6 blocks and
+    # restricted to the free DOFs, built here by scipy, independently of the assembly.
+    free = np.setdiff1d(np.arange(6 * meso.n_bodies), [0, 4, 6 * 3 + 2, 6 * 5 + 5])
+    pat = assemble.EffectivePattern(meso, free)
+    a, b = meso.facet_bodies[:, 0], meso.facet_bodies[:, 1]
+    n = meso.n_bodies
+    adjacency = sp.coo_matrix((np.ones(2 * a.size + n),
+                               (np.concatenate([a, b, np.arange(n)]),
+                                np.concatenate([b, a, np.arange(n)]))), shape=(n, n))
+    expected = sp.kron(adjacency.tocsr(), np.ones((6, 6))).tocsc()[free][:, free]
+    expected.sort_indices()
+    assert np.array_equal(pat.indptr, expected.indptr)
+    assert np.array_equal(pat.indices, expected.indices)
+
+
+def test_full_assembly_in_chunks_is_the_assembly_in_one(meso, monkeypatch):
+    # The full build adds the facet blocks in chunks, each entry in facet order: the same
+    # floating-point sums, to the last bit, as one np.bincount over all facets.
+    D = np.array([530e9, 90e9, 90e9])
+    free = np.arange(6, 6 * meso.n_bodies)
+    w = assemble.stiffness_weights(meso, D, RNG.uniform(0.0, 0.9, meso.n_facets))
+    monkeypatch.setattr(assemble, "_FACET_CHUNK", 7)
+    pat = assemble.EffectivePattern(meso, free)
+    pat.matrix(w, 2.0)
+    local = assemble.block_products(pat.blocks, w.reshape(-1, 3)).reshape(-1, 144)
+    keep = pat._slot >= 0
+    one_pass = np.bincount(pat._slot[keep], weights=local[keep], minlength=pat.nnz)
+    assert np.array_equal(pat._stiffness_data, one_pass)

@@ -9,6 +9,7 @@ With the strain operator B of :mod:`ratescale.discrete.kinematics` and facet wei
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -70,6 +71,134 @@ def changed_facets(old: np.ndarray | None, new: np.ndarray) -> np.ndarray | None
     return None if 4 * changed.size > new.shape[0] else changed
 
 
+#: Facets per chunk of :meth:`EffectivePattern._add_facets` (20 MB of blocks).
+_FACET_CHUNK = 16384
+
+
+@numba.njit(cache=True)
+def _accumulate(data, slot, local):
+    """data[slot] += local entry by entry, in order, skipping slots < 0 (a prescribed DOF)."""
+    for f in range(slot.shape[0]):
+        for e in range(slot.shape[1]):
+            s = slot[f, e]
+            if s >= 0:
+                data[s] += local[f, e]
+
+
+@numba.njit(cache=True)
+def _body_columns(facet_bodies, position, n_bodies, n):
+    """The body graph behind the CSC pattern of :class:`EffectivePattern`: every block couples
+    all six DOFs of two bodies, so column (q, c) holds the free DOFs of q's neighbours (q
+    included) in increasing order. Returns, per body q, its sorted unique neighbours
+    ``neighbours[start[q]:start[q] + count[q]]``, the free rows before each of them in the
+    column (``offset``), the rank of every DOF among its body's free DOFs (``rank``, −1 if
+    prescribed) and indptr (n + 1,)."""
+    m = facet_bodies.shape[0]
+    start = np.zeros(n_bodies + 1, np.int64)
+    for f in range(m):
+        start[facet_bodies[f, 0] + 1] += 1
+        start[facet_bodies[f, 1] + 1] += 1
+    for q in range(n_bodies):
+        start[q + 1] += start[q] + 1  # + 1: the body itself
+    neighbours = np.empty(start[n_bodies], np.int64)
+    fill = start[:-1].copy()
+    for q in range(n_bodies):
+        neighbours[fill[q]] = q
+        fill[q] += 1
+    for f in range(m):
+        a, b = facet_bodies[f, 0], facet_bodies[f, 1]
+        neighbours[fill[a]] = b
+        fill[a] += 1
+        neighbours[fill[b]] = a
+        fill[b] += 1
+    free_count = np.zeros(n_bodies, np.int64)
+    rank = np.full(6 * n_bodies, -1, np.int64)
+    for q in range(n_bodies):
+        for k in range(6):
+            if position[6 * q + k] >= 0:
+                rank[6 * q + k] = free_count[q]
+                free_count[q] += 1
+    count = np.zeros(n_bodies, np.int64)
+    offset = np.zeros(start[n_bodies], np.int64)
+    column_length = np.zeros(n_bodies, np.int64)
+    for q in range(n_bodies):
+        segment = np.sort(neighbours[start[q]:start[q + 1]])
+        rows = 0
+        for i in range(segment.size):
+            if i == 0 or segment[i] != segment[i - 1]:
+                at = start[q] + count[q]
+                neighbours[at] = segment[i]
+                offset[at] = rows
+                rows += free_count[segment[i]]
+                count[q] += 1
+        column_length[q] = rows
+    indptr = np.zeros(n + 1, np.int64)
+    for q in range(n_bodies):
+        for k in range(6):
+            c = position[6 * q + k]
+            if c >= 0:
+                indptr[c + 1] = column_length[q]
+    for c in range(n):
+        indptr[c + 1] += indptr[c]
+    return start, count, neighbours, offset, rank, indptr
+
+
+@numba.njit(cache=True)
+def _neighbour_index(start, count, neighbours, q, p):
+    """Index of body p in q's sorted neighbour list (p must be there)."""
+    lo, hi = start[q], start[q] + count[q]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if neighbours[mid] < p:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(cache=True)
+def _fill_pattern(start, count, neighbours, offset, rank, indptr, position, dofs,
+                  indices, slot, mass_slot):
+    """Fill the row indices of every column, the slot of every facet-block entry (entry
+    12·i + j: row dofs[f, i], column dofs[f, j]; −1 where it touches a prescribed DOF) and of
+    every mass-block entry (36·q + 6·k + l: row (q, k), column (q, l))."""
+    n_bodies = count.size
+    for q in range(n_bodies):
+        for k in range(6):
+            c = position[6 * q + k]
+            if c < 0:
+                continue
+            at = indptr[c]
+            for i in range(start[q], start[q] + count[q]):
+                p = neighbours[i]
+                for l in range(6):
+                    r = position[6 * p + l]
+                    if r >= 0:
+                        indices[at] = r
+                        at += 1
+    for f in range(dofs.shape[0]):
+        for j in range(12):
+            col_dof = dofs[f, j]
+            c = position[col_dof]
+            if c < 0:
+                continue
+            q = col_dof // 6
+            for i in range(12):
+                row_dof = dofs[f, i]
+                if position[row_dof] >= 0:
+                    e = _neighbour_index(start, count, neighbours, q, row_dof // 6)
+                    slot[f, 12 * i + j] = indptr[c] + offset[e] + rank[row_dof]
+    for q in range(n_bodies):
+        own = offset[_neighbour_index(start, count, neighbours, q, q)]
+        for k in range(6):
+            if position[6 * q + k] < 0:
+                continue
+            for l in range(6):
+                c = position[6 * q + l]
+                if c >= 0:
+                    mass_slot[36 * q + 6 * k + l] = indptr[c] + own + rank[6 * q + k]
+
+
 class EffectivePattern:
     """Fixed-pattern assembly of K_eff = c·M + Bᵀ diag(w) B restricted to the free DOFs.
 
@@ -100,43 +229,46 @@ class EffectivePattern:
         # them already (~50 MB at 800 µm).
         self.blocks, dofs = (kinematics.strain_blocks(meso) if strain_blocks is None
                              else strain_blocks)
-        fr = position[dofs]  # (m, 12)
-        rows = np.broadcast_to(fr[:, :, None], fr.shape + (12,))
-        cols = np.broadcast_to(fr[:, None, :], fr.shape + (12,))
-        facet_keep = ((rows >= 0) & (cols >= 0)).reshape(len(fr), 144)
-        bodies = np.arange(meso.n_bodies)
-        mdofs = position[6 * bodies[:, None] + np.arange(6)]
-        mrows = np.broadcast_to(mdofs[:, :, None], mdofs.shape + (6,))
-        mcols = np.broadcast_to(mdofs[:, None, :], mdofs.shape + (6,))
-        mkeep = ((mrows >= 0) & (mcols >= 0)).ravel()
-        # Column-major keys give CSC order after sorting.
-        fkey = (cols.reshape(len(fr), 144) * self.n + rows.reshape(len(fr), 144))[facet_keep]
-        mkey = (mcols.ravel() * self.n + mrows.ravel())[mkeep]
-        keys, inverse = np.unique(np.concatenate([fkey, mkey]), return_inverse=True)
-        self.nnz = int(keys.size)
+        dofs = np.ascontiguousarray(dofs, dtype=np.int64)
+        graph = _body_columns(np.ascontiguousarray(dofs[:, [0, 6]] // 6), position,
+                              meso.n_bodies, self.n)
+        self.nnz = int(graph[-1][-1])
+        index_type = np.int32 if self.nnz < 2**31 else np.int64
+        self.indptr = graph[-1].astype(index_type)
+        self.indices = np.empty(self.nnz, index_type)
         # Place of every entry of every facet block in the data array, −1 where the entry
         # touches a prescribed DOF.
-        index_type = np.int32 if self.nnz < 2**31 else np.int64
-        self._slot = np.full((len(fr), 144), -1, dtype=index_type)
-        self._slot[facet_keep] = inverse[: fkey.size]
-        self.indices = (keys % self.n).astype(index_type)
-        col = keys // self.n
-        self.indptr = np.searchsorted(col, np.arange(self.n + 1)).astype(index_type)
-        self._mass_data = np.bincount(inverse[fkey.size:], weights=meso.mass.ravel()[mkeep],
-                                      minlength=self.nnz)
+        self._slot = np.full((len(dofs), 144), -1, dtype=index_type)
+        mass_slot = np.full(36 * meso.n_bodies, -1, dtype=np.int64)
+        _fill_pattern(*graph, position, dofs, self.indices, self._slot, mass_slot)
+        kept = mass_slot >= 0
+        self._mass_data = np.zeros(self.nnz)
+        self._mass_data[mass_slot[kept]] = np.asarray(meso.mass, dtype=float).reshape(-1)[kept]
         self._weights = None
         self._stiffness_data = None
         self._buffer = None
 
-    def _add_facets(self, data: np.ndarray, facets, weights: np.ndarray) -> None:
-        """data += the blocks Bᵀ diag(weights) B of ``facets`` (weights (k, 3))."""
+    def _add_facets(self, data: np.ndarray, facets: np.ndarray | None,
+                    weights: np.ndarray) -> None:
+        """data += the blocks Bᵀ diag(weights) B of ``facets`` (weights (k, 3)).
+
+        ``facets`` None: every facet, into zero ``data``, in chunks (the blocks of all facets
+        at once take 1.2 kB per facet, 0.8 GB at 1.6 mm), each entry added in facet order,
+        which is what one ``np.bincount`` over all of them gives.
+        """
+        if facets is None:
+            for begin in range(0, self._slot.shape[0], _FACET_CHUNK):
+                part = slice(begin, begin + _FACET_CHUNK)
+                local = block_products(self.blocks[part], weights[part])
+                _accumulate(data, self._slot[part], local.reshape(-1, 144))
+            return
         local = block_products(self.blocks[facets], weights).reshape(-1, 144)
         slot = self._slot[facets]
         keep = slot >= 0
         if keep.sum() > self.nnz // 8:
             data += np.bincount(slot[keep], weights=local[keep], minlength=self.nnz)
-        else:  # a few facets: no pass over the whole data array
-            np.add.at(data, slot[keep], local[keep])
+        else:  # a few facets: no pass over the whole data array (as np.add.at, in order)
+            _accumulate(data, slot, local)
 
     def matrix(self, weights: np.ndarray, mass_factor: float,
                reuse_buffer: bool = False) -> sp.csc_matrix:
@@ -151,7 +283,7 @@ class EffectivePattern:
         changed = changed_facets(None if self._stiffness_data is None else self._weights, w)
         if changed is None:
             self._stiffness_data = np.zeros(self.nnz)
-            self._add_facets(self._stiffness_data, slice(None), w)
+            self._add_facets(self._stiffness_data, None, w)
         elif changed.size:
             self._add_facets(self._stiffness_data, changed, w[changed] - self._weights[changed])
         self._weights = w.copy()

@@ -113,7 +113,8 @@ class Factor:
         if not (reuse and self._pardiso is not None and lower is not None
                 and np.array_equal(lower[0], A.indptr) and np.array_equal(lower[1], A.indices)):
             col = self._column_of_entries(A.indptr)
-            keep = np.flatnonzero(A.indices >= col)
+            index_type = np.int32 if A.nnz < 2**31 else np.int64  # half the bytes of int64
+            keep = np.flatnonzero(A.indices >= col).astype(index_type)
             rows, cols = A.indices[keep], col[keep]
             indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=A.shape[0]))])
             if self._pardiso is not None:
@@ -130,7 +131,9 @@ class Factor:
         where every refactorisation has the same pattern)."""
         cached = self._columns
         if cached is None or not np.array_equal(cached[0], indptr):
-            cached = (indptr.copy(), np.repeat(np.arange(indptr.size - 1), np.diff(indptr)))
+            index_type = np.int32 if indptr[-1] < 2**31 else np.int64
+            columns = np.arange(indptr.size - 1, dtype=index_type)
+            cached = (indptr.copy(), np.repeat(columns, np.diff(indptr)))
             self._columns = cached
         return cached[1]
 
