@@ -98,11 +98,11 @@ def test_fully_damaged_cut_carries_nothing(specimen):
 
 
 def test_bound_has_its_own_factor_and_frees_the_steps_meanwhile(specimen, monkeypatch):
-    """The check factorises K(ω) + s·M in double precision for itself, after freeing the
-    implicit scheme's factor (the two never take memory together); the next step rebuilds
-    that factor from the same matrix, not counted as a new factorisation, and converges
-    exactly as the first step did: same iterations, the same displacements to the last bit
-    (the same pattern gives the same ordering, the same values the same factor)."""
+    """The check factorises K(ω) + s·M for itself, in the run's factor precision, after
+    freeing the implicit scheme's factor (the two never take memory together); the next step
+    rebuilds that factor from the same matrix, not counted as a new factorisation, and
+    converges exactly as the first step did: same iterations, the same displacements to the
+    last bit (the same pattern gives the same ordering, the same values the same factor)."""
     from ratescale.discrete import bounds
 
     meso, law, static, dofs, pulled = specimen
@@ -121,13 +121,86 @@ def test_bound_has_its_own_factor_and_frees_the_steps_meanwhile(specimen, monkey
     monkeypatch.setattr(bounds, "counted_factorize", recording)
     monkeypatch.setattr(static, "release_others", implicit.factor.release)
     static.static_stiffness_bound(np.zeros(meso.n_facets), pulled)
-    assert static.counts.factorizations == own + 1 and precisions == ["double"]
+    assert static.counts.factorizations == own + 1
+    assert precisions == [SolverOptions().factor_precision]
     assert implicit.factor.factor is None  # freed during the check
     assert implicit.stats.factorizations == count
     again = implicit.step(state, 2e-6)
     assert implicit.stats.factorizations == count and implicit.stats.rebuilds == 1
     assert again.state is not None and again.iterations == first.iterations
     np.testing.assert_array_equal(again.state.u, first.state.u)
+
+
+def _cut_states(meso):
+    """Damage states from intact to a fully cut mid-plane, whose two halves the ground springs
+    alone hold apart from the grips."""
+    rng = np.random.default_rng(2)
+    x = meso.nuclei[:, 0][meso.facet_bodies]
+    mid = 0.5 * meso.size[0]
+    cut = (x.min(axis=1) < mid) & (x.max(axis=1) >= mid)
+    return {"intact": np.zeros(meso.n_facets),
+            "random": rng.uniform(0, 0.9, meso.n_facets) * (rng.random(meso.n_facets) < 0.3),
+            "nine tenths of a cut": np.where(cut & (rng.random(meso.n_facets) < 0.9), 1.0, 0.0),
+            "cut": np.where(cut, 1.0, 0.0)}
+
+
+def test_bound_is_the_direct_solution_in_every_precision(specimen, sparse_backend):
+    """The static response is refined in double by preconditioned CG on the check's factor, so
+    a single-precision factor (PARDISO) gives the bound of a double-precision direct solve of
+    the same matrix K(ω) + s·M (SuperLU here): the bound is the energy uᵀ(K + s·M)u, whose
+    error is quadratic in the solve's, eᵀAe = rᵀA⁻¹r ≈ (1e-10)²·κ ≤ 1e-12 at the refinement's
+    stopping residual (κ ~ 1e8 with the ground springs), plus rounding of the sum gᵀKg, which
+    exceeds the bound by up to ~1e5 once the cut carries only springs: 1e-16·1e5. Hence 1e-9.
+    A double factor takes two solves, a single one a few more."""
+    from ratescale.discrete import bounds
+
+    meso, law, static, dofs, pulled = specimen
+    network = static.network
+    precisions = ("single", "double") if sparse_backend == "pardiso" else ("double",)
+    for name, omega in _cut_states(meso).items():
+        w = network.stiffness_weights(omega)
+        A = network.matrix(w, bounds._STATIC_SHIFT / static._mass_over_k).copy()
+        g = np.zeros(network.n_dof)
+        g[pulled] = 1.0
+        def stiffness(x):
+            return network.BT @ (w * (network.B @ x))
+
+        u = g.copy()
+        u[network.free] = spla.spsolve(A.tocsc(), -stiffness(g)[network.free])
+        direct = float(np.sum(stiffness(u)[pulled]))
+        for precision in precisions:
+            check = SeparationBound(network, pulled, static.w_sigma, 1.0,
+                                    SolverOptions(factor_precision=precision))
+            bound = check.static_stiffness_bound(omega, pulled)
+            assert bound == pytest.approx(direct, rel=1e-9), (name, precision)
+            assert check.counts.factorizations == 1, (name, precision)
+            assert check.counts.solves <= (3 if precision == "double" else 10), (name, precision)
+
+
+def test_refined_solve_converges_to_the_solution_or_says_it_cannot():
+    """The refinement against a dense solve: a float32 Cholesky factor of an SPD matrix with
+    condition 1e6 as preconditioner gives x to the stopping residual's accuracy times κ
+    (1e-10·1e6 = 1e-4 at worst; measured far below), and a preconditioner that is not positive
+    definite makes it return None instead of a wrong x."""
+    from ratescale.discrete.bounds import _refined_solve
+
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.standard_normal((60, 60)))
+    A = (q * np.logspace(0, 6, 60)) @ q.T
+    b = rng.standard_normal(60)
+    exact = np.linalg.solve(A, b)
+    chol = np.linalg.cholesky(A.astype(np.float32))
+
+    def single(r):
+        y = np.linalg.solve(chol, r.astype(np.float32))
+        return np.linalg.solve(chol.T, y).astype(np.float64)
+
+    x, solves = _refined_solve(A, single, b)
+    assert x is not None and solves < 30
+    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b) * (1 + 1e-6)
+    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-4 * np.max(np.abs(exact)))
+    x, _ = _refined_solve(A, lambda r: -r, b)
+    assert x is None
 
 
 def _assert_later_stress_within_the_stop_bound(short, full):

@@ -29,12 +29,15 @@ _STATIC_SHIFT = 1e-8
 class SeparationBound:
     """The static and ringing bounds on the fabric stress σ_a of a network under its grips.
 
-    The static matrix K(ω) + s·M has its own factor, always in double precision (the bound must
-    be exact, and the ground springs are 1e-8 of the stiffness, below single precision's
-    rounding), built for each check and freed after it; ``release_others`` (set by the run:
-    the implicit scheme's :meth:`~ratescale.discrete.newmark.StoredFactor.release`) frees the
-    other factor first, so that the two never take memory together. Its factorisations and
-    solves are counted in ``counts``.
+    The static matrix K(ω) + s·M has its own factor, in the precision of the run's factors
+    (``SolverOptions.factor_precision``: single with PARDISO), built for each check and freed
+    after it; ``release_others`` (set by the run: the implicit scheme's
+    :meth:`~ratescale.discrete.newmark.StoredFactor.release`) frees the other factor first, so
+    that the two never take memory together. The static response is solved in double precision
+    by conjugate gradients preconditioned with that factor (:func:`_refined_solve`): the ground
+    springs are 1e-8 of the stiffness, below single precision's rounding, so the factor alone
+    is not the solution; a refinement that does not converge is redone on a double-precision
+    factor. Its factorisations and solves are counted in ``counts``.
 
     Parameters
     ----------
@@ -119,20 +122,37 @@ class SeparationBound:
         w = net.stiffness_weights(omega) if weights is None else weights
         if self.release_others is not None:
             self.release_others()
-        factor = counted_factorize(
-            None, lambda: net.matrix(w, _STATIC_SHIFT / self._mass_over_k),
-            self.options.backend, "double", self.counts)
         g = np.zeros(net.n_dof)
         g[pulled] = 1.0
 
         def stiffness(x):  # K(ω)·x
             return net.BT @ (w * (net.B @ x))
 
+        k_g = stiffness(g)
+        rhs = -k_g[net.free]
+        # Assembled once, in the network's shared buffer: nothing reassembles before the return
+        # (the implicit factor is rebuilt at the next step), and the refinement needs A itself.
+        matrix = net.matrix(w, _STATIC_SHIFT / self._mass_over_k)
+        u_free = None
+        for precision in dict.fromkeys((self.options.factor_precision, "double")):
+            factor = counted_factorize(None, lambda: matrix, self.options.backend, precision,
+                                       self.counts)
+            u_free, solves = _refined_solve(matrix, factor.solve, rhs)
+            self.counts.solves += solves
+            del factor  # its memory goes at once: checks are rare, and it was built for this one
+            if u_free is not None:
+                break
+        if u_free is None:
+            raise np.linalg.LinAlgError("the static response of the separation check did not "
+                                        "converge on a double-precision factor")
         u = g.copy()
-        u[net.free] = -factor.solve(stiffness(g)[net.free])
-        self.counts.solves += 1
-        del factor  # its memory goes at once: checks are rare, and it was built for this one
-        return float(np.sum(stiffness(u)[pulled])), u
+        u[net.free] = u_free
+        # The energy of u under the grips, uᵀ(K + s·M_ff)u: at the static response it is the
+        # force F on the pulled DOFs per unit displacement, and for any other u with the same
+        # grip displacement it is larger (the response minimises it), so the bound stays an
+        # upper bound whatever the solve's accuracy.
+        energy = float(u_free @ (matrix @ u_free) - 2.0 * (u_free @ rhs) + g @ k_g)
+        return energy, u
 
     def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,
                        grip_velocity: float, omega: np.ndarray,
@@ -158,3 +178,48 @@ class SeparationBound:
         s_omega = float(np.sum(self.w_sigma**2 * w.reshape(-1, 3)
                                / net.facet_weight[:, None]**2))
         return float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
+
+
+#: Relative residual ‖b − A x‖/‖b‖ at which :func:`_refined_solve` stops; what a double-
+#: precision direct solve reaches on these matrices (scaled condition ~1e8 with the ground
+#: springs) is 1e-16·1e8 at worst, so the refinement stops where the energy stops falling.
+_REFINE_RTOL = 1e-10
+#: ... or once a step lowers the energy ½xᵀAx − bᵀx by less than this fraction of it.
+_REFINE_ENERGY_RTOL = 1e-14
+_REFINE_MAX_ITERATIONS = 200
+
+
+def _refined_solve(A, precondition: Callable[[np.ndarray], np.ndarray],
+                   b: np.ndarray) -> tuple[np.ndarray | None, int]:
+    """A x = b in double precision by conjugate gradients preconditioned with ``precondition``
+    (a factor of A, possibly in single precision); returns x and the number of
+    preconditioner solves, or None for x where the iteration breaks down (a preconditioner
+    that is not positive definite in some direction) or does not converge."""
+    x = precondition(b)
+    r = b - A @ x
+    z = precondition(r)
+    solves = 2
+    p = z.copy()
+    rz = float(r @ z)
+    b_norm = float(np.linalg.norm(b))
+    energy = -0.5 * float(x @ (b + r))  # ½xᵀAx − bᵀx, with A x = b − r
+    for _ in range(_REFINE_MAX_ITERATIONS):
+        if float(np.linalg.norm(r)) <= _REFINE_RTOL * b_norm:
+            return x, solves
+        Ap = A @ p
+        curvature = float(p @ Ap)
+        if not (curvature > 0.0 and rz > 0.0):
+            return None, solves
+        alpha = rz / curvature
+        x += alpha * p
+        r -= alpha * Ap
+        decrease = 0.5 * alpha * rz  # what this step lowers the energy by
+        energy -= decrease
+        if decrease <= _REFINE_ENERGY_RTOL * abs(energy):
+            return x, solves
+        z = precondition(r)
+        solves += 1
+        rz_next = float(r @ z)
+        p = z + (rz_next / rz) * p
+        rz = rz_next
+    return None, solves

@@ -96,7 +96,7 @@ class StoredFactor:
 
     def release(self) -> None:
         """Free the factor's memory while another factor needs it (the separation check's
-        double-precision factor: the two together set a quasi-static run's peak memory). The
+        own factor: the two together would set a quasi-static run's peak memory). The
         next use factorises the same matrix again first (same Δt and damage, the same ordering
         from the same pattern), so the run goes on exactly as if it had been kept."""
         if self.factor is not None and self._built is not None:

@@ -132,7 +132,8 @@ class SolverOptions:
         double, so single precision can cost iterations, not accuracy: 400 µm, 1/s, 8 998
         against 8 854 iterations, 199 against 286 s, σ_N 85.53 against 85.51 MPa
         (``docs/decisions/solver.md``, "Factor precision"). The static bound of
-        ``stop_separated`` always uses a double-precision factor.
+        ``stop_separated`` factorises in the same precision and refines its solve in double
+        (``bounds.SeparationBound``).
     iteration : str
         ``"modified_newton"`` (default: reuse the factor of an older, stiffer effective
         matrix, accelerated by Anderson mixing) or ``"pcg"`` (conjugate gradients on the

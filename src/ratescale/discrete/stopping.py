@@ -22,12 +22,12 @@ from ratescale.discrete.network import State
 from ratescale.discrete.options import SolverOptions
 
 #: The least work between two separation checks, in explicit sub-steps (an implicit iteration
-#: counts ``handover_iteration_cost``). A check is one double-precision factorisation, as much
-#: as ~120 explicit sub-steps at 200 µm and ~310 at 800 µm on one thread. In an explicit tail
-#: the step-count doubling alone checked after 8, 16, 32 … sub-steps, the first checks costing
-#: up to ~40 times the stepping since the last; with this floor a check costs about as much as
-#: the stepping before it, and an implicit phase (~100 per step) is still checked every 8
-#: steps (docs/decisions/solver.md, "How often the separation stop checks").
+#: counts ``handover_iteration_cost``). A check is one factorisation and a handful of
+#: solves, as much as ~120 explicit sub-steps at 200 µm and ~310 at 800 µm on one thread. In
+#: an explicit tail the step-count doubling alone checked after 8, 16, 32 … sub-steps, the
+#: first checks costing up to ~40 times the stepping since the last; with this floor a check
+#: costs about as much as the stepping before it, and an implicit phase (~100 per step) is
+#: still checked every 8 steps (docs/decisions/solver.md, "How often the separation stop checks").
 SEPARATION_CHECK_WORK = 256.0
 
 
