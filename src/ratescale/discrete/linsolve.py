@@ -112,7 +112,8 @@ class Factor:
         lower = self._lower
         if not (reuse and self._pardiso is not None and lower is not None
                 and np.array_equal(lower[0], A.indptr) and np.array_equal(lower[1], A.indices)):
-            col = self._column_of_entries(A.indptr)
+            # Not cached: PARDISO needs it only for a new pattern (0.2 GB at 1.6 mm).
+            col = self._column_of_entries(A.indptr, cache=False)
             index_type = np.int32 if A.nnz < 2**31 else np.int64  # half the bytes of int64
             keep = np.flatnonzero(A.indices >= col).astype(index_type)
             rows, cols = A.indices[keep], col[keep]
@@ -126,15 +127,16 @@ class Factor:
         _scaled_entries(A.data, keep, rows, cols, self._scale, self._pardiso.values)
         self._pardiso.factor()
 
-    def _column_of_entries(self, indptr: np.ndarray) -> np.ndarray:
-        """Column index of every stored entry; kept while the pattern stays (0.5 s at 800 µm,
-        where every refactorisation has the same pattern)."""
+    def _column_of_entries(self, indptr: np.ndarray, cache: bool = True) -> np.ndarray:
+        """Column index of every stored entry; with ``cache`` kept while the pattern stays
+        (0.5 s at 800 µm, where every refactorisation has the same pattern)."""
         cached = self._columns
         if cached is None or not np.array_equal(cached[0], indptr):
             index_type = np.int32 if indptr[-1] < 2**31 else np.int64
             columns = np.arange(indptr.size - 1, dtype=index_type)
             cached = (indptr.copy(), np.repeat(columns, np.diff(indptr)))
-            self._columns = cached
+            if cache:
+                self._columns = cached
         return cached[1]
 
     def solve(self, b: np.ndarray) -> np.ndarray:
