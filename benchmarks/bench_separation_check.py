@@ -2,7 +2,7 @@
 its solves and the memory it adds, with a single- or a double-precision factor.
 
     python benchmarks/bench_separation_check.py [--sizes 800,1600] [--precisions single,double]
-                                                [--repeat 3] [--seed 1]
+                                                [--repeat 3] [--seed 1] [--phases]
 
 Each size and precision runs in its own subprocess: the specimen of ``seed`` (the default
 material and field), a damage state like that of a separated 1/s run (every facet across the
@@ -10,6 +10,12 @@ mid-plane x1 = D/2 broken, 5 % of the others at ω uniform in [0, 1)), then ``--
 Printed and stored (``results/separation_check.json``): the median wall of a check, its solves,
 the resident memory before the checks and the process's peak, both in GB (``ru_maxrss``), and
 the bound itself, which must agree between the precisions.
+
+``--phases`` instead follows one process with the default options through the phases of a 1/s
+run up to and past a check: the specimen and field, the strain operator and the pattern of
+K_eff, a first implicit step (its factor), a check that frees that factor, and the step after
+it (which rebuilds it), printing the resident memory after each and the peak so far
+(``results/separation_check_phases.json``).
 """
 
 from __future__ import annotations
@@ -61,23 +67,86 @@ print("RESULT " + json.dumps({
 """
 
 
+PHASES = r"""
+import json, resource, sys, time
+import numpy as np
+from ratescale.discrete.bounds import SeparationBound
+from ratescale.discrete.kinematics import nominal_stress_weights
+from ratescale.discrete.loading import loading
+from ratescale.discrete.network import Network
+from ratescale.discrete.newmark import Newmark
+from ratescale.discrete.options import SolverOptions
+from ratescale.discrete.realization import build_realization
+
+D, seed = float(sys.argv[1]), int(sys.argv[2])
+rows = []
+
+def phase(name, fn):
+    start = time.perf_counter()
+    fn()
+    with open("/proc/self/statm") as f:
+        rss = int(f.read().split()[1]) * resource.getpagesize() / 1e9
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
+    rows.append({"phase": name, "wall_s": time.perf_counter() - start, "rss_gb": rss,
+                 "peak_rss_gb": peak})
+
+built = {}
+phase("specimen and field", lambda: built.update(zip(("meso", "law", "info"),
+                                                     build_realization(size=D, seed=seed))))
+meso = built["meso"]
+dofs, velocity = loading(meso, 1.0)
+network = Network(meso, built["law"], dofs, velocity)
+phase("strain operator and pattern", lambda: (network.B, network.BT, network.pattern))
+implicit = Newmark(network, SolverOptions())
+state = network.initial_state()
+phase("first implicit step", lambda: implicit.step(state, 2e-6))
+n_lo, n_hi = len(meso.on_face["x1_min"]), len(meso.on_face["x1_max"])
+check = SeparationBound(network, dofs[n_lo:n_lo + n_hi], nominal_stress_weights(meso), 1.0,
+                        SolverOptions(), release_others=implicit.factor.release)
+x = meso.nuclei[:, 0][meso.facet_bodies]
+cut = (x.min(axis=1) < D / 2) & (x.max(axis=1) >= D / 2)
+phase("separation check", lambda: check.static_stiffness_bound(np.where(cut, 1.0, 0.0),
+                                                               check.pulled))
+phase("step after the check", lambda: implicit.step(state, 2e-6))
+print("RESULT " + json.dumps({"size_um": D * 1e6, "n_bodies": meso.n_bodies, "phases": rows}))
+"""
+
+
+def _child(code: str, *args: str) -> dict:
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("RESULT ")]
+    if done.returncode != 0 or not lines:
+        raise SystemExit(f"{' '.join(args)}: {done.stderr.strip()[-400:]}")
+    return json.loads(lines[0][len("RESULT "):])
+
+
+def phases(args) -> None:
+    cases = []
+    for size in args.sizes.split(","):
+        case = _child(PHASES, str(float(size) * 1e-6), str(args.seed))
+        cases.append(case)
+        for row in case["phases"]:
+            print(f"{size:>5} µm  {row['phase']:28}  {row['wall_s']:6.1f} s  "
+                  f"resident {row['rss_gb']:.2f} GB  peak {row['peak_rss_gb']:.2f} GB", flush=True)
+    print("results:", save("separation_check_phases", {"seed": args.seed, "cases": cases}))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="800,1600", help="D in µm, comma separated")
     ap.add_argument("--precisions", default="single,double")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--phases", action="store_true",
+                    help="follow one default run's memory through its phases instead")
     args = ap.parse_args()
+    if args.phases:
+        return phases(args)
     cases = []
     for size in args.sizes.split(","):
         for precision in args.precisions.split(","):
-            done = subprocess.run([sys.executable, "-c", CHILD, str(float(size) * 1e-6),
-                                   precision, str(args.repeat), str(args.seed)],
-                                  capture_output=True, text=True)
-            lines = [ln for ln in done.stdout.splitlines() if ln.startswith("RESULT ")]
-            if done.returncode != 0 or not lines:
-                raise SystemExit(f"{size} µm, {precision}: {done.stderr.strip()[-400:]}")
-            case = json.loads(lines[0][len("RESULT "):])
+            case = _child(CHILD, str(float(size) * 1e-6), precision, str(args.repeat),
+                          str(args.seed))
             cases.append(case)
             print(f"{size:>5} µm  {precision:6}  check {case['median_wall_s']:6.2f} s "
                   f"(factorisation {case['factor_s_per_check']:.2f} s, "

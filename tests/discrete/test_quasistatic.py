@@ -115,18 +115,26 @@ def test_auto_uses_the_static_path_only_below_its_rate(specimen):
     assert Schemes(network, base_time_step(100.0, options), options, 100.0).quasistatic is None
 
 
+#: Measured peaks of 1/s runs [GB] by body count (docs/solver.md, "Memory"): 200, 400, 800 µm
+#: and 1.6 mm.
+_MEASURED_PEAKS_GB = {2119: 0.33, 8235: 0.64, 32073: 1.98, 125057: 7.63}
+
+
 def test_memory_refusal_names_the_estimate(monkeypatch, capsys):
-    assert memory.estimate_gb(32073, True) == pytest.approx(3.38, rel=0.02)  # measured 800 µm
-    with pytest.raises(InputError, match=r"needs about 3\.4 GB"):
-        memory.check_fits(32073, True, available=2.0)
-    assert memory.check_fits(32073, True, available=16.0) == pytest.approx(3.38, rel=0.02)
+    # The estimate is an upper fit of the measured peaks, not far above them.
+    for bodies, peak in _MEASURED_PEAKS_GB.items():
+        assert peak <= memory.estimate_gb(bodies, True) <= 1.1 * peak, bodies
+    estimate = memory.estimate_gb(32073, True)
+    with pytest.raises(InputError, match=rf"needs about {estimate:.1f} GB"):
+        memory.check_fits(32073, True, available=estimate)  # 80 % of it is too little
+    assert memory.check_fits(32073, True, available=16.0) == estimate
     monkeypatch.setattr(memory, "available_gb", lambda: 1e-6)
     rc = main(["simulate", "--size", "30um", "--rate", "1"])
     assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "GB" in err[0]
     monkeypatch.setenv("RATESCALE_MEMORY_CHECK", "0")
-    assert memory.check_fits(32073, True, available=1e-6) > 3
+    assert memory.check_fits(32073, True, available=1e-6) == estimate
 
 
 @pytest.mark.parametrize("changes", [dict(quasistatic_rate_max=-1.0),

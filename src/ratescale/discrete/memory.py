@@ -2,20 +2,23 @@
 would not fit (``docs/solver.md``, "Memory").
 
 Peak resident memory of one ``simulate`` process, measured (``ru_maxrss``, one thread, PARDISO,
-seed 1, ``benchmarks/results/simulate.json``), grows slightly faster than the body count:
+seed 1; ``benchmarks/results/simulate_memory.json``, ``separation_check_phases.json`` and
+``simulate.json``), grows about as the body count:
 
 ===========  ========  ===============  ===============
 D            bodies    1/s (factors)    10⁴/s (explicit)
 ===========  ========  ===============  ===============
-200 µm        2 119     0.38 GB          0.21 GB
-400 µm        8 235     0.96 GB          0.31 GB
-800 µm       32 073     3.38 GB          0.47 GB
+200 µm        2 119     0.33 GB          0.21 GB
+400 µm        8 235     0.64 GB          0.31 GB
+800 µm       32 073     1.98 GB          0.47 GB
+1.6 mm      125 057     7.63 GB          —
 ===========  ========  ===============  ===============
 
-Above a 0.2 GB interpreter-and-libraries base, the factor path's memory is
-5.6·10⁻⁵ GB · n^1.055 (the fill of a nested-dissection factor of a thin slab, n log n; the
-exponent from 2 119 → 32 073 bodies), the explicit path's 1.3·10⁻⁵ GB · n. The estimate is an
-upper fit of these points, not a bound: it leaves a fifth of the available memory unclaimed.
+(at 1.6 mm the peak of the phases up to and past a separation check). Above a 0.22 GB
+interpreter-and-libraries base, the factor path's memory is at most 3.9·10⁻⁵ GB · n^1.04 (the
+upper fit of these points, 1–7 % above them; the factor of a thin slab fills as n log n), the
+explicit path's 1.3·10⁻⁵ GB · n. The estimate is a fit, not a bound: it leaves a fifth of the
+available memory unclaimed.
 """
 
 from __future__ import annotations
@@ -24,8 +27,8 @@ import os
 
 from ratescale.errors import InputError
 
-_BASE_GB = 0.2
-_FACTOR_GB, _FACTOR_EXPONENT = 5.6e-5, 1.055
+_BASE_GB = 0.22
+_FACTOR_GB, _FACTOR_EXPONENT = 3.9e-5, 1.04
 _EXPLICIT_GB = 1.3e-5
 #: The fraction of the available memory a run may claim.
 USABLE_FRACTION = 0.8
