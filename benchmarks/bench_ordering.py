@@ -101,7 +101,8 @@ def main() -> None:
         cases.append(case)
         print(f"{ordering:6} factor entries {case['factor_entries']:>11,}  analysis "
               f"{case['analysis_s']:.2f} s  factorisation {case['factorisation_s']:.2f} s  "
-              f"solve {1e3 * case['median_solve_s']:.0f} ms (fastest {1e3 * case['fastest_solve_s']:.0f})", flush=True)
+              f"solve {1e3 * case['median_solve_s']:.0f} ms "
+              f"(fastest {1e3 * case['fastest_solve_s']:.0f})", flush=True)
     print("results:", save("ordering", {"size_um": args.size, "seed": args.seed,
                                         "cases": cases}))
 

@@ -8,6 +8,7 @@ a run that breaks through early, with the same nominal strength as the spec's st
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ratescale.discrete import assemble
@@ -144,44 +145,122 @@ def _cut_states(meso):
             "cut": np.where(cut, 1.0, 0.0)}
 
 
+def _direct_static_response(network, w, shift, pulled):
+    """u with u = g on the prescribed DOFs (g: 1 on ``pulled``, 0 on the others) and
+    (K + s·M)u = 0 on the free ones, by SuperLU in double on the matrix scaled to unit diagonal
+    (translations and rotations differ by ~1e10 in it), and F = gᵀK u."""
+    A = network.matrix(w, shift).tocsc()
+    scale = sp.diags(1.0 / np.sqrt(A.diagonal()))
+    g = np.zeros(network.n_dof)
+    g[pulled] = 1.0
+
+    def stiffness(x):
+        return network.BT @ (w * (network.B @ x))
+
+    u = g.copy()
+    u[network.free] = scale @ spla.spsolve((scale @ A @ scale).tocsc(),
+                                           scale @ -stiffness(g)[network.free])
+    return u, float(np.sum(stiffness(u)[pulled]))
+
+
 def test_bound_is_the_direct_solution_in_every_precision(specimen, sparse_backend):
     """The static response is refined in double by preconditioned CG on the check's factor, so
     a single-precision factor (PARDISO) gives the bound of a double-precision direct solve of
-    the same matrix K(ω) + s·M (SuperLU here): the bound is the energy uᵀ(K + s·M)u, whose
-    error is quadratic in the solve's, eᵀAe = rᵀA⁻¹r ≈ (1e-10)²·κ ≤ 1e-12 at the refinement's
-    stopping residual (κ ~ 1e8 with the ground springs), plus rounding of the sum gᵀKg, which
-    exceeds the bound by up to ~1e5 once the cut carries only springs: 1e-16·1e5. Hence 1e-9.
-    A double factor takes two solves, a single one a few more."""
+    the same matrix A = K(ω) + s·M (SuperLU here), taken the same way. The bound is the energy
+    uᵀ(K + s·M)u, a sum of non-negative terms, which exceeds the exact F by eᵀAe = rᵀA⁻¹r ≥ 0
+    for a solve's error e and residual r: at the stopping residual 1e-10‖b‖ at most
+    κ·1e-20·bᵀA⁻¹b ≤ 1e8·1e-20·gᵀKg, and gᵀKg is up to ~1e5 F once the cut carries only
+    springs: 1e-7 F for either solve. (Measured: within 1e-14.) A double factor takes two
+    solves, a single one a few more."""
     from ratescale.discrete import bounds
 
     meso, law, static, dofs, pulled = specimen
     network = static.network
+    shift = bounds._STATIC_SHIFT / static._mass_over_k
     precisions = ("single", "double") if sparse_backend == "pardiso" else ("double",)
     for name, omega in _cut_states(meso).items():
         w = network.stiffness_weights(omega)
-        A = network.matrix(w, bounds._STATIC_SHIFT / static._mass_over_k).copy()
-        g = np.zeros(network.n_dof)
-        g[pulled] = 1.0
-        def stiffness(x):
-            return network.BT @ (w * (network.B @ x))
-
-        u = g.copy()
-        u[network.free] = spla.spsolve(A.tocsc(), -stiffness(g)[network.free])
-        direct = float(np.sum(stiffness(u)[pulled]))
+        u, _ = _direct_static_response(network, w, shift, pulled)
+        direct = bounds._grip_energy(network, w, shift, u)
         for precision in precisions:
             check = SeparationBound(network, pulled, static.w_sigma, 1.0,
                                     SolverOptions(factor_precision=precision))
             bound = check.static_stiffness_bound(omega, pulled)
-            assert bound == pytest.approx(direct, rel=1e-9), (name, precision)
+            assert bound == pytest.approx(direct, rel=1e-7), (name, precision)
             assert check.counts.factorizations == 1, (name, precision)
             assert check.counts.solves <= (3 if precision == "double" else 10), (name, precision)
 
 
+def test_grip_energy_is_least_at_the_static_response(specimen):
+    # The static bound is uᵀ(K + s·M_ff)u: F = gᵀKu at the static response, more for any other
+    # u with the grips' values, so an inexact solve can only raise it.
+    from ratescale.discrete import bounds
+
+    meso, law, static, dofs, pulled = specimen
+    network = static.network
+    shift = bounds._STATIC_SHIFT / static._mass_over_k
+    rng = np.random.default_rng(4)
+    for name, omega in _cut_states(meso).items():
+        w = network.stiffness_weights(omega)
+        u, force = _direct_static_response(network, w, shift, pulled)
+        least = bounds._grip_energy(network, w, shift, u)
+        # gᵀKu is first order in the direct solve's error and cancels gᵀKg, up to 1e5 F on the
+        # cut specimen, the energy second order: they differ by the solve's accuracy, κ·ε ≈ 1e-8
+        # at worst (measured: 5e-11).
+        assert least == pytest.approx(force, rel=1e-8), name
+        for scale in (1e-6, 1e-3):
+            other = u.copy()
+            other[network.free] += scale * rng.standard_normal(network.free.size) * np.abs(u).max()
+            assert bounds._grip_energy(network, w, shift, other) > least, (name, scale)
+
+
+def test_a_check_whose_solve_fails_falls_back_to_double_then_proves_nothing(specimen,
+                                                                           monkeypatch):
+    """A refinement that breaks down is redone on a double-precision factor; where that fails
+    too the check is inconclusive (infinite parts: no stop), never an error."""
+    from ratescale.discrete import bounds
+
+    meso, law, static, dofs, pulled = specimen
+    omega = _cut_states(meso)["random"]
+    real = bounds._refined_solve
+    precisions, failures = [], [1]
+
+    def failing_once(A, precondition, b):
+        if failures[0]:
+            failures[0] -= 1
+            return None, 1
+        return real(A, precondition, b)
+
+    recorded = bounds.counted_factorize
+
+    def recording(factor, assemble_matrix, backend, precision, counts):
+        made = recorded(factor, assemble_matrix, backend, precision, counts)
+        precisions.append(made.precision)
+        return made
+
+    monkeypatch.setattr(bounds, "counted_factorize", recording)
+    monkeypatch.setattr(bounds, "_refined_solve", failing_once)
+    check = SeparationBound(static.network, pulled, static.w_sigma, 1.0, SolverOptions())
+    expected = SeparationBound(static.network, pulled, static.w_sigma, 1.0,
+                               SolverOptions(factor_precision="double"))
+    bound = check.static_stiffness_bound(omega, pulled)
+    if precisions[0] == "single":  # PARDISO: the double factor after the failed single one
+        assert precisions == ["single", "double"]
+        failures[0] = 0
+        assert bound == pytest.approx(expected.static_stiffness_bound(omega, pulled), rel=1e-12)
+    else:  # already double: nothing proven
+        assert precisions == ["double"] and bound == np.inf
+    monkeypatch.setattr(bounds, "_refined_solve", lambda A, precondition, b: (None, 1))
+    state = static.network.initial_state()
+    assert check.stresses(state, 1e-4) == (np.inf, np.inf)
+
+
 def test_refined_solve_converges_to_the_solution_or_says_it_cannot():
     """The refinement against a dense solve: a float32 Cholesky factor of an SPD matrix with
-    condition 1e6 as preconditioner gives x to the stopping residual's accuracy times κ
-    (1e-10·1e6 = 1e-4 at worst; measured far below), and a preconditioner that is not positive
-    definite makes it return None instead of a wrong x."""
+    condition 1e6 as preconditioner gives x with the stopping residual 1e-10 of the updated
+    residual; the true one drifts from it by ~κ·ε_double = 1e-10 at most, and the error of x is
+    at most κ times the true relative residual (2e-4; measured far below). A preconditioner
+    that is not positive definite makes it return None instead of a wrong x."""
     from ratescale.discrete.bounds import _refined_solve
 
     rng = np.random.default_rng(3)
@@ -197,8 +276,8 @@ def test_refined_solve_converges_to_the_solution_or_says_it_cannot():
 
     x, solves = _refined_solve(A, single, b)
     assert x is not None and solves < 30
-    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b) * (1 + 1e-6)
-    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-4 * np.max(np.abs(exact)))
+    assert np.linalg.norm(A @ x - b) <= 2e-10 * np.linalg.norm(b)
+    np.testing.assert_allclose(x, exact, rtol=0, atol=2e-4 * np.max(np.abs(exact)))
     x, _ = _refined_solve(A, lambda r: -r, b)
     assert x is None
 
@@ -206,8 +285,8 @@ def test_refined_solve_converges_to_the_solution_or_says_it_cannot():
 def _assert_later_stress_within_the_stop_bound(short, full):
     """What the run that went on did after the separated stop: σ_a stayed within the bound the
     stop certified (static part + ringing part), and that bound is below σ_N, so σ_N cannot
-    change. The bound is exact arithmetic on the state at the stop (a static solve in double
-    precision and two energy sums), with the damage frozen there; later damage only lowers
+    change. The bound is exact arithmetic on the state at the stop (a static solve refined in
+    double precision and two energy sums), with the damage frozen there; later damage only lowers
     both parts. Rounding of those sums is ~1e-12 relative, far inside the inequalities."""
     s = short.summary()
     sigma_n = s["nominal_strength_pa"]

@@ -222,6 +222,8 @@ class EffectivePattern:
         from ratescale.discrete import kinematics
 
         n_dof = 6 * meso.n_bodies
+        if np.any(np.diff(free) <= 0):
+            raise ValueError("the free DOFs must be strictly increasing")
         position = np.full(n_dof, -1, dtype=np.int64)
         position[free] = np.arange(free.size)
         self.n = int(free.size)
@@ -243,7 +245,9 @@ class EffectivePattern:
         _fill_pattern(*graph, position, dofs, self.indices, self._slot, mass_slot)
         kept = mass_slot >= 0
         self._mass_data = np.zeros(self.nnz)
-        self._mass_data[mass_slot[kept]] = np.asarray(meso.mass, dtype=float).reshape(-1)[kept]
+        # (+ 0.0: a −0.0 mass entry is stored as +0.0, as a sum into zeros gives it.)
+        mass = np.asarray(meso.mass, dtype=float).reshape(-1)
+        self._mass_data[mass_slot[kept]] = mass[kept] + 0.0
         self._weights = None
         self._stiffness_data = None
         self._buffer = None

@@ -9,6 +9,7 @@ Loewner order.
 from __future__ import annotations
 
 import functools
+import math
 from typing import Callable
 
 import numpy as np
@@ -37,7 +38,9 @@ class SeparationBound:
     by conjugate gradients preconditioned with that factor (:func:`_refined_solve`): the ground
     springs are 1e-8 of the stiffness, below single precision's rounding, so the factor alone
     is not the solution; a refinement that does not converge is redone on a double-precision
-    factor. Its factorisations and solves are counted in ``counts``.
+    factor, and where that does not converge either the check is inconclusive (both parts
+    infinite: the run does not stop on it). Its factorisations and solves are counted in
+    ``counts``.
 
     Parameters
     ----------
@@ -91,6 +94,8 @@ class SeparationBound:
         omega = state.law_state.omega
         w = self.network.stiffness_weights(omega)  # once for both parts
         bound, unit_response = self.static_response(omega, self.pulled, w)
+        if unit_response is None:  # no converged static response: nothing is proven
+            return math.inf, math.inf
         delta_stop = self.options.stop_strain_factor * peak_strain * self._D
         static_stress = bound * delta_stop / self._area
         grip = float(np.mean(state.u[self.pulled]))
@@ -104,9 +109,10 @@ class SeparationBound:
         return self.static_response(omega, pulled)[0]
 
     def static_response(self, omega: np.ndarray, pulled: np.ndarray,
-                        weights: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+                        weights: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
         """Upper bound on the static stiffness F/δ [N/m] of the network, now and later, and
-        ĝ (6n,), the static response to a unit displacement of ``pulled``.
+        ĝ (6n,), the static response to a unit displacement of ``pulled`` (inf and None where
+        its solve did not converge even on a double-precision factor).
 
         F is the force on the prescribed DOFs ``pulled`` when they move by δ, every other
         prescribed DOF is held and the free DOFs are in static equilibrium: F/δ = gᵀ S g with
@@ -128,31 +134,25 @@ class SeparationBound:
         def stiffness(x):  # K(ω)·x
             return net.BT @ (w * (net.B @ x))
 
-        k_g = stiffness(g)
-        rhs = -k_g[net.free]
+        rhs = -stiffness(g)[net.free]
+        shift = _STATIC_SHIFT / self._mass_over_k
         # Assembled once, in the network's shared buffer: nothing reassembles before the return
         # (the implicit factor is rebuilt at the next step), and the refinement needs A itself.
-        matrix = net.matrix(w, _STATIC_SHIFT / self._mass_over_k)
-        u_free = None
-        for precision in dict.fromkeys((self.options.factor_precision, "double")):
+        matrix = net.matrix(w, shift)
+        u_free, precision = None, self.options.factor_precision
+        while u_free is None:
             factor = counted_factorize(None, lambda: matrix, self.options.backend, precision,
                                        self.counts)
             u_free, solves = _refined_solve(matrix, factor.solve, rhs)
             self.counts.solves += solves
+            tried_double = factor.precision == "double"  # also after a zero pivot in single
             del factor  # its memory goes at once: checks are rare, and it was built for this one
-            if u_free is not None:
-                break
-        if u_free is None:
-            raise np.linalg.LinAlgError("the static response of the separation check did not "
-                                        "converge on a double-precision factor")
+            if u_free is None and tried_double:
+                return math.inf, None
+            precision = "double"
         u = g.copy()
         u[net.free] = u_free
-        # The energy of u under the grips, uᵀ(K + s·M_ff)u: at the static response it is the
-        # force F on the pulled DOFs per unit displacement, and for any other u with the same
-        # grip displacement it is larger (the response minimises it), so the bound stays an
-        # upper bound whatever the solve's accuracy.
-        energy = float(u_free @ (matrix @ u_free) - 2.0 * (u_free @ rhs) + g @ k_g)
-        return energy, u
+        return _grip_energy(net, w, shift, u), u
 
     def ringing_stress(self, state: State, unit_response: np.ndarray, grip_displacement: float,
                        grip_velocity: float, omega: np.ndarray,
@@ -180,12 +180,28 @@ class SeparationBound:
         return float(np.sqrt(2.0 * max(energy, 0.0) * s_omega))
 
 
-#: Relative residual ‖b − A x‖/‖b‖ at which :func:`_refined_solve` stops; what a double-
-#: precision direct solve reaches on these matrices (scaled condition ~1e8 with the ground
-#: springs) is 1e-16·1e8 at worst, so the refinement stops where the energy stops falling.
+def _grip_energy(net: Network, weights: np.ndarray, shift: float, u: np.ndarray) -> float:
+    """uᵀ(K(ω) + s·M_ff)u for a displacement u (6n,) with the grips' values on the prescribed
+    DOFs: a sum of non-negative terms, Σ w e² over the facets and s·u_fᵀM_ff u_f over the free
+    DOFs. At the static response it is the force F on the pulled DOFs per unit displacement
+    (gᵀKu, since (K + s·M)u vanishes on the free DOFs), and for any other u with the same grip
+    values it is larger (the static response minimises it): the static bound stays an upper
+    bound whatever the accuracy of u (the ringing bound, which takes u as the static response,
+    needs it solved)."""
+    strain = net.B @ u
+    free_part = np.zeros_like(u)
+    free_part[net.free] = u[net.free]
+    # body_quadratic is ½vᵀMv, M block-diagonal by body: with v zero on the prescribed DOFs it
+    # is ½u_fᵀM_ff u_f.
+    mass_term = 2.0 * body_quadratic(net.mass_blocks, free_part)
+    return float(strain @ (weights * strain)) + shift * mass_term
+
+
+#: Relative residual ‖b − A x‖/‖b‖ (the recursively updated one) at which :func:`_refined_solve`
+#: stops. With the ground springs the scaled matrices have condition numbers up to ~1e8, so the
+#: true residual of the result sits within ~κ·ε_double ≈ 1e-8 of it, where the
+#: double-precision direct solve that the refinement replaces left its residual too.
 _REFINE_RTOL = 1e-10
-#: ... or once a step lowers the energy ½xᵀAx − bᵀx by less than this fraction of it.
-_REFINE_ENERGY_RTOL = 1e-14
 _REFINE_MAX_ITERATIONS = 200
 
 
@@ -194,7 +210,9 @@ def _refined_solve(A, precondition: Callable[[np.ndarray], np.ndarray],
     """A x = b in double precision by conjugate gradients preconditioned with ``precondition``
     (a factor of A, possibly in single precision); returns x and the number of
     preconditioner solves, or None for x where the iteration breaks down (a preconditioner
-    that is not positive definite in some direction) or does not converge."""
+    that is not positive definite in some direction) or does not converge. (The flexible β,
+    rᵀ(z − z_old)/r_oldᵀz_old, meant for preconditioners that are not fixed operators, stalls
+    at 1e-9 on a damaged 50 µm specimen where this one reaches 1e-10 in 6 solves.)"""
     x = precondition(b)
     r = b - A @ x
     z = precondition(r)
@@ -202,7 +220,6 @@ def _refined_solve(A, precondition: Callable[[np.ndarray], np.ndarray],
     p = z.copy()
     rz = float(r @ z)
     b_norm = float(np.linalg.norm(b))
-    energy = -0.5 * float(x @ (b + r))  # ½xᵀAx − bᵀx, with A x = b − r
     for _ in range(_REFINE_MAX_ITERATIONS):
         if float(np.linalg.norm(r)) <= _REFINE_RTOL * b_norm:
             return x, solves
@@ -213,10 +230,6 @@ def _refined_solve(A, precondition: Callable[[np.ndarray], np.ndarray],
         alpha = rz / curvature
         x += alpha * p
         r -= alpha * Ap
-        decrease = 0.5 * alpha * rz  # what this step lowers the energy by
-        energy -= decrease
-        if decrease <= _REFINE_ENERGY_RTOL * abs(energy):
-            return x, solves
         z = precondition(r)
         solves += 1
         rz_next = float(r @ z)

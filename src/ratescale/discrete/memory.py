@@ -18,7 +18,9 @@ D            bodies    1/s (factors)    10⁴/s (explicit)
 interpreter-and-libraries base, the factor path's memory is at most 3.9·10⁻⁵ GB · n^1.04 (the
 upper fit of these points, 1–7 % above them; the factor of a thin slab fills as n log n), the
 explicit path's 1.3·10⁻⁵ GB · n. The estimate is a fit, not a bound: it leaves a fifth of the
-available memory unclaimed.
+available memory unclaimed. Runs with ``factor_precision="double"`` hold twice the factor: at
+1.6 mm a double-precision separation check alone peaks at 9.0 GB
+(``benchmarks/results/separation_check.json``), inside that fifth.
 """
 
 from __future__ import annotations

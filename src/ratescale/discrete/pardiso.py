@@ -81,6 +81,8 @@ class SymmetricFactor:
             raise PardisoError("MKL PARDISO (libmkl_rt) is not available; pip install mkl")
         self._lib = lib
         self.n = int(indptr.size - 1)
+        if indices.size >= 2**31:  # this interface passes 32-bit indices (pardiso, not pardiso_64)
+            raise PardisoError(f"{indices.size} stored entries: more than 32-bit PARDISO takes")
         self.dtype = np.float32 if single else np.float64
         self._indptr = np.ascontiguousarray(indptr, dtype=np.int32)
         self._indices = np.ascontiguousarray(indices, dtype=np.int32)
