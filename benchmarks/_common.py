@@ -71,6 +71,18 @@ def save(name: str, payload: dict) -> pathlib.Path:
     return path
 
 
+def child_result(code: str, *args: str) -> dict:
+    """Run ``python -c code args…`` in a fresh process and return the JSON of its ``RESULT ``
+    line; exits with the child's error where it fails or prints none."""
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("RESULT ")]
+    if done.returncode != 0 or not lines:
+        raise SystemExit(f"{' '.join(args)}: {done.stderr.strip()[-400:]}")
+    return json.loads(lines[0][len("RESULT "):])
+
+
 def parse_option(text: str) -> tuple[str, object]:
     """``--option KEY=VALUE`` of a benchmark: VALUE as JSON (numbers, true/false), else a string."""
     key, sep, value = text.partition("=")

@@ -15,11 +15,8 @@ machine the fastest is the least disturbed).
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 
-from _common import save
+from _common import child_result, save
 
 CHILD = r"""
 import json, statistics, sys, time
@@ -92,12 +89,7 @@ def main() -> None:
     args = ap.parse_args()
     cases = []
     for ordering in args.orderings.split(","):
-        done = subprocess.run([sys.executable, "-c", CHILD, str(args.size * 1e-6),
-                               str(args.seed), ordering], capture_output=True, text=True)
-        lines = [ln for ln in done.stdout.splitlines() if ln.startswith("RESULT ")]
-        if done.returncode != 0 or not lines:
-            raise SystemExit(f"{ordering}: {done.stderr.strip()[-400:]}")
-        case = json.loads(lines[0][len("RESULT "):])
+        case = child_result(CHILD, str(args.size * 1e-6), str(args.seed), ordering)
         cases.append(case)
         print(f"{ordering:6} factor entries {case['factor_entries']:>11,}  analysis "
               f"{case['analysis_s']:.2f} s  factorisation {case['factorisation_s']:.2f} s  "

@@ -21,11 +21,8 @@ it (which rebuilds it), printing the resident memory after each and the peak so 
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 
-from _common import save
+from _common import child_result, save
 
 CHILD = r"""
 import json, resource, statistics, sys, time
@@ -112,18 +109,10 @@ print("RESULT " + json.dumps({"size_um": D * 1e6, "n_bodies": meso.n_bodies, "ph
 """
 
 
-def _child(code: str, *args: str) -> dict:
-    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
-    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("RESULT ")]
-    if done.returncode != 0 or not lines:
-        raise SystemExit(f"{' '.join(args)}: {done.stderr.strip()[-400:]}")
-    return json.loads(lines[0][len("RESULT "):])
-
-
 def phases(args) -> None:
     cases = []
     for size in args.sizes.split(","):
-        case = _child(PHASES, str(float(size) * 1e-6), str(args.seed))
+        case = child_result(PHASES, str(float(size) * 1e-6), str(args.seed))
         cases.append(case)
         for row in case["phases"]:
             print(f"{size:>5} µm  {row['phase']:28}  {row['wall_s']:6.1f} s  "
@@ -145,7 +134,7 @@ def main() -> None:
     cases = []
     for size in args.sizes.split(","):
         for precision in args.precisions.split(","):
-            case = _child(CHILD, str(float(size) * 1e-6), precision, str(args.repeat),
+            case = child_result(CHILD, str(float(size) * 1e-6), precision, str(args.repeat),
                           str(args.seed))
             cases.append(case)
             print(f"{size:>5} µm  {precision:6}  check {case['median_wall_s']:6.2f} s "
