@@ -49,7 +49,7 @@ def test_the_beyond_sizes_lie_above_the_paper_grid(store):
 def test_the_grid_calibration_predicts_the_blind_cells_within_its_intervals(tmp_path):
     """The blind check (docs/decisions/calibration.md): the default calibration fitted on the
     whole paper grid, written as a model file and read back, against the 1.6 mm cells that
-    no choice of the model saw. Measured (crack-band field, the default since 2026-12-24):
+    no choice of the model saw. Measured (crack-band field, the default):
     mean errors +0.09 % (10^4/s) and +0.41 % (10^5/s), std ratios 1.00 and 0.91 (with the
     whole-specimen field: -0.00 %, +0.41 %, 0.95, 0.97), and the file's 95 % intervals with
     each cell's sampling error

@@ -492,3 +492,45 @@ def held_out(series: dict, path, title: str, mean_band: float = 0.015,
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def predicted_distributions(panels: list, path, title: str) -> pathlib.Path:
+    """Simulated strengths against the predicted distribution, one panel per rate: the
+    specimens of the predicted cell as points at the plotting positions (i − ½)/n, the
+    predicted P_f(σ) as a line with its 95 % band (the intervals of its quantiles, one per
+    P_f of ``band_pf``), and grey the specimens of a reference cell (e.g. the largest
+    calibrated size), which shows how far the prediction carried the distribution.
+
+    ``panels``: [{"title", "label", "strength" (Pa), "simulated_label",
+    "model_strength" (Pa, increasing),
+    "model_pf", "band_pf", "band_low", "band_high" (Pa; may be empty), "reference" (Pa, may
+    be empty), "reference_label"}].
+    """
+    plt = _plt()
+    k = max(len(panels), 1)
+    fig, axes = plt.subplots(1, k, figsize=(4.0 * k, 3.8), constrained_layout=True,
+                             squeeze=False)
+    blue, green = _colors(3)[:2]
+    for ax, p in zip(axes[0], panels):
+        reference = np.sort(np.asarray(p.get("reference", ()), float)) / 1e6
+        if reference.size:
+            ax.plot(reference, (np.arange(reference.size) + 0.5) / reference.size, "s",
+                    ms=3, color="0.7", label=p.get("reference_label", "reference"))
+        band_low = np.asarray(p.get("band_low", ()), float) / 1e6
+        if band_low.size:
+            ax.fill_betweenx(np.asarray(p["band_pf"], float), band_low,
+                             np.asarray(p["band_high"], float) / 1e6, color=green, alpha=0.25,
+                             lw=0, label="95 % band of the prediction")
+        ax.plot(np.asarray(p["model_strength"], float) / 1e6, p["model_pf"], "-", color=green,
+                label=p["label"])
+        simulated = np.sort(np.asarray(p["strength"], float)) / 1e6
+        ax.plot(simulated, (np.arange(simulated.size) + 0.5) / max(simulated.size, 1), "o",
+                ms=4, color=blue, label=p.get("simulated_label", "simulated"))
+        ax.set_ylim(0.0, 1.0)
+        ax.set_xlabel("nominal strength σ_N (MPa)")
+        ax.set_title(p["title"], fontsize=10)
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("failure probability P_f")
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(title)
+    return _save(fig, path)

@@ -136,6 +136,10 @@ class HeldOutCheck:
     test_sizes_m: tuple
     parameters: str
     cells: tuple  # of HeldOutCell
+    #: The model file (its JSON document) the predictions came from, where the calibration
+    #: writes one of its own (the joint calibrations); None for the paper's fit, judged
+    #: through its parameter sets. Left out of ``to_dict``: the cells are the comparison.
+    model: dict | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def summary(self) -> dict:
         """Worst |mean error|, the std ratio's range, the intervals' coverage and half-width."""

@@ -738,7 +738,7 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
         raise InputError("no test cell has two broken specimens to compare with")
     label = label or f"joint-{opts.structure.variant}-{opts.objective}"
     check = HeldOutCheck(train_sizes_m=train_sizes, test_sizes_m=test_sizes, parameters=label,
-                         cells=tuple(cells))
+                         cells=tuple(cells), model=doc)
     mfe = result.model_form
     extras = {"fit": result.fit, "model_form": mfe, "budgets": budgets, "document": doc,
               "fit_seconds": result.fit.seconds,

@@ -24,7 +24,7 @@ ML_STD_FIGURE = "fig10_std_ml_fit.png"
 #: Every file name the study may draw: an earlier run's copy is removed before a new run,
 #: which may not draw it again (no fit, no fields yet).
 STUDY_FIGURES = REPORT_FIGURES + ("size_exponents.png", "crack_positions.png", ML_STD_FIGURE,
-                                   "held_out.png")
+                                   "held_out.png", "beyond_grid.png")
 
 
 def _any_finite(values) -> bool:

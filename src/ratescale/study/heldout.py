@@ -11,8 +11,10 @@ Each with the default calibration (the joint "chains" calibration of
 :func:`ratescale.stats.joint_fit.calibrate_joint`, judged through its model file's intervals)
 and the paper's model with the mean-curve fit and the maximum-likelihood parameters, side by
 side; the document section and the numbers for ``claims.json``-like data come from
-:func:`heldout_study`. The chains structure was chosen while looking at the 800 µm results of
-the first two cases, so only the 1.6 mm comparison is blind.
+:func:`heldout_study`, its figures from :func:`figure` (errors and std ratios against rate)
+and :func:`beyond_figure` (the simulated distributions beyond the grid against the predicted
+ones). The chains structure was chosen while looking at the 800 µm results of the first two
+cases, so only the 1.6 mm comparison is blind.
 """
 
 from __future__ import annotations
@@ -144,6 +146,77 @@ def figure(study: dict, path) -> bool:
     return True
 
 
+BEYOND_FIGURE = "beyond_grid.png"
+#: Failure probabilities at which the figure beyond the grid draws the band of the predicted
+#: distribution (the 95 % intervals of its quantiles).
+BAND_PF = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
+
+
+def _broken_at(table, rate: float, size: float) -> np.ndarray:
+    """The strengths [Pa] of the broken specimens of one (rate, size) cell of a table."""
+    rates, sizes = np.asarray(table.rate_per_s, float), np.asarray(table.size_m, float)
+    at = (np.isclose(rates, rate, rtol=1e-9, atol=0.0)
+          & np.isclose(sizes, size, rtol=1e-9, atol=0.0) & ~np.asarray(table.censored, bool))
+    return np.asarray(table.strength_pa, float)[at]
+
+
+def beyond_panels(study: dict, grid, beyond) -> list[dict]:
+    """The data of :func:`beyond_figure`, one panel per cell beyond the grid (the panels of
+    :func:`ratescale.report.figures.predicted_distributions`): the cell's broken specimens,
+    the distribution the default calibration of the whole grid predicts there (its P_f on a
+    strength grid from its 0.1 % to its 99.9 % quantile, widened to every specimen shown),
+    the 95 % intervals of its quantiles at :data:`BAND_PF` (none outside the calibrated
+    rates) and, for reference, the specimens of the largest grid size at that rate. Empty
+    where the study has no blind check of a model file."""
+    from ratescale.stats.model_file import model_from_dict
+    from ratescale.stats.uncertainty import draws_of
+
+    check = study.get("beyond", {}).get("chains")
+    if check is None or check.model is None:
+        return []
+    model = model_from_dict(check.model, source="the grid's calibration")
+    draws = draws_of(check.model, "the grid's calibration")
+    largest = float(np.max(grid.size_m))
+    panels = []
+    for cell in check.cells:
+        simulated = _broken_at(beyond, cell.rate_per_s, cell.size_m)
+        reference = _broken_at(grid, cell.rate_per_s, largest)
+        strength = model.strength(cell.size_m, cell.rate_per_s)
+        shown = np.concatenate([simulated, reference])
+        s = np.linspace(min(strength.ppf(1e-3), shown.min()),
+                        max(strength.ppf(1 - 1e-3), shown.max()), 300)
+        panel = {"title": f"{format_size(cell.size_m)}, {format_rate(cell.rate_per_s)}: "
+                          f"{simulated.size} simulated",
+                 "label": f"predicted (grid ≤ {format_size(largest)})",
+                 "strength": simulated,
+                 "simulated_label": f"simulated, {format_size(cell.size_m)}",
+                 "model_strength": s, "model_pf": strength.cdf(s),
+                 "reference": reference, "reference_label": f"simulated, {format_size(largest)}",
+                 "rate_per_s": cell.rate_per_s, "size_m": cell.size_m}
+        if draws is not None and cell.mean_interval_pa is not None:
+            with np.errstate(all="ignore"):
+                band = draws.cells(model.joint, [cell.size_m], cell.rate_per_s, BAND_PF)
+            panel.update(band_pf=BAND_PF,
+                         band_low=[float(band.quantile_intervals[p][0, 0]) for p in BAND_PF],
+                         band_high=[float(band.quantile_intervals[p][0, 1]) for p in BAND_PF])
+        panels.append(panel)
+    return panels
+
+
+def beyond_figure(study: dict, grid, beyond, path) -> bool:
+    """Draw :func:`beyond_panels` (the simulated strengths beyond the grid against the
+    distribution the grid's calibration predicts there) to ``path``; False where there is
+    nothing to draw."""
+    from ratescale.report import figures
+
+    panels = beyond_panels(study, grid, beyond)
+    if not panels:
+        return False
+    figures.predicted_distributions(panels, path, "Blind: the grid's calibration (chains) "
+                                    "against the specimens beyond it")
+    return True
+
+
 def beyond_lines(study: dict) -> list[str]:
     """The blind comparison per rate, every calibration side by side: mean error (% and SE),
     std ratio, whether the 95 % intervals contain the simulated mean and std."""
@@ -166,9 +239,11 @@ def beyond_lines(study: dict) -> list[str]:
                               "half-width of the mean's interval"], rows))
 
 
-def section(study: dict, beyond_stores=(), figure_link: str | None = None) -> list[str]:
+def section(study: dict, beyond_stores=(), figure_link: str | None = None,
+            beyond_link: str | None = None) -> list[str]:
     """The document's section: a summary table of every case and source, then the cells;
-    ``beyond_stores``: (path, specimens) of the stores beyond the grid."""
+    ``beyond_stores``: (path, specimens) of the stores beyond the grid; ``figure_link`` and
+    ``beyond_link``: Markdown images of :func:`figure` and :func:`beyond_figure`."""
     if not study:
         return []
     L = ["", "## Out of sample: held-out sizes and beyond the grid", "",
@@ -215,6 +290,13 @@ def section(study: dict, beyond_stores=(), figure_link: str | None = None) -> li
                 continue
             L += ["", f"### {names.get(case, case)}, {label}", ""] + _table(checks[source])
     L += beyond_lines(study)
+    if beyond_link and "beyond" in study:
+        L += ["", "The distributions behind that table: each simulated specimen beyond the grid "
+              "(dots) against the distribution the default calibration of the whole grid "
+              "predicts there (line; shaded, the 95 % intervals of its quantiles), with the "
+              "largest grid size's specimens (grey squares) for how far the prediction "
+              "carries it.",
+              "", beyond_link]
     if "beyond" in study and beyond_stores:
         listed = "; ".join(f"`{path}` ({count} specimen{'s' if count != 1 else ''})"
                            for path, count in beyond_stores)

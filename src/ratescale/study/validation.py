@@ -199,9 +199,10 @@ def _report_figures(store, mean_fit, n_done: int, figures_dir: pathlib.Path,
     return drawn, problem
 
 
-def _out_of_sample(strengths, state, beyond, say, figures_dir, document) -> list[str]:
-    """The document's held-out section (empty for a grid with thin cells: with fewer than
-    THIN realizations a cell's std is too uncertain to judge a prediction by)."""
+def _out_of_sample(strengths, state, beyond, say, figures_dir, document):
+    """The document's held-out section and the figures it drew (both empty for a grid with
+    thin cells: with fewer than THIN realizations a cell's std is too uncertain to judge a
+    prediction by)."""
     import os
 
     from ratescale.campaign.store import open_store
@@ -210,7 +211,7 @@ def _out_of_sample(strengths, state, beyond, say, figures_dir, document) -> list
 
     if (strengths is None or state["missing"] or state["thin"]
             or int(np.min(state["count"])) < THIN):
-        return []
+        return [], []
     stores = [beyond] if isinstance(beyond, (str, os.PathLike)) else list(beyond or [])
     beyond_table, shown = None, []
     for path in stores:
@@ -222,11 +223,18 @@ def _out_of_sample(strengths, state, beyond, say, figures_dir, document) -> list
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         study = heldout.heldout_study(strengths, beyond_table, say)
-    link = None
-    if heldout.figure(study, figures_dir / heldout.FIGURE):
-        rel = os.path.relpath(figures_dir / heldout.FIGURE, document.parent)
-        link = f"![{heldout.FIGURE}]({rel})"
-    return heldout.section(study, shown, link)
+    def link(name):
+        return f"![{name}]({os.path.relpath(figures_dir / name, document.parent)})"
+
+    held_out = heldout.figure(study, figures_dir / heldout.FIGURE)
+    say("figure beyond the grid")
+    beyond_drawn = heldout.beyond_figure(study, strengths, beyond_table,
+                                         figures_dir / heldout.BEYOND_FIGURE)
+    lines = heldout.section(study, shown, link(heldout.FIGURE) if held_out else None,
+                            link(heldout.BEYOND_FIGURE) if beyond_drawn else None)
+    drawn = [name for name, ok in ((heldout.FIGURE, held_out),
+                                   (heldout.BEYOND_FIGURE, beyond_drawn)) if ok]
+    return lines, drawn
 
 
 def _refresh_tables(store) -> None:
@@ -321,9 +329,9 @@ def write_validation(store_path, document="docs/validation.md", figures_dir="doc
     if figures.crack_positions_figure(cracks, figures_dir / "crack_positions.png"):
         drawn.append("crack_positions.png")
 
-    heldout_lines = _out_of_sample(strengths, state, beyond, say, figures_dir, document)
-    if heldout_lines:
-        drawn.append(heldout.FIGURE)
+    heldout_lines, heldout_drawn = _out_of_sample(strengths, state, beyond, say, figures_dir,
+                                                  document)
+    drawn += heldout_drawn
 
     say("reference data")
     rows = cell_rows(table, grid, softening)
