@@ -198,3 +198,21 @@ def test_an_unstable_explicit_task_is_recorded_as_that_tasks_failure(tmp_path):
     assert list(table["status"]) == ["failed", "failed"]
     errors = [f.read_text() for f in (pathlib.Path(spec.store) / "failures").glob("*.json")]
     assert len(errors) == 2 and all("exceeds the explicit stability limit" in e for e in errors)
+
+
+def test_progress_into_a_log_is_one_line_at_the_start_and_one_per_task(spec_factory, capsys):
+    """Under pytest stdout is not a terminal, as under nohup or in a batch job: no bar, but
+    plain lines on stderr with the counts, the last without an ETA; stdout stays empty."""
+    spec = spec_factory(name="log")
+    report = run_campaign(spec, workers=0, task_fn=fake_task, progress=True)
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and report.ran == 12
+    assert lines[0] == f"{spec.name} (inline): 12 tasks to run"
+    assert len(lines) == 1 + 12
+    for k, line in enumerate(lines[1:], 1):
+        assert line.startswith(f"{spec.name} (inline): {k} of 12 done, 0 failed; elapsed ")
+        assert ("left" in line) == (k < 12)
+    # A resumed run has nothing to do: no lines at all.
+    run_campaign(spec, workers=0, task_fn=fake_task, progress=True)
+    assert capsys.readouterr() == ("", "")

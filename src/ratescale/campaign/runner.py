@@ -343,29 +343,60 @@ def _cluster(spec: CampaignSpec, scheduler: Any, slurm: bool, connect_timeout_s:
         yield name, stack.enter_context(_dask_client(scheduler, connect_timeout_s))
 
 
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
 class _Progress:
-    """Rich progress bar with done/failed counts and an ETA (or nothing when disabled)."""
+    """Progress of a run: on a terminal a rich bar with done/failed counts and an ETA; into a
+    log (stdout not a terminal: nohup, a batch job) one plain line on stderr when the run
+    starts and one per finished task, with the same counts and an ETA from the mean task
+    time so far; nothing when disabled."""
 
-    def __init__(self, total: int, enabled: bool, description: str) -> None:
-        self.failed = 0
-        self._bar = None
-        if enabled and total:
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                       TimeElapsedColumn, TimeRemainingColumn)
+    def __init__(self, total: int, enabled: bool, description: str, stream=None) -> None:
+        self.failed = self.done = 0
+        self.total, self.description = total, description
+        self._bar = self._stream = None
+        self._start = time.perf_counter()
+        if not (enabled and total):
+            return
+        from rich.console import Console
 
-            self._bar = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("failed {task.fields[failed]}"), TextColumn("elapsed"),
-                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                transient=False,
-            )
-            self._bar.start()
-            self._id = self._bar.add_task(description, total=total, failed=0)
+        if stream is None and not Console().is_terminal:
+            import sys
+
+            stream = sys.stderr
+        if stream is not None:
+            self._stream = stream
+            self._say(f"{total} task{'s' if total != 1 else ''} to run")
+            return
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                   TimeElapsedColumn, TimeRemainingColumn)
+
+        self._bar = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("failed {task.fields[failed]}"), TextColumn("elapsed"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+            transient=False,
+        )
+        self._bar.start()
+        self._id = self._bar.add_task(description, total=total, failed=0)
+
+    def _say(self, text: str) -> None:
+        print(f"{self.description}: {text}", file=self._stream, flush=True)
 
     def advance(self, ok: bool) -> None:
+        self.done += 1
         self.failed += not ok
         if self._bar is not None:
             self._bar.update(self._id, advance=1, failed=self.failed)
+        elif self._stream is not None:
+            elapsed = time.perf_counter() - self._start
+            left = elapsed / self.done * (self.total - self.done)
+            self._say(f"{self.done} of {self.total} done, {self.failed} failed; elapsed "
+                      f"{_clock(elapsed)}" + (f", about {_clock(left)} left"
+                                              if self.done < self.total else ""))
 
     def close(self) -> None:
         if self._bar is not None:

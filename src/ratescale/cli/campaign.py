@@ -74,7 +74,10 @@ def run(
                                    "(STORE.superseded-TIME) and start a new one."),
     store: Optional[pathlib.Path] = typer.Option(
         None, "--store", help="Store directory (default: the file's `store`, else FILE.store)."),
-    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    progress: bool = typer.Option(
+        True, "--progress/--no-progress",
+        help="Show progress: a bar on a terminal; into a log, one line on stderr per finished "
+             "task (done, failed, elapsed, ETA)."),
     task_fn: Optional[str] = typer.Option(
         None, "--task-fn", help="Advanced: MODULE:NAME of another task function "
                                 "(default: the discrete simulation)."),
