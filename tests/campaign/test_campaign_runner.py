@@ -200,9 +200,12 @@ def test_an_unstable_explicit_task_is_recorded_as_that_tasks_failure(tmp_path):
     assert len(errors) == 2 and all("exceeds the explicit stability limit" in e for e in errors)
 
 
-def test_progress_into_a_log_is_one_line_at_the_start_and_one_per_task(spec_factory, capsys):
+def test_progress_into_a_log_is_one_line_at_the_start_and_one_per_task(spec_factory, capsys,
+                                                                        monkeypatch):
     """Under pytest stdout is not a terminal, as under nohup or in a batch job: no bar, but
-    plain lines on stderr with the counts, the last without an ETA; stdout stays empty."""
+    plain lines on stderr with the counts, the last without an ETA; stdout stays empty. A
+    FORCE_COLOR in the environment (rich then takes a pipe for a terminal) changes nothing."""
+    monkeypatch.setenv("FORCE_COLOR", "1")
     spec = spec_factory(name="log")
     report = run_campaign(spec, workers=0, task_fn=fake_task, progress=True)
     out, err = capsys.readouterr()

@@ -138,46 +138,63 @@ def test_bad_chains_requests_are_one_line(table_csv, args, expected, capsys):
 def test_the_figure_beyond_the_grid_holds_the_cells_specimens_and_the_models_distribution(
         tmp_path):
     """``heldout.beyond_panels`` (the report's figure beyond the grid) on strengths drawn from
-    the bundled model: the joint calibration of 50-200 um against 400 um. Each panel holds
-    exactly the broken specimens of its cell and of the largest training size at its rate;
-    its curve is the model file's P_f (the value at the model's median is 1/2, to the
-    quantile's bisection tolerance); its band contains the predicted quantile at every P_f."""
+    the bundled model: the joint calibration of 50-200 um against 400 um, one censored
+    specimen added on each side. Each panel holds exactly the broken specimens of its cell
+    and of the largest training size at its rate (the censored ones counted in the title);
+    its curve is the model file's P_f; its band is the distribution's quantile interval,
+    which lies inside the held-out cell's (the same centre, without the cell's sampling
+    scatter)."""
     import warnings
 
     from ratescale.stats.joint_fit import held_out_joint
     from ratescale.stats.model_file import model_from_dict
     from ratescale.stats.strength_csv import read_strength_csv
+    from ratescale.stats.strength_table import StrengthTable
     from ratescale.study import heldout
 
     table = read_strength_csv(write_model_table(tmp_path / "t.csv", 12, seed=5))
-    sizes = np.asarray(table.size_m, float)
-    grid, beyond = table.subset(sizes < 300e-6), table.subset(sizes > 300e-6)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         check, _ = held_out_joint(table, [50e-6, 100e-6, 200e-6], [400e-6])
     assert check.model is not None
+
+    def side(keep, size):      # the rows of one side plus a censored specimen at 1/s
+        part = table.subset(keep)
+        return StrengthTable.from_arrays(np.append(part.size_m, size),
+                                         np.append(part.rate_per_s, 1.0),
+                                         np.append(part.strength_pa, 1e6),
+                                         np.append(np.zeros(len(part), bool), True))
+
+    sizes = np.asarray(table.size_m, float)
+    grid, beyond = side(sizes < 300e-6, 200e-6), side(sizes > 300e-6, 400e-6)
     study = {"beyond": {"chains": check}}
     panels = heldout.beyond_panels(study, grid, beyond)
     model = model_from_dict(check.model)
+    cells = {c.rate_per_s: c for c in check.cells}
     assert sorted(p["rate_per_s"] for p in panels) == list(RATES)
     for p in panels:
         rate = p["rate_per_s"]
-        at = np.isclose(beyond.rate_per_s, rate)
-        assert sorted(p["strength"]) == sorted(beyond.strength_pa[at])
-        at = np.isclose(grid.rate_per_s, rate) & np.isclose(grid.size_m, 200e-6)
-        assert sorted(p["reference"]) == sorted(grid.strength_pa[at])
+        broken = np.isclose(beyond.rate_per_s, rate) & ~beyond.censored
+        assert sorted(p["strength"]) == sorted(beyond.strength_pa[broken])
+        assert ("1 censored left out" in p["title"]) == (rate == 1.0)
+        broken = (np.isclose(grid.rate_per_s, rate) & np.isclose(grid.size_m, 200e-6)
+                  & ~grid.censored)
+        assert sorted(p["reference"]) == sorted(grid.strength_pa[broken])
         strength = model.strength(400e-6, rate)
         s, pf = np.asarray(p["model_strength"]), np.asarray(p["model_pf"])
+        np.testing.assert_array_equal(pf, strength.cdf(s))
         assert np.all(np.diff(s) > 0) and np.all(np.diff(pf) >= 0)
         # The ends are the 0.1 % and 99.9 % quantiles or beyond: ppf is a bisection to 1e-10
         # relative in strength, which moves P_f by pdf * sigma * 1e-10, about
         # (mean / std) * 1e-10 < 1e-8 here.
         assert pf[0] <= 1e-3 + 1e-8 and pf[-1] >= 1 - 1e-3 - 1e-8
-        # Linear interpolation on the 300-point strength grid: its error is of order the
-        # grid step squared times the density's slope, well below 0.01 in P_f.
-        assert np.interp(strength.ppf(0.5), s, pf) == pytest.approx(0.5, abs=0.01)
-        for q, lo, hi in zip(p["band_pf"], p["band_low"], p["band_high"]):
-            assert lo <= strength.ppf(q) <= hi
+        # Linear interpolation on the 300-point grid at the median: an error of about
+        # h^2/8 |f'|, below 1e-4 in P_f for these near-Gaussian distributions.
+        assert np.interp(strength.ppf(0.5), s, pf) == pytest.approx(0.5, abs=1e-3)
+        band = dict(zip(p["band_pf"], zip(p["band_low"], p["band_high"])))
+        assert all(hi > lo for lo, hi in band.values())
+        for q, (lo, hi) in cells[rate].quantile_intervals_pa.items():
+            assert lo < band[q][0] < band[q][1] < hi
     assert heldout.beyond_figure(study, grid, beyond, tmp_path / "beyond.png")
     assert (tmp_path / "beyond.png").stat().st_size > 0
     assert heldout.beyond_panels({}, grid, beyond) == []

@@ -16,10 +16,11 @@ import contextlib
 import multiprocessing
 import os
 import pathlib
+import sys
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, TextIO
 
 from ratescale.campaign.environment import WORKER_ENV
 from ratescale.campaign.spec import CampaignSpec
@@ -143,7 +144,6 @@ def _worker_init(driver_pid: int) -> None:
 
 
 def _die_with_parent(driver_pid: int) -> None:
-    import sys
     import threading
 
     if sys.platform.startswith("linux"):
@@ -343,18 +343,29 @@ def _cluster(spec: CampaignSpec, scheduler: Any, slurm: bool, connect_timeout_s:
         yield name, stack.enter_context(_dask_client(scheduler, connect_timeout_s))
 
 
+def _stdout_is_tty() -> bool:
+    try:
+        return sys.stdout.isatty()
+    except (AttributeError, ValueError):   # replaced by an object without it, or closed
+        return False
+
+
 def _clock(seconds: float) -> str:
     seconds = int(round(seconds))
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
 class _Progress:
-    """Progress of a run: on a terminal a rich bar with done/failed counts and an ETA; into a
-    log (stdout not a terminal: nohup, a batch job) one plain line on stderr when the run
-    starts and one per finished task, with the same counts and an ETA from the mean task
-    time so far; nothing when disabled."""
+    """Progress of a run: on a terminal (stdout a tty, or Jupyter) a rich bar with done/failed
+    counts and an ETA; into a log (nohup, a batch job) one plain line on ``stream`` (stderr)
+    when the run starts and one per finished task, with the same counts and an ETA from the
+    throughput so far (elapsed time per finished task: with several workers it runs high
+    until the first tasks of every worker have finished); nothing when disabled. Whether
+    stdout is a tty decides, not rich's own terminal guess, which ``FORCE_COLOR`` turns on
+    for a pipe."""
 
-    def __init__(self, total: int, enabled: bool, description: str, stream=None) -> None:
+    def __init__(self, total: int, enabled: bool, description: str,
+                 stream: TextIO | None = None) -> None:
         self.failed = self.done = 0
         self.total, self.description = total, description
         self._bar = self._stream = None
@@ -363,9 +374,7 @@ class _Progress:
             return
         from rich.console import Console
 
-        if stream is None and not Console().is_terminal:
-            import sys
-
+        if stream is None and not (_stdout_is_tty() or Console().is_jupyter):
             stream = sys.stderr
         if stream is not None:
             self._stream = stream
@@ -441,7 +450,8 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
         ``task_fn(task, params)`` → object with ``summary()``, ``curves()``, ``fields()``;
         default the discrete simulation. Must be picklable for worker processes.
     progress : bool
-        Show a progress bar.
+        Show progress: a bar on a terminal (or in Jupyter); otherwise (stdout a log) one line
+        on stderr at the start and one per finished task.
     on_outcome : callable, optional
         Called in the driver after each outcome has been written.
     connect_timeout_s : float

@@ -152,11 +152,13 @@ BEYOND_FIGURE = "beyond_grid.png"
 BAND_PF = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
 
 
-def _broken_at(table, rate: float, size: float) -> np.ndarray:
-    """The strengths [Pa] of the broken specimens of one (rate, size) cell of a table."""
+def _broken_at(table, rate: float, size: float, censored: bool = False) -> np.ndarray:
+    """The strengths [Pa] of the broken specimens (``censored``: of the censored ones) of one
+    (rate, size) cell of a table."""
     rates, sizes = np.asarray(table.rate_per_s, float), np.asarray(table.size_m, float)
     at = (np.isclose(rates, rate, rtol=1e-9, atol=0.0)
-          & np.isclose(sizes, size, rtol=1e-9, atol=0.0) & ~np.asarray(table.censored, bool))
+          & np.isclose(sizes, size, rtol=1e-9, atol=0.0)
+          & (np.asarray(table.censored, bool) == censored))
     return np.asarray(table.strength_pa, float)[at]
 
 
@@ -165,9 +167,11 @@ def beyond_panels(study: dict, grid, beyond) -> list[dict]:
     :func:`ratescale.report.figures.predicted_distributions`): the cell's broken specimens,
     the distribution the default calibration of the whole grid predicts there (its P_f on a
     strength grid from its 0.1 % to its 99.9 % quantile, widened to every specimen shown),
-    the 95 % intervals of its quantiles at :data:`BAND_PF` (none outside the calibrated
-    rates) and, for reference, the specimens of the largest grid size at that rate. Empty
-    where the study has no blind check of a model file."""
+    the 95 % intervals of its quantiles at :data:`BAND_PF` (the distribution's own, without
+    the sampling scatter of a cell's n specimens; none outside the calibrated rates) and, for
+    reference, the specimens of the largest grid size at that rate. Censored specimens are
+    left out of the points and counted in the title. Empty where the study has no blind
+    check of a model file."""
     from ratescale.stats.model_file import model_from_dict
     from ratescale.stats.uncertainty import draws_of
 
@@ -176,17 +180,21 @@ def beyond_panels(study: dict, grid, beyond) -> list[dict]:
         return []
     model = model_from_dict(check.model, source="the grid's calibration")
     draws = draws_of(check.model, "the grid's calibration")
-    largest = float(np.max(grid.size_m))
+    grid_rates, grid_sizes = np.asarray(grid.rate_per_s, float), np.asarray(grid.size_m, float)
     panels = []
     for cell in check.cells:
+        at_rate = np.isclose(grid_rates, cell.rate_per_s, rtol=1e-9, atol=0.0)
+        largest = float(np.max(grid_sizes[at_rate] if at_rate.any() else grid_sizes))
         simulated = _broken_at(beyond, cell.rate_per_s, cell.size_m)
+        censored = _broken_at(beyond, cell.rate_per_s, cell.size_m, censored=True).size
         reference = _broken_at(grid, cell.rate_per_s, largest)
         strength = model.strength(cell.size_m, cell.rate_per_s)
         shown = np.concatenate([simulated, reference])
         s = np.linspace(min(strength.ppf(1e-3), shown.min()),
                         max(strength.ppf(1 - 1e-3), shown.max()), 300)
         panel = {"title": f"{format_size(cell.size_m)}, {format_rate(cell.rate_per_s)}: "
-                          f"{simulated.size} simulated",
+                          f"{simulated.size} simulated"
+                          + (f", {censored} censored left out" if censored else ""),
                  "label": f"predicted (grid ≤ {format_size(largest)})",
                  "strength": simulated,
                  "simulated_label": f"simulated, {format_size(cell.size_m)}",
@@ -293,7 +301,8 @@ def section(study: dict, beyond_stores=(), figure_link: str | None = None,
     if beyond_link and "beyond" in study:
         L += ["", "The distributions behind that table: each simulated specimen beyond the grid "
               "(dots) against the distribution the default calibration of the whole grid "
-              "predicts there (line; shaded, the 95 % intervals of its quantiles), with the "
+              "predicts there (line; shaded, the 95 % intervals of its quantiles, without the "
+              "sampling scatter of n specimens that the table's intervals add), with the "
               "largest grid size's specimens (grey squares) for how far the prediction "
               "carries it.",
               "", beyond_link]

@@ -223,11 +223,13 @@ def _out_of_sample(strengths, state, beyond, say, figures_dir, document):
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         study = heldout.heldout_study(strengths, beyond_table, say)
+
     def link(name):
         return f"![{name}]({os.path.relpath(figures_dir / name, document.parent)})"
 
     held_out = heldout.figure(study, figures_dir / heldout.FIGURE)
-    say("figure beyond the grid")
+    if "beyond" in study:
+        say("figure beyond the grid")
     beyond_drawn = heldout.beyond_figure(study, strengths, beyond_table,
                                          figures_dir / heldout.BEYOND_FIGURE)
     lines = heldout.section(study, shown, link(heldout.FIGURE) if held_out else None,
