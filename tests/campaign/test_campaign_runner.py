@@ -219,3 +219,22 @@ def test_progress_into_a_log_is_one_line_at_the_start_and_one_per_task(spec_fact
     # A resumed run has nothing to do: no lines at all.
     run_campaign(spec, workers=0, task_fn=fake_task, progress=True)
     assert capsys.readouterr() == ("", "")
+
+
+def test_progress_into_a_log_of_a_long_run_is_a_line_per_tenth_and_per_failure():
+    """40 tasks: a line at the start, then at every 4th task, after the failure (task 6) and
+    at the end; nothing in between (all within a minute here)."""
+    import io
+
+    from ratescale.campaign.runner import _Progress
+
+    stream = io.StringIO()
+    progress = _Progress(40, True, "long", stream=stream)
+    for k in range(1, 41):
+        progress.advance(ok=k != 6)
+    progress.close()
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "long: 40 tasks to run"
+    done = [int(line.split(": ")[1].split(" of ")[0]) for line in lines[1:]]
+    assert done == [4, 6, 10, 14, 18, 22, 26, 30, 34, 38, 40]
+    assert all(" 1 failed" in line for line in lines[2:]) and " 0 failed" in lines[1]

@@ -358,7 +358,9 @@ def _clock(seconds: float) -> str:
 class _Progress:
     """Progress of a run: on a terminal (stdout a tty, or Jupyter) a rich bar with done/failed
     counts and an ETA; into a log (nohup, a batch job) one plain line on ``stream`` (stderr)
-    when the run starts and one per finished task, with the same counts and an ETA from the
+    when the run starts and then after a finished task once a tenth of the run more is done,
+    a task failed, a minute passed since the last line, or the run is complete (for a run of
+    at most ten tasks, after every task), with the same counts and an ETA from the
     throughput so far (elapsed time per finished task: with several workers it runs high
     until the first tasks of every worker have finished); nothing when disabled. Whether
     stdout is a tty decides, not rich's own terminal guess, which ``FORCE_COLOR`` turns on
@@ -369,7 +371,8 @@ class _Progress:
         self.failed = self.done = 0
         self.total, self.description = total, description
         self._bar = self._stream = None
-        self._start = time.perf_counter()
+        self._start = self._last_line = time.perf_counter()
+        self._lines_at = 0            # tasks done at the last line
         if not (enabled and total):
             return
         from rich.console import Console
@@ -401,7 +404,12 @@ class _Progress:
         if self._bar is not None:
             self._bar.update(self._id, advance=1, failed=self.failed)
         elif self._stream is not None:
-            elapsed = time.perf_counter() - self._start
+            now = time.perf_counter()
+            if not (self.done == self.total or not ok or now - self._last_line >= 60.0
+                    or self.done - self._lines_at >= max(1, self.total // 10)):
+                return
+            self._last_line, self._lines_at = now, self.done
+            elapsed = now - self._start
             left = elapsed / self.done * (self.total - self.done)
             self._say(f"{self.done} of {self.total} done, {self.failed} failed; elapsed "
                       f"{_clock(elapsed)}" + (f", about {_clock(left)} left"
@@ -450,8 +458,8 @@ def run_campaign(spec: CampaignSpec, *, store: str | pathlib.Path | None = None,
         ``task_fn(task, params)`` → object with ``summary()``, ``curves()``, ``fields()``;
         default the discrete simulation. Must be picklable for worker processes.
     progress : bool
-        Show progress: a bar on a terminal (or in Jupyter); otherwise (stdout a log) one line
-        on stderr at the start and one per finished task.
+        Show progress: a bar on a terminal (or in Jupyter); otherwise (stdout a log) lines on
+        stderr at the start and as tasks finish (:class:`_Progress`).
     on_outcome : callable, optional
         Called in the driver after each outcome has been written.
     connect_timeout_s : float

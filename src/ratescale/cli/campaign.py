@@ -76,8 +76,8 @@ def run(
         None, "--store", help="Store directory (default: the file's `store`, else FILE.store)."),
     progress: bool = typer.Option(
         True, "--progress/--no-progress",
-        help="Show progress: a bar on a terminal; into a log, one line on stderr per finished "
-             "task (done, failed, elapsed, ETA)."),
+        help="Show progress: a bar on a terminal; into a log, lines on stderr (done, failed, "
+             "elapsed, ETA) after each tenth of the run, a failure, or a minute."),
     task_fn: Optional[str] = typer.Option(
         None, "--task-fn", help="Advanced: MODULE:NAME of another task function "
                                 "(default: the discrete simulation)."),
