@@ -494,6 +494,11 @@ def held_out(series: dict, path, title: str, mean_band: float = 0.015,
     return _save(fig, path)
 
 
+def _plotting_positions(n: int) -> np.ndarray:
+    """P_f of the n sorted specimens of a cell: (i − ½)/n."""
+    return (np.arange(n) + 0.5) / max(n, 1)
+
+
 def predicted_distributions(panels: list, path, title: str) -> pathlib.Path:
     """Simulated strengths against the predicted distribution, one panel per rate: the
     specimens of the predicted cell as points at the plotting positions (i − ½)/n, the
@@ -514,7 +519,7 @@ def predicted_distributions(panels: list, path, title: str) -> pathlib.Path:
     for ax, p in zip(axes[0], panels):
         reference = np.sort(np.asarray(p.get("reference", ()), float)) / 1e6
         if reference.size:
-            ax.plot(reference, (np.arange(reference.size) + 0.5) / reference.size, "s",
+            ax.plot(reference, _plotting_positions(reference.size), "s",
                     ms=3, color="0.7", label=p.get("reference_label", "reference"))
         band_low = np.asarray(p.get("band_low", ()), float) / 1e6
         if band_low.size:
@@ -524,7 +529,7 @@ def predicted_distributions(panels: list, path, title: str) -> pathlib.Path:
         ax.plot(np.asarray(p["model_strength"], float) / 1e6, p["model_pf"], "-", color=green,
                 label=p["label"])
         simulated = np.sort(np.asarray(p["strength"], float)) / 1e6
-        ax.plot(simulated, (np.arange(simulated.size) + 0.5) / max(simulated.size, 1), "o",
+        ax.plot(simulated, _plotting_positions(simulated.size), "o",
                 ms=4, color=blue, label=p.get("simulated_label", "simulated"))
         ax.set_ylim(0.0, 1.0)
         ax.set_xlabel("nominal strength σ_N (MPa)")

@@ -691,8 +691,8 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
     """Fit jointly on ``train_sizes`` (m), write the model file (in memory: its JSON text),
     read it back and predict the cells at ``test_sizes`` with the file's intervals for a cell
     of the held-out count; a :class:`~ratescale.stats.holdout.HeldOutCheck` (``parameters``
-    = ``label``) and a dict of extras (the fit, the model-form error, the run times, the
-    document). The intervals judged are therefore exactly those ``ratescale predict`` makes
+    = ``label``, ``model`` the file's document) and a dict of extras (the fit, the model-form
+    error, the run times). The intervals judged are therefore exactly those ``ratescale predict`` makes
     of the file (plus the held-out cell's own sampling error)."""
     import json
 
@@ -740,7 +740,7 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
     check = HeldOutCheck(train_sizes_m=train_sizes, test_sizes_m=test_sizes, parameters=label,
                          cells=tuple(cells), model=doc)
     mfe = result.model_form
-    extras = {"fit": result.fit, "model_form": mfe, "budgets": budgets, "document": doc,
+    extras = {"fit": result.fit, "model_form": mfe, "budgets": budgets,
               "fit_seconds": result.fit.seconds,
               "model_form_seconds": mfe.seconds if mfe else 0.0}
     return check, extras

@@ -152,12 +152,18 @@ BEYOND_FIGURE = "beyond_grid.png"
 BAND_PF = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
 
 
+def _same(values: np.ndarray, value: float) -> np.ndarray:
+    """Where ``values`` are ``value`` to the held-out check's relative tolerance."""
+    from ratescale.stats.holdout import _SAME
+
+    return np.abs(values - value) <= _SAME * value
+
+
 def _broken_at(table, rate: float, size: float, censored: bool = False) -> np.ndarray:
     """The strengths [Pa] of the broken specimens (``censored``: of the censored ones) of one
     (rate, size) cell of a table."""
     rates, sizes = np.asarray(table.rate_per_s, float), np.asarray(table.size_m, float)
-    at = (np.isclose(rates, rate, rtol=1e-9, atol=0.0)
-          & np.isclose(sizes, size, rtol=1e-9, atol=0.0)
+    at = (_same(rates, rate) & _same(sizes, size)
           & (np.asarray(table.censored, bool) == censored))
     return np.asarray(table.strength_pa, float)[at]
 
@@ -183,7 +189,7 @@ def beyond_panels(study: dict, grid, beyond) -> list[dict]:
     grid_rates, grid_sizes = np.asarray(grid.rate_per_s, float), np.asarray(grid.size_m, float)
     panels = []
     for cell in check.cells:
-        at_rate = np.isclose(grid_rates, cell.rate_per_s, rtol=1e-9, atol=0.0)
+        at_rate = _same(grid_rates, cell.rate_per_s)
         largest = float(np.max(grid_sizes[at_rate] if at_rate.any() else grid_sizes))
         simulated = _broken_at(beyond, cell.rate_per_s, cell.size_m)
         censored = _broken_at(beyond, cell.rate_per_s, cell.size_m, censored=True).size
