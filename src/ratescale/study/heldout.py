@@ -317,7 +317,7 @@ def section(study: dict, beyond_stores=(), figure_link: str | None = None,
                            for path, count in beyond_stores)
         L += ["", f"The specimens beyond the grid: {listed} (`campaigns/beyond.toml`: 1.6 mm at "
               "10⁴ and 10⁵/s, 30 realizations each; `campaigns/beyond_low_rate.toml`: 1.6 mm at "
-              "1/s, 16 realizations when complete; each with its own root seed, no damage "
+              "1/s, 16 realizations; each with its own root seed, no damage "
               "maps). A cell with fewer realizations than its campaign names is a campaign "
               "still running: its n says how many are in."]
     return L
