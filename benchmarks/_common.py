@@ -71,6 +71,18 @@ def save(name: str, payload: dict) -> pathlib.Path:
     return path
 
 
+def save_run(path: pathlib.Path, benchmark: str, entry: dict, indent: int = 2) -> None:
+    """Put ``entry`` into the results file ``path`` of ``benchmark``, replacing an earlier run of
+    the same ``size_um`` (files holding one run per size: a rerun of a size replaces it)."""
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError):
+        stored = {"benchmark": benchmark, "runs": []}
+    stored["runs"] = [r for r in stored["runs"] if r["size_um"] != entry["size_um"]] + [entry]
+    RESULTS.mkdir(exist_ok=True)
+    path.write_text(json.dumps(stored, indent=indent, default=float))
+
+
 def child_result(code: str, *args: str) -> dict:
     """Run ``python -c code args…`` in a fresh process and return the JSON of its ``RESULT ``
     line; exits with the child's error where it fails or prints none."""

@@ -35,7 +35,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _common import RESULTS, provenance  # noqa: E402
+from _common import RESULTS, provenance, save_run  # noqa: E402
 
 
 def install(attempts: list, seen: dict) -> None:
@@ -134,13 +134,7 @@ def main() -> None:
         entry = dict(size_um=D, sigma_n_pa=result.nominal_strength, wall_s=wall,
                      n_facets=int(result.info["n_facets"]), **provenance(),
                      summary=summary(attempts), costs=costs, attempts=list(attempts))
-        try:
-            stored = json.loads(path.read_text())
-        except (OSError, ValueError):
-            stored = {"benchmark": "benchmarks/bench_lowrank.py", "runs": []}
-        stored["runs"] = [r for r in stored["runs"] if r["size_um"] != D] + [entry]
-        RESULTS.mkdir(exist_ok=True)
-        path.write_text(json.dumps(stored, indent=1, default=float))
+        save_run(path, "benchmarks/bench_lowrank.py", entry, indent=1)
         print(json.dumps(dict(size_um=D, wall_s=wall, summary=entry["summary"], costs=costs),
                          indent=1), flush=True)
     print(f"wrote {path}")

@@ -33,13 +33,12 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMB
 import argparse  # noqa: E402
 import datetime  # noqa: E402
 import functools  # noqa: E402
-import json  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _common import RESULTS, provenance  # noqa: E402
+from _common import RESULTS, provenance, save_run  # noqa: E402
 
 CATEGORIES = ("setup", "factorisation", "lowest_mode", "solve", "iteration", "explicit",
               "separation", "separation_factor")
@@ -175,13 +174,7 @@ def main() -> None:
             entry["sigma_check"] = check
             print(f"patched   {D:g} µm: σ_N = {result.nominal_strength!r} Pa, "
                   f"identical: {check['bit_identical']}", flush=True)
-        try:
-            stored = json.loads(path.read_text())
-        except (OSError, ValueError):
-            stored = {"benchmark": "benchmarks/profile_quasistatic.py", "runs": []}
-        stored["runs"] = [r for r in stored["runs"] if r["size_um"] != D] + [entry]
-        RESULTS.mkdir(exist_ok=True)
-        path.write_text(json.dumps(stored, indent=2, default=float))
+        save_run(path, "benchmarks/profile_quasistatic.py", entry, indent=2)
         print(f"{D:g} µm: wall {entry['simulate_wall_s']:.1f} s, peak at step "
               f"{entry['peak_trace_index'] + 1} of {len(profile.trace)}", flush=True)
         for phase, p in entry["phases"].items():
