@@ -12,13 +12,14 @@ more solve. This script measures the two things that decide whether that can pay
   built at the attempt's own committed damage (*fresh*: what a Woodbury update at the step's
   start would emulate), and r/3, the facets whose damage differs from the factor's;
 * the cost of solves with r right-hand sides at once with a factor of this size (MKL PARDISO,
-  the run's precision), against one refactorisation.
+  the run's precision), against one refactorisation (``--costs-only``: only these, on a
+  specimen built without running it).
 
 A Woodbury start of step can at best bring a stale attempt down to what fresh attempts take,
 and it pays only where r right-hand sides cost less than a refactorisation (which gives the
 same preconditioner exactly).
 
-    python benchmarks/bench_lowrank.py [--sizes 400] [--rhs 1,16,64,256]
+    python benchmarks/bench_lowrank.py [--sizes 400] [--rhs 1,16,64,256] [--costs-only]
 
 Results go to ``benchmarks/results/lowrank_<UTC date>.json`` (one entry per size).
 """
@@ -64,19 +65,21 @@ def install(attempts: list, seen: dict) -> None:
 
 
 def solve_costs(network, rhs_counts, repeat: int = 3) -> dict:
-    """Median wall of one factorisation of the intact K_eff and of solves with k right-hand
-    sides, in the precision and back-end the run's factor uses by default."""
+    """Median wall of one refactorisation of the intact K_eff (assembly and symbolic analysis
+    reused, as a run's refactorisations reuse them) and of solves with k right-hand sides, in
+    the precision and back-end the run's factor uses by default."""
     from ratescale.discrete.linsolve import factorize
     from ratescale.discrete.newmark import mass_factor
 
     A = network.matrix(network.stiffness_weights(None), mass_factor(2e-6))
+    factor = factorize(A, "auto", "auto")
     walls = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        factor = factorize(A, "auto", "auto")
+        factor.refactor(A)
         walls.append(time.perf_counter() - t0)
     out = dict(backend=factor.backend, precision=factor.precision,
-               factorisation_s=float(np.median(walls)), solve_s={})
+               refactorisation_s=float(np.median(walls)), solve_s={})
     rng = np.random.default_rng(0)
     for k in rhs_counts:
         b = rng.standard_normal((A.shape[0], k))
@@ -113,10 +116,25 @@ def summary(attempts: list) -> dict:
     return out
 
 
+def built_network(D_um: float):
+    """The network of the seed-1 specimen of size D at 1/s, set up without running it."""
+    from ratescale.discrete.loading import Grips
+    from ratescale.discrete.network import Network
+    from ratescale.discrete.options import SolverOptions
+    from ratescale.discrete.realization import build_realization
+
+    meso, law, _ = build_realization(size=D_um * 1e-6, seed=1)
+    grips = Grips.build(meso, 1.0, SolverOptions())
+    return Network(meso, law, grips.dofs, grips.velocity)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="400", help="D in µm, comma separated")
     ap.add_argument("--rhs", default="1,16,64,256", help="right-hand-side counts to time")
+    ap.add_argument("--costs-only", action="store_true",
+                    help="only time the solves and the refactorisation (no run); they replace "
+                         "the costs of the stored entry of that size")
     args = ap.parse_args()
     from ratescale.discrete.realization import simulate_realization
 
@@ -125,12 +143,24 @@ def main() -> None:
     install(attempts, seen)
     date = datetime.datetime.now(datetime.timezone.utc).date().isoformat()
     path = RESULTS / f"lowrank_{date}.json"
+    rhs = [int(k) for k in args.rhs.split(",")]
     for D in (float(s) for s in args.sizes.split(",")):
+        if args.costs_only:
+            costs = solve_costs(built_network(D), rhs)
+            try:
+                stored = json.loads(path.read_text())["runs"]
+            except (OSError, ValueError, KeyError):
+                stored = []
+            entry = next((r for r in stored if r["size_um"] == D), dict(size_um=D))
+            entry.update(costs=costs, costs_measured=provenance())
+            save_run(path, "benchmarks/bench_lowrank.py", entry, indent=1)
+            print(json.dumps(dict(size_um=D, costs=costs), indent=1), flush=True)
+            continue
         attempts.clear()
         t0 = time.perf_counter()
         result = simulate_realization(size=D * 1e-6, strain_rate=1.0, seed=1)
         wall = time.perf_counter() - t0
-        costs = solve_costs(seen.pop("network"), [int(k) for k in args.rhs.split(",")])
+        costs = solve_costs(seen.pop("network"), rhs)
         entry = dict(size_um=D, sigma_n_pa=result.nominal_strength, wall_s=wall,
                      n_facets=int(result.info["n_facets"]), **provenance(),
                      summary=summary(attempts), costs=costs, attempts=list(attempts))
@@ -138,7 +168,6 @@ def main() -> None:
         print(json.dumps(dict(size_um=D, wall_s=wall, summary=entry["summary"], costs=costs),
                          indent=1), flush=True)
     print(f"wrote {path}")
-
 
 if __name__ == "__main__":
     main()
