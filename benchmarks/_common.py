@@ -83,6 +83,20 @@ def save_run(path: pathlib.Path, benchmark: str, entry: dict, indent: int = 2) -
     path.write_text(json.dumps(stored, indent=indent, default=float))
 
 
+def specimen_network(D_um: float, seed: int = 1, strain_rate: float = 1.0):
+    """The network of one D × D specimen (default material, field and grips) pulled at
+    ``strain_rate``, set up as a run sets it up but not run (its mesostructure and law are
+    ``network.meso`` and ``network.law``)."""
+    from ratescale.discrete.loading import Grips
+    from ratescale.discrete.network import Network
+    from ratescale.discrete.options import SolverOptions
+    from ratescale.discrete.realization import build_realization
+
+    meso, law, _ = build_realization(size=D_um * 1e-6, seed=seed)
+    grips = Grips.build(meso, strain_rate, SolverOptions())
+    return Network(meso, law, grips.dofs, grips.velocity)
+
+
 def child_result(code: str, *args: str) -> dict:
     """Run ``python -c code args…`` in a fresh process and return the JSON of its ``RESULT ``
     line; exits with the child's error where it fails or prints none."""

@@ -36,7 +36,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _common import RESULTS, provenance, save_run  # noqa: E402
+from _common import RESULTS, provenance, save_run, specimen_network  # noqa: E402
 
 
 def install(attempts: list, seen: dict) -> None:
@@ -70,8 +70,11 @@ def solve_costs(network, rhs_counts, repeat: int = 3) -> dict:
     the precision and back-end the run's factor uses by default."""
     from ratescale.discrete.linsolve import factorize
     from ratescale.discrete.newmark import mass_factor
+    from ratescale.discrete.options import SolverOptions
+    from ratescale.discrete.stepping import base_time_step
 
-    A = network.matrix(network.stiffness_weights(None), mass_factor(2e-6))
+    dt0 = base_time_step(1.0, SolverOptions())  # the base step of a 1/s run
+    A = network.matrix(network.stiffness_weights(None), mass_factor(dt0))
     factor = factorize(A, "auto", "auto")
     walls = []
     for _ in range(repeat):
@@ -116,18 +119,6 @@ def summary(attempts: list) -> dict:
     return out
 
 
-def built_network(D_um: float):
-    """The network of the seed-1 specimen of size D at 1/s, set up without running it."""
-    from ratescale.discrete.loading import Grips
-    from ratescale.discrete.network import Network
-    from ratescale.discrete.options import SolverOptions
-    from ratescale.discrete.realization import build_realization
-
-    meso, law, _ = build_realization(size=D_um * 1e-6, seed=1)
-    grips = Grips.build(meso, 1.0, SolverOptions())
-    return Network(meso, law, grips.dofs, grips.velocity)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="400", help="D in µm, comma separated")
@@ -146,7 +137,7 @@ def main() -> None:
     rhs = [int(k) for k in args.rhs.split(",")]
     for D in (float(s) for s in args.sizes.split(",")):
         if args.costs_only:
-            costs = solve_costs(built_network(D), rhs)
+            costs = solve_costs(specimen_network(D), rhs)
             try:
                 stored = json.loads(path.read_text())["runs"]
             except (OSError, ValueError, KeyError):

@@ -22,7 +22,7 @@ import argparse  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _common import save  # noqa: E402
+from _common import save, specimen_network  # noqa: E402
 
 
 def main() -> None:
@@ -31,18 +31,13 @@ def main() -> None:
     ap.add_argument("--factors", default="1,3,10,100", help="rotational inertia factors")
     args = ap.parse_args()
     from ratescale.discrete.explicit import CentralDifference
-    from ratescale.discrete.loading import Grips
-    from ratescale.discrete.network import Network
-    from ratescale.discrete.options import SolverOptions
-    from ratescale.discrete.realization import build_realization
 
     rows = []
     for D in (float(s) for s in args.sizes.split(",")):
-        meso, law, _ = build_realization(size=D * 1e-6, seed=1)
-        grips = Grips.build(meso, 1.0, SolverOptions())
+        network = specimen_network(D)
+        intact = network.mass_blocks.copy()
         for factor in (float(f) for f in args.factors.split(",")):
-            network = Network(meso, law, grips.dofs, grips.velocity)
-            blocks = network.mass_blocks.copy()
+            blocks = intact.copy()
             blocks[:, 3:, 3:] *= factor
             network.mass_blocks = np.ascontiguousarray(blocks)
             dt_crit = CentralDifference(network).critical_time_step()

@@ -31,7 +31,7 @@ import numpy as np
 
 from ratescale.errors import InputError
 
-#: Sizes closer than this (relative) are the same size.
+#: Sizes (and rates) closer than this (relative) are the same (:func:`same_value`).
 _SAME = 1e-9
 EMPIRICAL_PF = (0.05, 0.01)
 #: The calibrations the held-out check can judge: the joint one (the default of fit, predict
@@ -164,12 +164,18 @@ class HeldOutCheck:
                 "summary": self.summary(), "cells": [c.to_dict() for c in self.cells]}
 
 
+def same_value(values: np.ndarray, value: float) -> np.ndarray:
+    """Where ``values`` equal ``value`` to the relative tolerance of a table's cells (sizes
+    and rates read back from files carry rounding)."""
+    return np.abs(np.asarray(values, float) - value) <= _SAME * value
+
+
 def rows_of_sizes(sizes: np.ndarray, wanted, what: str) -> np.ndarray:
     """Boolean mask of the rows whose size is one of ``wanted``; each wanted size must occur."""
     mask = np.zeros(sizes.shape, bool)
     have = np.unique(sizes)
     for size in wanted:
-        hit = np.abs(sizes - size) <= _SAME * size
+        hit = same_value(sizes, size)
         if not hit.any():
             raise InputError(f"{what} size {size * 1e6:g} um is not in the data (sizes: "
                              f"{', '.join(f'{s * 1e6:g}' for s in have)} um)")
@@ -199,7 +205,7 @@ def split_by_size(table, train_sizes, test_sizes=None):
         raise InputError("a size is both a training and a test size")
     rates = np.asarray(table.rate_per_s, float)
     for rate in np.unique(rates[test_mask]):
-        at = train_mask & (np.abs(rates - rate) <= _SAME * rate)
+        at = train_mask & same_value(rates, rate)
         n_sizes = np.unique(sizes[at]).size
         if n_sizes < 2:
             raise InputError(f"at {rate:g}/s the training data have {n_sizes} size"

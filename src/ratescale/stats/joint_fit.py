@@ -692,8 +692,8 @@ def held_out_joint(table, train_sizes, test_sizes=None, options: JointOptions | 
     read it back and predict the cells at ``test_sizes`` with the file's intervals for a cell
     of the held-out count; a :class:`~ratescale.stats.holdout.HeldOutCheck` (``parameters``
     = ``label``, ``model`` the file's document) and a dict of extras (the fit, the model-form
-    error, the run times). The intervals judged are therefore exactly those ``ratescale predict`` makes
-    of the file (plus the held-out cell's own sampling error)."""
+    error, the run times). The intervals judged are therefore exactly those ``ratescale
+    predict`` makes of the file (plus the held-out cell's own sampling error)."""
     import json
 
     from ratescale.stats.holdout import HeldOutCell, HeldOutCheck, _cell_statistics, split_by_size

@@ -152,18 +152,12 @@ BEYOND_FIGURE = "beyond_grid.png"
 BAND_PF = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
 
 
-def _same(values: np.ndarray, value: float) -> np.ndarray:
-    """Where ``values`` are ``value`` to the held-out check's relative tolerance."""
-    from ratescale.stats.holdout import _SAME
-
-    return np.abs(values - value) <= _SAME * value
-
-
 def _broken_at(table, rate: float, size: float, censored: bool = False) -> np.ndarray:
     """The strengths [Pa] of the broken specimens (``censored``: of the censored ones) of one
     (rate, size) cell of a table."""
-    rates, sizes = np.asarray(table.rate_per_s, float), np.asarray(table.size_m, float)
-    at = (_same(rates, rate) & _same(sizes, size)
+    from ratescale.stats.holdout import same_value
+
+    at = (same_value(table.rate_per_s, rate) & same_value(table.size_m, size)
           & (np.asarray(table.censored, bool) == censored))
     return np.asarray(table.strength_pa, float)[at]
 
@@ -178,6 +172,7 @@ def beyond_panels(study: dict, grid, beyond) -> list[dict]:
     reference, the specimens of the largest grid size at that rate. Censored specimens are
     left out of the points and counted in the title. Empty where the study has no blind
     check of a model file."""
+    from ratescale.stats.holdout import same_value
     from ratescale.stats.model_file import model_from_dict
     from ratescale.stats.uncertainty import draws_of
 
@@ -186,10 +181,10 @@ def beyond_panels(study: dict, grid, beyond) -> list[dict]:
         return []
     model = model_from_dict(check.model, source="the grid's calibration")
     draws = draws_of(check.model, "the grid's calibration")
-    grid_rates, grid_sizes = np.asarray(grid.rate_per_s, float), np.asarray(grid.size_m, float)
+    grid_sizes = np.asarray(grid.size_m, float)
     panels = []
     for cell in check.cells:
-        at_rate = _same(grid_rates, cell.rate_per_s)
+        at_rate = same_value(grid.rate_per_s, cell.rate_per_s)
         largest = float(np.max(grid_sizes[at_rate] if at_rate.any() else grid_sizes))
         simulated = _broken_at(beyond, cell.rate_per_s, cell.size_m)
         censored = _broken_at(beyond, cell.rate_per_s, cell.size_m, censored=True).size
@@ -317,7 +312,7 @@ def section(study: dict, beyond_stores=(), figure_link: str | None = None,
                            for path, count in beyond_stores)
         L += ["", f"The specimens beyond the grid: {listed} (`campaigns/beyond.toml`: 1.6 mm at "
               "10⁴ and 10⁵/s, 30 realizations each; `campaigns/beyond_low_rate.toml`: 1.6 mm at "
-              "1/s, 16 realizations; each with its own root seed, no damage "
-              "maps). A cell with fewer realizations than its campaign names is a campaign "
-              "still running: its n says how many are in."]
+              "1/s, 16 realizations; each with its own root seed, no damage maps). A cell "
+              "with fewer realizations than its campaign names is a campaign still running: "
+              "its n says how many are in."]
     return L
